@@ -1,0 +1,41 @@
+# One-command set-up: every target installs what it needs into .venv first.
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed-stamp
+ARGS ?=
+
+.PHONY: all run test test-py test-mpy mpy-check bench lint clean install
+
+all: test
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+run: $(STAMP)
+	$(PY) -m protocol.demo $(ARGS)
+
+test: test-py test-mpy mpy-check
+
+test-py: $(STAMP)
+	$(PY) -m pytest
+
+test-mpy: $(STAMP)
+	$(VENV)/bin/micropython tools/mpy_test_runner.py
+
+mpy-check: $(STAMP)
+	$(PY) tools/portable_files.py --compile $(VENV)/bin/mpy-cross
+
+bench: $(STAMP)
+	$(PY) -m benchmarks $(ARGS)
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache .hypothesis
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +
