@@ -2,3 +2,32 @@
 
 `encode`/`decode` (construct, CPython) and `protocol.portable` (struct only, MicroPython) agree byte for byte.
 """
+
+import sys
+
+from protocol.errors import (
+    BadIdError,
+    CrcError,
+    FieldRangeError,
+    LengthError,
+    ProtocolError,
+    UnknownTypeError,
+)
+from protocol.messages import Broadcast, Command, Feedback
+
+if sys.implementation.name != "micropython":
+    from protocol.codec import decode, encode
+
+__all__ = [
+    "BadIdError",
+    "Broadcast",
+    "Command",
+    "CrcError",
+    "Feedback",
+    "FieldRangeError",
+    "LengthError",
+    "ProtocolError",
+    "UnknownTypeError",
+    "decode",
+    "encode",
+]

@@ -1,0 +1,373 @@
+# portable: the codec the robot's firmware and the wireless board run (struct only)
+"""The struct-only codec of every frame, for MicroPython (firmware, wireless board) and CPython.
+
+It packs into and unpacks from caller-owned buffers and fills caller-owned message objects, so a
+control loop allocates nothing per frame. It is byte-identical with the construct definitions in
+protocol.frames (tested against the golden vectors in docs/protocol.md); it is not the public
+PC-side API (use protocol.encode / protocol.decode there). Out-of-range values raise, never clamp.
+"""
+
+from struct import pack_into, unpack_from
+
+from protocol.compat import const
+from protocol.errors import BadIdError, CrcError, FieldRangeError, LengthError, UnknownTypeError
+
+COMMAND_LEN = const(12)
+FEEDBACK_LEN = const(12)
+BROADCAST_LEN = const(128)
+BROADCAST_CHUNK_LEN = const(32)  # the nRF24L01+ payload limit: a broadcast goes out as 4 chunks
+BROADCAST_CHUNKS = const(4)
+BROADCAST_RECORD_LEN = const(10)
+BROADCAST_SLOTS = const(12)
+BROADCAST_HEADER_LEN = const(6)
+
+TYPE_COMMAND = const(1)
+TYPE_FEEDBACK = const(2)
+TYPE_BROADCAST = const(3)
+
+# Raw units per SI unit (scale factors) and the raw ranges: the byte tables in docs/protocol.md.
+VEL_PER_M_S = const(1000)  # 1 mm/s
+OMEGA_CMD_PER_RAD_S = const(1000)  # 1 mrad/s
+KICK_PER_M_S = const(20)  # 0.05 m/s
+KICK_RAW_MAX = const(130)  # 6.5 m/s, the SSL kick speed limit
+DRIBBLER_PER_UNIT = const(200)  # 0.005 of full torque
+DRIBBLER_RAW_MAX = const(200)
+BATTERY_PER_V = const(10)  # 0.1 V
+CAP_PER_V = const(1)  # 1 V
+OMEGA_FB_PER_RAD_S = const(5)  # 0.2 rad/s
+
+CMD_ESTOP = const(0x01)
+CMD_KICKER_ARM = const(0x02)
+CMD_CHIP = const(0x04)
+CMD_FLAGS_MASK = const(0x07)
+
+FB_BALL = const(0x01)
+FB_WHEEL_FAULT = const(0x02)
+FB_DRIBBLER_FAULT = const(0x04)
+FB_LOW_BATTERY = const(0x08)
+FB_KICKER_FAULT = const(0x10)
+FB_TELEMETRY_SHIFT = const(5)
+
+_COMMAND_FMT = "<BBhhhBBBB"
+_FEEDBACK_FMT = "<BBBBhhbBBB"
+_BROADCAST_HEADER_FMT = "<BBBBH"
+
+
+def _crc8_table():
+    # CRC-8/SMBUS: polynomial x^8 + x^2 + x + 1 (0x07), init 0x00, not reflected, no final xor.
+    table = bytearray(256)
+    for byte in range(256):
+        crc = byte
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x07) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+        table[byte] = crc
+    return table
+
+
+def _crc16_table():
+    # CRC-16/CCITT-FALSE: polynomial 0x1021, init 0xFFFF, not reflected, no final xor.
+    table = []
+    for byte in range(256):
+        crc = byte << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1021) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
+        table.append(crc)
+    return table
+
+
+_CRC8 = _crc8_table()
+_CRC16 = _crc16_table()
+
+
+def crc8(buf, n):
+    """CRC-8/SMBUS of buf[0:n]."""
+    table = _CRC8
+    crc = 0
+    for i in range(n):
+        crc = table[crc ^ buf[i]]
+    return crc
+
+
+def crc8_short(b):
+    """CRC-8/SMBUS of the first 11 bytes (a 12-byte frame's body), unrolled: the hot path."""
+    t = _CRC8
+    return t[t[t[t[t[t[t[t[t[t[t[b[0]] ^ b[1]] ^ b[2]] ^ b[3]] ^ b[4]] ^ b[5]] ^ b[6]] ^ b[7]] ^ b[8]] ^ b[9]] ^ b[10]]
+
+
+def crc16(buf, n):
+    """CRC-16/CCITT-FALSE of buf[0:n]."""
+    table = _CRC16
+    crc = 0xFFFF
+    for i in range(n):
+        crc = ((crc << 8) & 0xFFFF) ^ table[(crc >> 8) ^ buf[i]]
+    return crc
+
+
+def to_raw(value, per_unit, lo, hi, name):
+    """SI value -> raw integer: round to nearest (ties to even), raise when outside [lo, hi]."""
+    if value != value:
+        raise FieldRangeError(name + " is NaN")
+    try:
+        raw = round(value * per_unit)
+    except (TypeError, ValueError, OverflowError):
+        raise FieldRangeError(name + " must be a finite number, got " + repr(value)) from None
+    if raw < lo or raw > hi:
+        raise FieldRangeError(
+            name + "=" + repr(value) + " is outside " + repr(lo / per_unit) + ".." + repr(hi / per_unit)
+        )
+    return raw
+
+
+def check_int(value, lo, hi, name):
+    """An integer field (seq, counters): raise unless it is an int in [lo, hi]."""
+    if type(value) is not int and type(value) is not bool:
+        raise FieldRangeError(name + " must be an integer, got " + repr(value))
+    if value < lo or value > hi:
+        raise FieldRangeError(name + "=" + repr(value) + " is outside " + repr(lo) + ".." + repr(hi))
+    return value
+
+
+def check_id(robot_id):
+    if type(robot_id) is not int or robot_id < 0 or robot_id > 15:
+        raise BadIdError("robot id must be 0..15, got " + repr(robot_id))
+    return robot_id
+
+
+def frame_type(buf):
+    """The frame-type field (high nibble of byte 0)."""
+    if len(buf) < 1:
+        raise LengthError("empty frame")
+    return buf[0] >> 4
+
+
+_MOTION_FMT = "<hhhBBB"  # vx, vy, omega, kick, dribbler, flags: bytes 2..10 of a command, 1..9 of a record
+
+
+def _pack_motion_into(buf, offset, cmd):
+    flags = 0
+    if cmd.estop:
+        flags |= CMD_ESTOP
+    if cmd.kicker_arm:
+        flags |= CMD_KICKER_ARM
+    if cmd.chip:
+        flags |= CMD_CHIP
+    pack_into(
+        _MOTION_FMT, buf, offset,
+        to_raw(cmd.vx_m_s, VEL_PER_M_S, -32768, 32767, "vx_m_s"),
+        to_raw(cmd.vy_m_s, VEL_PER_M_S, -32768, 32767, "vy_m_s"),
+        to_raw(cmd.omega_rad_s, OMEGA_CMD_PER_RAD_S, -32768, 32767, "omega_rad_s"),
+        to_raw(cmd.kick_m_s, KICK_PER_M_S, 0, KICK_RAW_MAX, "kick_m_s"),
+        to_raw(cmd.dribbler, DRIBBLER_PER_UNIT, 0, DRIBBLER_RAW_MAX, "dribbler"),
+        flags,
+    )
+
+
+def _check_motion(buf, offset):
+    vx, vy, omega, kick, dribbler, flags = unpack_from(_MOTION_FMT, buf, offset)
+    if kick > KICK_RAW_MAX or dribbler > DRIBBLER_RAW_MAX or flags & ~CMD_FLAGS_MASK:
+        raise FieldRangeError("kick, dribbler or flag bits out of range")
+
+
+def _unpack_motion_into(cmd, buf, offset):
+    # Callers have run _check_motion (or the same checks) first: this never fails half-way.
+    vx, vy, omega, kick, dribbler, flags = unpack_from(_MOTION_FMT, buf, offset)
+    cmd.vx_m_s = vx / VEL_PER_M_S
+    cmd.vy_m_s = vy / VEL_PER_M_S
+    cmd.omega_rad_s = omega / OMEGA_CMD_PER_RAD_S
+    cmd.kick_m_s = kick / KICK_PER_M_S
+    cmd.dribbler = dribbler / DRIBBLER_PER_UNIT
+    cmd.estop = flags & CMD_ESTOP != 0
+    cmd.kicker_arm = flags & CMD_KICKER_ARM != 0
+    cmd.chip = flags & CMD_CHIP != 0
+
+
+def encode_command_into(buf, cmd):
+    """Pack `cmd` into the 12-byte `buf` (CRC last). Raises FieldRangeError/BadIdError."""
+    buf[0] = (TYPE_COMMAND << 4) | check_id(cmd.robot_id)
+    buf[1] = check_int(cmd.seq, 0, 255, "seq")
+    _pack_motion_into(buf, 2, cmd)
+    buf[11] = crc8_short(buf)
+    return buf
+
+
+def decode_command_into(cmd, buf):
+    """Check length, CRC-8 and type of a 12-byte command frame, then fill `cmd` in place.
+
+    On any error it raises a ProtocolError and `cmd` is left as it was.
+    """
+    if len(buf) != COMMAND_LEN:
+        raise LengthError("frame of " + str(len(buf)) + " bytes, expected 12")
+    if crc8_short(buf) != buf[11]:
+        raise CrcError("CRC-8 mismatch")
+    header = buf[0]
+    if header >> 4 != TYPE_COMMAND:
+        raise UnknownTypeError("frame type " + str(header >> 4) + ", expected 1")
+    if buf[8] > KICK_RAW_MAX or buf[9] > DRIBBLER_RAW_MAX or buf[10] & ~CMD_FLAGS_MASK:
+        raise FieldRangeError("kick, dribbler or flag bits out of range")
+    _unpack_motion_into(cmd, buf, 2)
+    cmd.robot_id = header & 0x0F
+    cmd.seq = buf[1]
+    return cmd
+
+
+def encode_feedback_into(buf, fb):
+    """Pack `fb` into the 12-byte `buf` (CRC last). Raises FieldRangeError/BadIdError."""
+    header = (TYPE_FEEDBACK << 4) | check_id(fb.robot_id)
+    status = check_int(fb.telemetry_index, 0, 7, "telemetry_index") << FB_TELEMETRY_SHIFT
+    if fb.ball_in_dribbler:
+        status |= FB_BALL
+    if fb.wheel_fault:
+        status |= FB_WHEEL_FAULT
+    if fb.dribbler_fault:
+        status |= FB_DRIBBLER_FAULT
+    if fb.low_battery:
+        status |= FB_LOW_BATTERY
+    if fb.kicker_fault:
+        status |= FB_KICKER_FAULT
+    pack_into(
+        _FEEDBACK_FMT, buf, 0, header,
+        check_int(fb.seq, 0, 255, "seq"),
+        to_raw(fb.battery_v, BATTERY_PER_V, 0, 255, "battery_v"),
+        to_raw(fb.cap_v, CAP_PER_V, 0, 255, "cap_v"),
+        to_raw(fb.vx_m_s, VEL_PER_M_S, -32768, 32767, "vx_m_s"),
+        to_raw(fb.vy_m_s, VEL_PER_M_S, -32768, 32767, "vy_m_s"),
+        to_raw(fb.omega_rad_s, OMEGA_FB_PER_RAD_S, -128, 127, "omega_rad_s"),
+        status,
+        check_int(fb.telemetry_byte, 0, 255, "telemetry_byte"),
+        0,
+    )
+    buf[11] = crc8_short(buf)
+    return buf
+
+
+def decode_feedback_into(fb, buf):
+    """Check length, type and CRC-8 of a 12-byte feedback frame, then fill `fb` in place."""
+    if len(buf) != FEEDBACK_LEN:
+        raise LengthError("frame of " + str(len(buf)) + " bytes, expected 12")
+    if crc8_short(buf) != buf[11]:
+        raise CrcError("CRC-8 mismatch")
+    if buf[0] >> 4 != TYPE_FEEDBACK:
+        raise UnknownTypeError("frame type " + str(buf[0] >> 4) + ", expected 2")
+    header, seq, battery, cap, vx, vy, omega, status, telemetry, _ = unpack_from(
+        _FEEDBACK_FMT, buf, 0
+    )
+    fb.robot_id = header & 0x0F
+    fb.seq = seq
+    fb.battery_v = battery / BATTERY_PER_V
+    fb.cap_v = cap / CAP_PER_V
+    fb.vx_m_s = vx / VEL_PER_M_S
+    fb.vy_m_s = vy / VEL_PER_M_S
+    fb.omega_rad_s = omega / OMEGA_FB_PER_RAD_S
+    fb.ball_in_dribbler = status & FB_BALL != 0
+    fb.wheel_fault = status & FB_WHEEL_FAULT != 0
+    fb.dribbler_fault = status & FB_DRIBBLER_FAULT != 0
+    fb.low_battery = status & FB_LOW_BATTERY != 0
+    fb.kicker_fault = status & FB_KICKER_FAULT != 0
+    fb.telemetry_index = status >> FB_TELEMETRY_SHIFT
+    fb.telemetry_byte = telemetry
+    return fb
+
+
+def encode_broadcast_into(buf, frame):
+    """Pack a Broadcast into the 128-byte `buf` (CRC-16 little-endian in the last two bytes).
+
+    Empty slots are all zero bytes; the slot mask says which slots hold a command.
+    """
+    seq = check_int(frame.seq, 0, 255, "seq")
+    count = check_int(frame.frame_count, 1, 255, "frame_count")
+    index = check_int(frame.frame_index, 0, count - 1, "frame_index")
+    records = frame.records
+    if len(records) != BROADCAST_SLOTS:
+        raise FieldRangeError("broadcast needs exactly 12 slots")
+    mask = 0
+    offset = BROADCAST_HEADER_LEN
+    for slot in range(BROADCAST_SLOTS):
+        record = records[slot]
+        if record is None:
+            for i in range(offset, offset + BROADCAST_RECORD_LEN):
+                buf[i] = 0
+        else:
+            mask |= 1 << slot
+            buf[offset] = check_id(record.robot_id)
+            _pack_motion_into(buf, offset + 1, record)
+        offset += BROADCAST_RECORD_LEN
+    pack_into(_BROADCAST_HEADER_FMT, buf, 0, TYPE_BROADCAST << 4, seq, index, count, mask)
+    pack_into("<H", buf, BROADCAST_LEN - 2, crc16(buf, BROADCAST_LEN - 2))
+    return buf
+
+
+def decode_broadcast_into(frame, buf, make_command):
+    """Check and parse a 128-byte broadcast frame into `frame` (a Broadcast).
+
+    `make_command()` supplies a Command for each filled slot (the firmware passes a function
+    that hands out preallocated ones). On any error `frame` is left as it was.
+    """
+    if len(buf) != BROADCAST_LEN:
+        raise LengthError("frame of " + str(len(buf)) + " bytes, expected 128")
+    if crc16(buf, BROADCAST_LEN - 2) != unpack_from("<H", buf, BROADCAST_LEN - 2)[0]:
+        raise CrcError("CRC-16 mismatch")
+    header, seq, index, count, mask = unpack_from(_BROADCAST_HEADER_FMT, buf, 0)
+    if header != TYPE_BROADCAST << 4:
+        raise UnknownTypeError("frame type " + str(header >> 4) + ", expected 3")
+    if count < 1 or index >= count or mask >> BROADCAST_SLOTS:
+        raise FieldRangeError("bad frame index/count or slot mask")
+    offset = BROADCAST_HEADER_LEN
+    for slot in range(BROADCAST_SLOTS):
+        if mask & (1 << slot):
+            if buf[offset] > 15:
+                raise BadIdError("record robot id " + str(buf[offset]))
+            _check_motion(buf, offset + 1)
+        else:
+            for i in range(offset, offset + BROADCAST_RECORD_LEN):
+                if buf[i]:
+                    raise FieldRangeError("empty slot " + str(slot) + " holds data")
+        offset += BROADCAST_RECORD_LEN
+    offset = BROADCAST_HEADER_LEN
+    for slot in range(BROADCAST_SLOTS):
+        if mask & (1 << slot):
+            cmd = make_command()
+            cmd.robot_id = buf[offset]
+            cmd.seq = seq
+            _unpack_motion_into(cmd, buf, offset + 1)
+            frame.records[slot] = cmd
+        else:
+            frame.records[slot] = None
+        offset += BROADCAST_RECORD_LEN
+    frame.seq = seq
+    frame.frame_index = index
+    frame.frame_count = count
+    return frame
+
+
+class BroadcastAssembler:
+    """Gathers the four 32-byte chunks of a broadcast as they arrive over the radio.
+
+    A chunk can only start a frame if its first byte is the broadcast header; a frame whose
+    CRC-16 fails after four chunks is dropped (counted), so a lost chunk costs one frame, not a
+    desynchronised stream.
+    """
+
+    def __init__(self):
+        self.frame = bytearray(BROADCAST_LEN)
+        self.chunks = 0
+        self.bad_frames = 0
+
+    def feed(self, chunk):
+        """Add one chunk; True when `self.frame` holds a whole frame with a good CRC-16."""
+        if len(chunk) != BROADCAST_CHUNK_LEN:
+            self.chunks = 0
+            raise LengthError("broadcast chunk of " + str(len(chunk)) + " bytes, expected 32")
+        if chunk[0] == TYPE_BROADCAST << 4:
+            self.chunks = 0
+        elif self.chunks == 0:
+            return False
+        start = self.chunks * BROADCAST_CHUNK_LEN
+        self.frame[start : start + BROADCAST_CHUNK_LEN] = chunk
+        self.chunks += 1
+        if self.chunks < BROADCAST_CHUNKS:
+            return False
+        self.chunks = 0
+        if crc16(self.frame, BROADCAST_LEN - 2) != unpack_from("<H", self.frame, BROADCAST_LEN - 2)[0]:
+            self.bad_frames += 1
+            return False
+        return True
