@@ -1,0 +1,49 @@
+"""The two-phase ball model against its closed form and its physical invariants."""
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from host_ai.geometry import vec
+from host_ai.world.ball_model import BallModel
+
+MODEL = BallModel()
+
+
+def test_slides_then_rolls_at_the_switch_speed():
+    switch = MODEL.switch_speed_m_s(4.0)
+    t_switch = (4.0 - switch) / 3.0
+    distance, speed = MODEL.travel(4.0, switch, np.array([t_switch, t_switch + 1.0]))
+    assert math.isclose(speed[0], switch, abs_tol=1e-9)
+    assert math.isclose(speed[1], switch - 0.26, abs_tol=1e-9)
+    assert math.isclose(distance[0], (16.0 - switch**2) / 6.0, abs_tol=1e-9)
+
+
+def test_stop_distance_matches_the_closed_form():
+    switch = MODEL.switch_speed_m_s(4.0)
+    total = (16.0 - switch**2) / 6.0 + switch**2 / 0.52
+    distance, speed = MODEL.travel(4.0, switch, MODEL.stop_time_s(4.0, switch) + 5.0)
+    assert math.isclose(float(distance), total, rel_tol=1e-9)
+    assert float(speed) == 0.0
+
+
+def test_a_rolling_ball_moves_along_its_velocity():
+    pos, vel = MODEL.predict(vec(1.0, 2.0), vec(0.0, 2.0), 2.0, 1.0)
+    assert np.allclose(pos, [1.0, 2.0 + 2.0 - 0.13])
+    assert np.allclose(vel, [0.0, 2.0 - 0.26])
+
+
+@settings(max_examples=50)
+@given(
+    st.floats(0.0, 6.5),
+    st.floats(0.0, 1.0),
+    st.lists(st.floats(0.0, 30.0), min_size=2, max_size=10),
+)
+def test_distance_grows_and_speed_falls(speed, ratio, times):
+    t = np.sort(np.array(times))
+    distance, new_speed = MODEL.travel(speed, ratio * speed, t)
+    assert np.all(np.diff(distance) >= -1e-9)
+    assert np.all(np.diff(new_speed) <= 1e-9)
+    assert np.all(new_speed >= 0.0) and np.all(new_speed <= speed + 1e-9)

@@ -1,0 +1,189 @@
+"""The tracker on synthetic vision: accuracy, delay compensation, kicks, feedback, units, bad input."""
+
+import math
+
+import numpy as np
+import pytest
+
+from host_ai.geometry import vec
+from host_ai.world import (
+    BallDetection,
+    RobotDetection,
+    Tracker,
+    TrackerConfig,
+    VisionFrame,
+    VisionInputError,
+)
+from host_ai.world.synthetic import KickedBallPath, SyntheticVision
+from protocol.messages import Feedback
+
+RATE_HZ = 60.0
+KICKS = [(0.5, vec(3.5, 1.5)), (3.0, vec(-1.0, 3.0)), (5.0, vec(2.0, -2.0))]
+
+
+def _rms(values):
+    return float(np.sqrt(np.mean(np.square(values))))
+
+
+def _run_ball(seed=1, duration_s=7.0, settle_s=0.15):
+    """Errors of the filtered, compensated and uncompensated estimates away from kicks."""
+    path = KickedBallPath(vec(-3.0, -1.0), KICKS)
+    vision = SyntheticVision(np.random.default_rng(seed), noise_sigma_m=0.003, dropout=0.1)
+    tracker = Tracker(TrackerConfig(command_latency_s=0.03))
+    raw, filtered, velocity, compensated, uncompensated = [], [], [], [], []
+    kick_times = [k[0] for k in KICKS]
+    for k in range(int(duration_s * RATE_HZ)):
+        t = k / RATE_HZ
+        truth, truth_vel = path.at(t)
+        frame, t_receive = vision.frame(t, truth)
+        tracker.update(frame, t_receive)
+        ahead = tracker.state()
+        if any(-0.1 <= t - kick < settle_s for kick in kick_times) or t < 0.2:
+            continue
+        now = tracker.state_at(t).ball
+        if frame.balls:
+            raw.append(math.hypot(frame.balls[0].x_mm / 1e3 - truth[0], frame.balls[0].y_mm / 1e3 - truth[1]))
+        filtered.append(float(np.hypot(*(now.pos_m - truth))))
+        velocity.append(float(np.hypot(*(now.vel_m_s - truth_vel))))
+        truth_ahead, _ = path.at(ahead.t_s)
+        compensated.append(float(np.hypot(*(ahead.ball.pos_m - truth_ahead))))
+        uncompensated.append(float(np.hypot(*(now.pos_m - truth_ahead))))
+    return raw, filtered, velocity, compensated, uncompensated
+
+
+def test_ball_position_error_is_well_under_the_noise():
+    raw, filtered, _, _, _ = _run_ball()
+    assert _rms(filtered) < 0.7 * _rms(raw)
+
+
+def test_ball_velocity_error_is_small_between_kicks():
+    _, _, velocity, _, _ = _run_ball()
+    assert _rms(velocity) < 0.05
+
+
+def test_delay_compensation_beats_the_uncompensated_estimate():
+    _, _, _, compensated, uncompensated = _run_ball()
+    assert _rms(compensated) < 0.2 * _rms(uncompensated)
+
+
+def test_a_kick_is_followed_within_a_few_frames():
+    path = KickedBallPath(vec(0.0, 0.0), [(0.5, vec(4.0, 0.0))])
+    vision = SyntheticVision(np.random.default_rng(3), dropout=0.0)
+    tracker = Tracker()
+    for k in range(int(0.75 * RATE_HZ)):
+        frame, t_receive = vision.frame(k / RATE_HZ, path.at(k / RATE_HZ)[0])
+        tracker.update(frame, t_receive)
+    t = tracker.ball.t_s
+    assert np.hypot(*(tracker.ball.vel_m_s - path.at(t)[1])) < 0.15
+
+
+def test_a_lone_outlier_does_not_move_the_ball():
+    tracker = Tracker()
+    for k in range(30):
+        tracker.update(VisionFrame(k / RATE_HZ, balls=(BallDetection(1000.0, 0.0),)), k / RATE_HZ)
+    tracker.update(VisionFrame(0.5, balls=(BallDetection(3000.0, 2000.0),)), 0.5)
+    assert np.allclose(tracker.state_at(0.5).ball.pos_m, [1.0, 0.0], atol=1e-3)
+
+
+def test_the_detection_nearest_the_track_is_taken():
+    tracker = Tracker()
+    for k in range(10):
+        tracker.update(VisionFrame(k / RATE_HZ, balls=(BallDetection(0.0, 0.0),)), k / RATE_HZ)
+    ghost_and_real = (BallDetection(2500.0, 0.0, confidence=0.9), BallDetection(1.0, 0.0, 0.5))
+    tracker.update(VisionFrame(10 / RATE_HZ, balls=ghost_and_real), 10 / RATE_HZ)
+    assert abs(tracker.ball.pos_m[0]) < 0.01
+
+
+def test_millimetres_become_metres_in_our_frame():
+    frame = VisionFrame(
+        0.0,
+        balls=(BallDetection(1000.0, -500.0),),
+        robots_yellow=(RobotDetection(3, 2000.0, 1000.0, 0.5),),
+        robots_blue=(RobotDetection(4, -2000.0, 0.0, 0.0),),
+    )
+    tracker = Tracker(TrackerConfig(our_color="yellow"))
+    tracker.update(frame, 0.0)
+    world = tracker.state(0.0)
+    assert np.allclose(world.ball.pos_m, [1.0, -0.5])
+    assert np.allclose(world.ours[3].pos_m, [2.0, 1.0]) and world.ours[3].heading_rad == pytest.approx(0.5)
+    assert set(world.theirs) == {4}
+
+
+def test_attacking_minus_x_mirrors_the_frame():
+    frame = VisionFrame(0.0, balls=(BallDetection(1000.0, -500.0),),
+                        robots_blue=(RobotDetection(1, 2000.0, 1000.0, 0.5),))
+    tracker = Tracker(TrackerConfig(our_color="blue", attack_positive_x=False))
+    tracker.update(frame, 0.0)
+    world = tracker.state(0.0)
+    assert np.allclose(world.ball.pos_m, [-1.0, 0.5])
+    assert np.allclose(world.ours[1].pos_m, [-2.0, -1.0])
+    assert world.ours[1].heading_rad == pytest.approx(0.5 - math.pi)
+
+
+def test_vision_latency_is_measured_and_compensated():
+    tracker = Tracker(TrackerConfig(command_latency_s=0.02))
+    for k in range(20):
+        t = k / RATE_HZ
+        tracker.update(VisionFrame(t, robots_yellow=(RobotDetection(0, 1000.0 * t, 0.0, 0.0),)), t + 0.04)
+    assert tracker.vision_latency_s == pytest.approx(0.04)
+    world = tracker.state()
+    assert world.ours[0].pos_m[0] == pytest.approx(19 / RATE_HZ + 0.06, abs=0.005)
+
+
+def _robot_velocity_errors(with_feedback: bool):
+    rng = np.random.default_rng(5)
+    vision = SyntheticVision(rng, dropout=0.1)
+    tracker = Tracker()
+    errors = []
+    for k in range(int(3.0 * RATE_HZ)):
+        t = k / RATE_HZ
+        speed = min(3.0, 3.0 * t) * (1.0 if t < 2.0 else -1.0)
+        pos = vec(0.5 * min(3.0, 3.0 * t) * t, 0.0)
+        heading = 0.3
+        frame, t_receive = vision.frame(t, None, yellow={0: (pos, heading)})
+        tracker.update(frame, t_receive)
+        body = vec(speed * math.cos(heading), -speed * math.sin(heading)) + rng.normal(0, 0.05, 2)
+        if with_feedback:
+            tracker.update_feedback(Feedback(robot_id=0, vx_m_s=body[0], vy_m_s=body[1]), t_receive)
+        if t > 0.3 and 0 in tracker.ours:
+            errors.append(abs(tracker.ours[0].x[2] - speed))
+    return _rms(errors)
+
+
+def test_radio_feedback_improves_the_robot_velocity():
+    assert _robot_velocity_errors(True) < 0.7 * _robot_velocity_errors(False)
+
+
+def test_feedback_sets_has_ball_while_fresh():
+    tracker = Tracker()
+    tracker.update(VisionFrame(0.0, robots_yellow=(RobotDetection(2, 0.0, 0.0, 0.0),)), 0.0)
+    assert tracker.update_feedback(Feedback(robot_id=2, ball_in_dribbler=True), 0.0)
+    assert tracker.state().ours[2].has_ball
+    assert not tracker.state(1.0).ours[2].has_ball
+    assert not tracker.update_feedback(Feedback(robot_id=7), 0.0)
+
+
+def test_a_robot_unseen_for_long_leaves_the_world():
+    tracker = Tracker()
+    tracker.update(VisionFrame(0.0, robots_blue=(RobotDetection(1, 0.0, 0.0, 0.0),)), 0.0)
+    tracker.update(VisionFrame(2.0), 2.0)
+    assert tracker.state().theirs == {}
+
+
+@pytest.mark.parametrize(
+    "frame, t_receive",
+    [
+        (VisionFrame(0.0, balls=(BallDetection(math.nan, 0.0),)), 0.0),
+        (VisionFrame(0.0, robots_blue=(RobotDetection(16, 0.0, 0.0, 0.0),)), 0.0),
+        (VisionFrame(1.0), 0.5),
+        ("not a frame", 0.0),
+    ],
+)
+def test_bad_input_raises_and_changes_nothing(frame, t_receive):
+    tracker = Tracker()
+    tracker.update(VisionFrame(0.0, balls=(BallDetection(10.0, 20.0),)), 0.0)
+    before = tracker.state_at(0.0).ball.pos_m.copy()
+    with pytest.raises(VisionInputError):
+        tracker.update(frame, t_receive)
+    assert np.array_equal(tracker.state_at(0.0).ball.pos_m, before)
+    assert tracker.last_receive_s == 0.0
