@@ -6,7 +6,7 @@ is a ProtocolError subclass; nothing from struct or construct escapes, and a mes
 whole or not at all. This module does not talk to any radio or port.
 """
 
-from construct import Construct, ConstructError
+from construct import ConstructError
 
 from protocol import frames
 from protocol import portable as p
@@ -20,24 +20,18 @@ class FrameCodec:
     """The frame structs, either as declared or compiled; both produce identical bytes."""
 
     def __init__(self, compiled: bool) -> None:
-        def prepare(struct: Construct) -> Construct:
-            return struct.compile() if compiled else struct
-
-        self.command = prepare(frames.COMMAND_BODY)
-        self.feedback = prepare(frames.FEEDBACK_BODY)
-        self.broadcast = prepare(frames.BROADCAST_BODY)
-        self.record = prepare(frames.BROADCAST_RECORD)
+        self.command, self.feedback, self.broadcast = frames.frame_structs(compiled)
 
     def encode(self, message: Message) -> bytes:
         try:
             if isinstance(message, Command):
-                body = self.command.build(frames.command_fields(message, message.seq))
+                body = self.command.build(message)
                 return body + bytes((_crc8(body),))
             if isinstance(message, Feedback):
-                body = self.feedback.build(frames.feedback_fields(message))
+                body = self.feedback.build(message)
                 return body + bytes((_crc8(body),))
             if isinstance(message, Broadcast):
-                body = self.broadcast.build(frames.broadcast_fields(message, self.record))
+                body = self.broadcast.build(message)
                 return body + _crc16(body).to_bytes(2, "little")
         except ConstructError as exc:
             raise FieldRangeError(f"cannot build {type(message).__name__}: {exc}") from None
@@ -45,27 +39,22 @@ class FrameCodec:
 
     def decode(self, data: bytes) -> Message:
         n = len(data)
-        if n == p.COMMAND_LEN:
-            if _crc8(data[:11]) != data[11]:
-                raise CrcError("CRC-8 mismatch")
-            kind = data[0] >> 4
-            try:
+        try:
+            if n == p.COMMAND_LEN:
+                if _crc8(data[:11]) != data[11]:
+                    raise CrcError("CRC-8 mismatch")
+                kind = data[0] >> 4
                 if kind == p.TYPE_COMMAND:
-                    return frames.command_from_fields(self.command.parse(data))
+                    return self.command.parse(data)
                 if kind == p.TYPE_FEEDBACK:
-                    return frames.feedback_from_fields(self.feedback.parse(data))
-            except ConstructError as exc:
-                raise FieldRangeError(str(exc)) from None
-            raise UnknownTypeError(f"no 12-byte frame has type {kind}")
-        if n == p.BROADCAST_LEN:
-            if _crc16(data[:-2]) != int.from_bytes(data[-2:], "little"):
-                raise CrcError("CRC-16 mismatch")
-            if data[0] >> 4 != p.TYPE_BROADCAST:
-                raise UnknownTypeError(f"no 128-byte frame has type {data[0] >> 4}")
-            try:
-                return frames.broadcast_from_fields(self.broadcast.parse(data), self.record)
-            except ConstructError as exc:
-                raise FieldRangeError(str(exc)) from None
+                    return self.feedback.parse(data)
+                raise UnknownTypeError(f"no 12-byte frame has type {kind}")
+            if n == p.BROADCAST_LEN:
+                if _crc16(data[:-2]) != int.from_bytes(data[-2:], "little"):
+                    raise CrcError("CRC-16 mismatch")
+                return self.broadcast.parse(data)
+        except ConstructError as exc:
+            raise FieldRangeError(str(exc)) from None
         raise LengthError(f"frame of {n} bytes: frames are 12 or 128 bytes")
 
 

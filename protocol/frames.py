@@ -1,10 +1,11 @@
 """The construct definitions of every frame: the single source of truth for the bytes on the air.
 
-Each frame is a flat Struct of named fields; scaled units are Adapters, so what comes out is
-SI (and a message object from protocol.messages). CRCs are computed and verified outside the
-structs, over the raw bytes, in protocol.codec: these structs never see a corrupted frame.
-The scale factors and raw ranges are shared with the portable codec (protocol.portable), so the
-two cannot drift apart; the golden vectors in docs/protocol.md check that they do not.
+Each frame is a flat Struct of integer fields (which compiles to fast code) wrapped in one
+Adapter that turns raw integers into a message object in SI units through a declared table of
+(field, scale, raw range). CRCs are computed and verified outside the structs, over the raw
+bytes, in protocol.codec: these structs never see a corrupted frame. Scales and ranges are the
+portable codec's own constants, so the two codecs cannot drift apart; the golden vectors in
+docs/protocol.md check that they do not.
 """
 
 from typing import Any
@@ -23,218 +24,208 @@ from construct import (
 )
 
 from protocol import portable as p
-from protocol.errors import FieldRangeError, UnknownTypeError
+from protocol.errors import BadIdError, FieldRangeError, UnknownTypeError
 from protocol.messages import BROADCAST_SLOTS, Broadcast, Command, Feedback
 
+# A scaled field: (message attribute, raw field, raw units per SI unit, raw min, raw max).
+Scale = tuple[str, str, int, int, int]
+# A flag: (message attribute, raw field, bit mask).
+Flag = tuple[str, str, int]
 
-class Scaled(Adapter):
-    """An integer field carrying `value * per_unit`; build raises FieldRangeError when it does not fit."""
-
-    def __init__(self, subcon: Construct, per_unit: int, lo: int, hi: int, name: str) -> None:
-        super().__init__(subcon)
-        self.per_unit, self.lo, self.hi, self.field = per_unit, lo, hi, name
-
-    def _decode(self, obj: int, context: Any, path: str) -> float:
-        if obj < self.lo or obj > self.hi:
-            raise FieldRangeError(f"{self.field} raw value {obj} is outside {self.lo}..{self.hi}")
-        return obj / self.per_unit
-
-    def _encode(self, obj: float, context: Any, path: str) -> int:
-        return p.to_raw(obj, self.per_unit, self.lo, self.hi, self.field)
-
-
-class Flags(Adapter):
-    """A byte of named bit flags (bit 0 first); set reserved bits are a FieldRangeError."""
-
-    def __init__(self, *names: str) -> None:
-        super().__init__(Int8ul)
-        self.names = names
-        self.mask = (1 << len(names)) - 1
-
-    def _decode(self, obj: int, context: Any, path: str) -> Container:
-        if obj & ~self.mask:
-            raise FieldRangeError(f"reserved flag bits set in 0x{obj:02x}")
-        return Container({name: bool(obj >> bit & 1) for bit, name in enumerate(self.names)})
-
-    def _encode(self, obj: Any, context: Any, path: str) -> int:
-        return sum(1 << bit for bit, name in enumerate(self.names) if obj[name])
-
-
-class Header(Adapter):
-    """Byte 0 of a 12-byte frame: frame type in the high nibble, robot id in the low one."""
-
-    def __init__(self, frame_type: int) -> None:
-        super().__init__(Int8ul)
-        self.frame_type = frame_type
-
-    def _decode(self, obj: int, context: Any, path: str) -> int:
-        if obj >> 4 != self.frame_type:
-            raise UnknownTypeError(f"frame type {obj >> 4}, expected {self.frame_type}")
-        return obj & 0x0F
-
-    def _encode(self, obj: int, context: Any, path: str) -> int:
-        return self.frame_type << 4 | p.check_id(obj)
-
-
-class Bounded(Adapter):
-    """A plain integer field with a range (seq, counters): out of range raises on build and parse."""
-
-    def __init__(self, subcon: Construct, lo: int, hi: int, name: str) -> None:
-        super().__init__(subcon)
-        self.lo, self.hi, self.field = lo, hi, name
-
-    def _decode(self, obj: int, context: Any, path: str) -> int:
-        return p.check_int(obj, self.lo, self.hi, self.field)
-
-    def _encode(self, obj: int, context: Any, path: str) -> int:
-        return p.check_int(obj, self.lo, self.hi, self.field)
-
-
-def _velocity(name: str) -> Scaled:
-    return Scaled(Int16sl, p.VEL_PER_M_S, -32768, 32767, name)
-
-
-def _motion_fields() -> list[Construct]:
-    return [
-        "vx_m_s" / _velocity("vx_m_s"),
-        "vy_m_s" / _velocity("vy_m_s"),
-        "omega_rad_s" / Scaled(Int16sl, p.OMEGA_CMD_PER_RAD_S, -32768, 32767, "omega_rad_s"),
-        "kick_m_s" / Scaled(Int8ul, p.KICK_PER_M_S, 0, p.KICK_RAW_MAX, "kick_m_s"),
-        "dribbler" / Scaled(Int8ul, p.DRIBBLER_PER_UNIT, 0, p.DRIBBLER_RAW_MAX, "dribbler"),
-        "flags" / Flags("estop", "kicker_arm", "chip"),
-    ]
-
-
-def command_from_fields(fields: Container) -> Command:
-    flags = fields.flags
-    return Command(
-        robot_id=fields.robot_id, seq=fields.seq, vx_m_s=fields.vx_m_s, vy_m_s=fields.vy_m_s,
-        omega_rad_s=fields.omega_rad_s, kick_m_s=fields.kick_m_s, chip=flags.chip,
-        dribbler=fields.dribbler, estop=flags.estop, kicker_arm=flags.kicker_arm,
-    )
-
-
-def command_fields(cmd: Command, seq: int) -> dict[str, Any]:
-    return dict(
-        robot_id=cmd.robot_id, seq=seq, vx_m_s=cmd.vx_m_s, vy_m_s=cmd.vy_m_s,
-        omega_rad_s=cmd.omega_rad_s, kick_m_s=cmd.kick_m_s, dribbler=cmd.dribbler,
-        flags=dict(estop=cmd.estop, kicker_arm=cmd.kicker_arm, chip=cmd.chip),
-    )
-
-
-COMMAND_BODY = Struct(
-    "robot_id" / Header(p.TYPE_COMMAND),
-    "seq" / Bounded(Int8ul, 0, 255, "seq"),
-    *_motion_fields(),
+MOTION_SCALES: tuple[Scale, ...] = (
+    ("vx_m_s", "vx", p.VEL_PER_M_S, -32768, 32767),
+    ("vy_m_s", "vy", p.VEL_PER_M_S, -32768, 32767),
+    ("omega_rad_s", "omega", p.OMEGA_CMD_PER_RAD_S, -32768, 32767),
+    ("kick_m_s", "kick", p.KICK_PER_M_S, 0, p.KICK_RAW_MAX),
+    ("dribbler", "dribbler", p.DRIBBLER_PER_UNIT, 0, p.DRIBBLER_RAW_MAX),
 )
+MOTION_FLAGS: tuple[Flag, ...] = (
+    ("estop", "flags", p.CMD_ESTOP),
+    ("kicker_arm", "flags", p.CMD_KICKER_ARM),
+    ("chip", "flags", p.CMD_CHIP),
+)
+FEEDBACK_SCALES: tuple[Scale, ...] = (
+    ("battery_v", "battery", p.BATTERY_PER_V, 0, 255),
+    ("cap_v", "cap", p.CAP_PER_V, 0, 255),
+    ("vx_m_s", "vx", p.VEL_PER_M_S, -32768, 32767),
+    ("vy_m_s", "vy", p.VEL_PER_M_S, -32768, 32767),
+    ("omega_rad_s", "omega", p.OMEGA_FB_PER_RAD_S, -128, 127),
+)
+FEEDBACK_FLAGS: tuple[Flag, ...] = (
+    ("ball_in_dribbler", "status", p.FB_BALL),
+    ("wheel_fault", "status", p.FB_WHEEL_FAULT),
+    ("dribbler_fault", "status", p.FB_DRIBBLER_FAULT),
+    ("low_battery", "status", p.FB_LOW_BATTERY),
+    ("kicker_fault", "status", p.FB_KICKER_FAULT),
+)
+
+_MOTION_RAW = (
+    "vx" / Int16sl,
+    "vy" / Int16sl,
+    "omega" / Int16sl,
+    "kick" / Int8ul,
+    "dribbler" / Int8ul,
+    "flags" / Int8ul,
+)
+
+COMMAND_RAW = Struct("header" / Int8ul, "seq" / Int8ul, *_MOTION_RAW)
 """Bytes 0..10 of the command frame; byte 11 is the CRC-8 of bytes 0..10."""
 
-FEEDBACK_STATUS = Flags("ball_in_dribbler", "wheel_fault", "dribbler_fault", "low_battery", "kicker_fault")
-
-
-class FeedbackStatus(Adapter):
-    """Byte 8 of feedback: five flags (bits 0-4) and the 3-bit telemetry index (bits 5-7)."""
-
-    def __init__(self) -> None:
-        super().__init__(Int8ul)
-
-    def _decode(self, obj: int, context: Any, path: str) -> Container:
-        flags = FEEDBACK_STATUS._decode(obj & 0x1F, context, path)
-        flags.telemetry_index = obj >> p.FB_TELEMETRY_SHIFT
-        return flags
-
-    def _encode(self, obj: Any, context: Any, path: str) -> int:
-        index = p.check_int(obj["telemetry_index"], 0, 7, "telemetry_index")
-        return FEEDBACK_STATUS._encode(obj, context, path) | index << p.FB_TELEMETRY_SHIFT
-
-
-FEEDBACK_BODY = Struct(
-    "robot_id" / Header(p.TYPE_FEEDBACK),
-    "seq" / Bounded(Int8ul, 0, 255, "seq"),
-    "battery_v" / Scaled(Int8ul, p.BATTERY_PER_V, 0, 255, "battery_v"),
-    "cap_v" / Scaled(Int8ul, p.CAP_PER_V, 0, 255, "cap_v"),
-    "vx_m_s" / _velocity("vx_m_s"),
-    "vy_m_s" / _velocity("vy_m_s"),
-    "omega_rad_s" / Scaled(Int8sl, p.OMEGA_FB_PER_RAD_S, -128, 127, "omega_rad_s"),
-    "status" / FeedbackStatus(),
-    "telemetry_byte" / Bounded(Int8ul, 0, 255, "telemetry_byte"),
+FEEDBACK_RAW = Struct(
+    "header" / Int8ul,
+    "seq" / Int8ul,
+    "battery" / Int8ul,
+    "cap" / Int8ul,
+    "vx" / Int16sl,
+    "vy" / Int16sl,
+    "omega" / Int8sl,
+    "status" / Int8ul,  # bits 0-4 flags, bits 5-7 the telemetry index
+    "telemetry_byte" / Int8ul,
 )
 """Bytes 0..10 of the feedback frame; byte 11 is the CRC-8 of bytes 0..10."""
 
-EMPTY_RECORD = bytes(p.BROADCAST_RECORD_LEN)
+RECORD_RAW = Struct("robot_id" / Int8ul, *_MOTION_RAW)
+"""One 10-byte slot of the broadcast frame."""
 
-BROADCAST_RECORD = Struct(
-    "robot_id" / Bounded(Int8ul, 0, 15, "robot_id"),
-    *_motion_fields(),
-)
-
-BROADCAST_BODY = Struct(
-    "type" / Bounded(Int8ul, p.TYPE_BROADCAST << 4, p.TYPE_BROADCAST << 4, "type"),
-    "seq" / Bounded(Int8ul, 0, 255, "seq"),
+BROADCAST_RAW = Struct(
+    "header" / Int8ul,
+    "seq" / Int8ul,
     "frame_index" / Int8ul,
     "frame_count" / Int8ul,
-    "slot_mask" / Bounded(Int16ul, 0, (1 << BROADCAST_SLOTS) - 1, "slot_mask"),
+    "slot_mask" / Int16ul,
     "records" / Array(BROADCAST_SLOTS, Bytes(p.BROADCAST_RECORD_LEN)),
 )
 """Bytes 0..125 of the broadcast frame; bytes 126..127 are the CRC-16 (little-endian).
-Records stay raw here: an empty slot is ten zero bytes and is never parsed as a command."""
+Records stay raw bytes here: an empty slot is ten zero bytes and is never parsed as a command."""
 
 
-def feedback_from_fields(fields: Container) -> Feedback:
-    status = fields.status
-    return Feedback(
-        robot_id=fields.robot_id, seq=fields.seq, battery_v=fields.battery_v, cap_v=fields.cap_v,
-        ball_in_dribbler=status.ball_in_dribbler, vx_m_s=fields.vx_m_s, vy_m_s=fields.vy_m_s,
-        omega_rad_s=fields.omega_rad_s, wheel_fault=status.wheel_fault,
-        dribbler_fault=status.dribbler_fault, low_battery=status.low_battery,
-        kicker_fault=status.kicker_fault, telemetry_index=status.telemetry_index,
-        telemetry_byte=fields.telemetry_byte,
-    )
+def _decode_scaled(raw: Container, message: Any, scales: tuple[Scale, ...], flags: tuple[Flag, ...],
+                   flag_mask: int, flag_field: str) -> None:
+    if raw[flag_field] & ~flag_mask:
+        raise FieldRangeError(f"reserved bits set in {flag_field} 0x{raw[flag_field]:02x}")
+    for attr, field, per_unit, lo, hi in scales:
+        value = raw[field]
+        if value < lo or value > hi:
+            raise FieldRangeError(f"{attr} raw value {value} is outside {lo}..{hi}")
+        setattr(message, attr, value / per_unit)
+    for attr, field, mask in flags:
+        setattr(message, attr, raw[field] & mask != 0)
 
 
-def feedback_fields(fb: Feedback) -> dict[str, Any]:
-    return dict(
-        robot_id=fb.robot_id, seq=fb.seq, battery_v=fb.battery_v, cap_v=fb.cap_v,
-        vx_m_s=fb.vx_m_s, vy_m_s=fb.vy_m_s, omega_rad_s=fb.omega_rad_s,
-        status=dict(
-            ball_in_dribbler=fb.ball_in_dribbler, wheel_fault=fb.wheel_fault,
-            dribbler_fault=fb.dribbler_fault, low_battery=fb.low_battery,
-            kicker_fault=fb.kicker_fault, telemetry_index=fb.telemetry_index,
-        ),
-        telemetry_byte=fb.telemetry_byte,
-    )
-
-
-def broadcast_from_fields(fields: Container, record_parser: Construct) -> Broadcast:
-    if fields.frame_count < 1 or fields.frame_index >= fields.frame_count:
-        raise FieldRangeError(f"frame {fields.frame_index} of {fields.frame_count}")
-    records: list[Command | None] = []
-    for slot, raw in enumerate(fields.records):
-        if fields.slot_mask >> slot & 1:
-            record = record_parser.parse(raw)
-            record.seq = fields.seq
-            records.append(command_from_fields(record))
-        elif raw != EMPTY_RECORD:
-            raise FieldRangeError(f"empty slot {slot} holds data")
+def _encode_scaled(message: Any, raw: dict[str, int], scales: tuple[Scale, ...], flags: tuple[Flag, ...]) -> None:
+    for attr, field, per_unit, lo, hi in scales:
+        raw[field] = p.to_raw(getattr(message, attr), per_unit, lo, hi, attr)
+    for attr, field, mask in flags:
+        if getattr(message, attr):
+            raw[field] = raw.get(field, 0) | mask
         else:
-            records.append(None)
-    return Broadcast(fields.seq, fields.frame_index, fields.frame_count, records)
+            raw.setdefault(field, 0)
 
 
-def broadcast_fields(frame: Broadcast, record_builder: Construct) -> dict[str, Any]:
-    if len(frame.records) != BROADCAST_SLOTS:
-        raise FieldRangeError("broadcast needs exactly 12 slots")
-    count = p.check_int(frame.frame_count, 1, 255, "frame_count")
-    raws, mask = [], 0
-    for slot, record in enumerate(frame.records):
-        if record is None:
-            raws.append(EMPTY_RECORD)
-            continue
-        mask |= 1 << slot
-        fields = command_fields(record, frame.seq)
-        del fields["seq"]
-        raws.append(record_builder.build(fields))
-    return dict(
-        type=p.TYPE_BROADCAST << 4, seq=frame.seq, slot_mask=mask, records=raws,
-        frame_index=p.check_int(frame.frame_index, 0, count - 1, "frame_index"), frame_count=count,
+def _header(frame_type: int, robot_id: Any) -> int:
+    return frame_type << 4 | p.check_id(robot_id)
+
+
+def _check_type(header: int, frame_type: int) -> None:
+    if header >> 4 != frame_type:
+        raise UnknownTypeError(f"frame type {header >> 4}, expected {frame_type}")
+
+
+class CommandAdapter(Adapter):
+    """COMMAND_RAW <-> Command."""
+
+    def _decode(self, raw: Container, context: Any, path: str) -> Command:
+        _check_type(raw.header, p.TYPE_COMMAND)
+        cmd = Command(robot_id=raw.header & 0x0F, seq=raw.seq)
+        _decode_scaled(raw, cmd, MOTION_SCALES, MOTION_FLAGS, p.CMD_FLAGS_MASK, "flags")
+        return cmd
+
+    def _encode(self, cmd: Command, context: Any, path: str) -> dict[str, int]:
+        raw = {"header": _header(p.TYPE_COMMAND, cmd.robot_id), "seq": p.check_int(cmd.seq, 0, 255, "seq")}
+        _encode_scaled(cmd, raw, MOTION_SCALES, MOTION_FLAGS)
+        return raw
+
+
+class FeedbackAdapter(Adapter):
+    """FEEDBACK_RAW <-> Feedback."""
+
+    def _decode(self, raw: Container, context: Any, path: str) -> Feedback:
+        _check_type(raw.header, p.TYPE_FEEDBACK)
+        fb = Feedback(
+            robot_id=raw.header & 0x0F, seq=raw.seq, telemetry_byte=raw.telemetry_byte,
+            telemetry_index=raw.status >> p.FB_TELEMETRY_SHIFT,
+        )
+        _decode_scaled(raw, fb, FEEDBACK_SCALES, FEEDBACK_FLAGS, 0xFF, "status")
+        return fb
+
+    def _encode(self, fb: Feedback, context: Any, path: str) -> dict[str, int]:
+        index = p.check_int(fb.telemetry_index, 0, 7, "telemetry_index")
+        raw = {
+            "header": _header(p.TYPE_FEEDBACK, fb.robot_id),
+            "seq": p.check_int(fb.seq, 0, 255, "seq"),
+            "telemetry_byte": p.check_int(fb.telemetry_byte, 0, 255, "telemetry_byte"),
+            "status": index << p.FB_TELEMETRY_SHIFT,
+        }
+        _encode_scaled(fb, raw, FEEDBACK_SCALES, FEEDBACK_FLAGS)
+        return raw
+
+
+class BroadcastAdapter(Adapter):
+    """BROADCAST_RAW <-> Broadcast; each filled slot goes through RECORD_RAW."""
+
+    def __init__(self, subcon: Construct, record: Construct) -> None:
+        super().__init__(subcon)
+        self.record = record
+
+    def _decode(self, raw: Container, context: Any, path: str) -> Broadcast:
+        _check_type(raw.header, p.TYPE_BROADCAST)
+        if raw.header & 0x0F or raw.frame_count < 1 or raw.frame_index >= raw.frame_count:
+            raise FieldRangeError(f"frame {raw.frame_index} of {raw.frame_count}, header 0x{raw.header:02x}")
+        if raw.slot_mask >> BROADCAST_SLOTS:
+            raise FieldRangeError(f"slot mask 0x{raw.slot_mask:04x} names slots past 12")
+        records: list[Command | None] = []
+        for slot, data in enumerate(raw.records):
+            if not raw.slot_mask >> slot & 1:
+                if any(data):
+                    raise FieldRangeError(f"empty slot {slot} holds data")
+                records.append(None)
+                continue
+            fields = self.record.parse(data)
+            if fields.robot_id > 15:
+                raise BadIdError(f"slot {slot} robot id {fields.robot_id}")
+            cmd = Command(robot_id=fields.robot_id, seq=raw.seq)
+            _decode_scaled(fields, cmd, MOTION_SCALES, MOTION_FLAGS, p.CMD_FLAGS_MASK, "flags")
+            records.append(cmd)
+        return Broadcast(raw.seq, raw.frame_index, raw.frame_count, records)
+
+    def _encode(self, frame: Broadcast, context: Any, path: str) -> dict[str, Any]:
+        if len(frame.records) != BROADCAST_SLOTS:
+            raise FieldRangeError("broadcast needs exactly 12 slots")
+        count = p.check_int(frame.frame_count, 1, 255, "frame_count")
+        datas, mask = [], 0
+        for slot, record in enumerate(frame.records):
+            if record is None:
+                datas.append(bytes(p.BROADCAST_RECORD_LEN))
+                continue
+            mask |= 1 << slot
+            fields = {"robot_id": p.check_id(record.robot_id)}
+            _encode_scaled(record, fields, MOTION_SCALES, MOTION_FLAGS)
+            datas.append(self.record.build(fields))
+        return {
+            "header": p.TYPE_BROADCAST << 4, "seq": p.check_int(frame.seq, 0, 255, "seq"),
+            "frame_index": p.check_int(frame.frame_index, 0, count - 1, "frame_index"),
+            "frame_count": count, "slot_mask": mask, "records": datas,
+        }
+
+
+def frame_structs(compiled: bool) -> tuple[Construct, Construct, Construct]:
+    """(command, feedback, broadcast) message structs, with the raw structs compiled or not."""
+
+    def raw(struct: Construct) -> Construct:
+        return struct.compile() if compiled else struct
+
+    return (
+        CommandAdapter(raw(COMMAND_RAW)),
+        FeedbackAdapter(raw(FEEDBACK_RAW)),
+        BroadcastAdapter(raw(BROADCAST_RAW), raw(RECORD_RAW)),
     )

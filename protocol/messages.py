@@ -134,6 +134,4 @@ class Broadcast:
         )
 
     def __repr__(self):
-        return "Broadcast(seq={!r}, frame_index={!r}, frame_count={!r}, records={!r})".format(
-            self.seq, self.frame_index, self.frame_count, self.records
-        )
+        return f"Broadcast(seq={self.seq!r}, frame_index={self.frame_index!r}, frame_count={self.frame_count!r}, records={self.records!r})"

@@ -1,0 +1,55 @@
+# portable: golden vectors shared by the CPython and the MicroPython test runs
+"""Golden frames: each message and the exact bytes every codec must produce for it.
+
+docs/protocol.md lists the same hex strings (a test keeps the two in step).
+"""
+
+from protocol.messages import Broadcast, Command, Feedback
+
+COMMANDS = [
+    ("command_zero", Command(robot_id=0, seq=0), "1000000000000000000000f7"),
+    (
+        "command_full",
+        Command(robot_id=3, seq=5, vx_m_s=1.0, vy_m_s=-2.0, omega_rad_s=3.0, kick_m_s=6.5,
+                chip=True, dribbler=0.5, kicker_arm=True),
+        "1305e80330f8b80b826406f0",
+    ),
+    (
+        "command_estop_limits",
+        Command(robot_id=15, seq=255, vx_m_s=-32.768, vy_m_s=32.767, omega_rad_s=-20.0, estop=True),
+        "1fff0080ff7fe0b100000175",
+    ),
+]
+
+FEEDBACKS = [
+    (
+        "feedback_typical",
+        Feedback(robot_id=2, seq=9, battery_v=16.8, cap_v=230.0, ball_in_dribbler=True, vx_m_s=0.5,
+                 vy_m_s=-0.25, omega_rad_s=-3.2, dribbler_fault=True, kicker_fault=True,
+                 telemetry_index=5, telemetry_byte=0xAB),
+        "2209a8e6f40106fff0b5ab28",
+    ),
+    (
+        "feedback_faults",
+        Feedback(robot_id=11, seq=200, battery_v=13.9, cap_v=0.0, wheel_fault=True, low_battery=True,
+                 omega_rad_s=25.4, telemetry_index=7, telemetry_byte=0),
+        "2bc88b00000000007fea002c",
+    ),
+]
+
+BROADCASTS = [
+    (
+        "broadcast_two_slots",
+        Broadcast(seq=42, frame_index=0, frame_count=2, records=[
+            Command(robot_id=0, seq=42, vx_m_s=1.5),
+            None,
+            Command(robot_id=7, seq=42, vy_m_s=-0.75, kick_m_s=3.0, kicker_arm=True),
+        ]),
+        "302a0002050000dc05000000000000000000000000000000000007000012fd00"
+        "003c000200000000000000000000000000000000000000000000000000000000"
+        "0000000000000000000000000000000000000000000000000000000000000000"
+        "000000000000000000000000000000000000000000000000000000000000d17e",
+    ),
+]
+
+ALL = COMMANDS + FEEDBACKS + BROADCASTS

@@ -1,0 +1,144 @@
+# portable: these tests also run under the real micropython command (make test-mpy)
+"""The struct-only codec against the golden vectors, its errors, and the broadcast assembler."""
+
+from protocol import portable as pp
+from protocol.errors import (
+    BadIdError,
+    CrcError,
+    FieldRangeError,
+    LengthError,
+    ProtocolError,
+    UnknownTypeError,
+)
+from protocol.messages import Broadcast, Command, Feedback
+from tests.protocol.golden import BROADCASTS, COMMANDS, FEEDBACKS
+
+
+def _hex(buf):
+    return "".join("{:02x}".format(b) for b in buf)  # noqa: UP032 (MicroPython)
+
+
+def _frame(hex_text):
+    return bytearray(bytes.fromhex(hex_text))
+
+
+def _raises(error, func, *args):
+    try:
+        func(*args)
+    except error:
+        return
+    raise AssertionError("expected " + error.__name__)
+
+
+def test_crc_check_values_match_the_named_algorithms():
+    data = b"123456789"
+    assert pp.crc8(data, 9) == 0xF4  # CRC-8/SMBUS check value
+    assert pp.crc16(data, 9) == 0x29B1  # CRC-16/CCITT-FALSE check value
+
+
+def test_commands_encode_to_golden_bytes():
+    buf = bytearray(pp.COMMAND_LEN)
+    for name, cmd, hex_text in COMMANDS:
+        pp.encode_command_into(buf, cmd)
+        assert _hex(buf) == hex_text, name
+
+
+def test_commands_decode_from_golden_bytes():
+    for name, cmd, hex_text in COMMANDS:
+        assert pp.decode_command_into(Command(), _frame(hex_text)) == cmd, name
+
+
+def test_feedback_encodes_to_golden_bytes():
+    buf = bytearray(pp.FEEDBACK_LEN)
+    for name, fb, hex_text in FEEDBACKS:
+        pp.encode_feedback_into(buf, fb)
+        assert _hex(buf) == hex_text, name
+
+
+def test_feedback_decodes_from_golden_bytes():
+    for name, fb, hex_text in FEEDBACKS:
+        assert pp.decode_feedback_into(Feedback(), _frame(hex_text)) == fb, name
+
+
+def test_broadcast_round_trips_golden_bytes():
+    buf = bytearray(pp.BROADCAST_LEN)
+    for name, frame, hex_text in BROADCASTS:
+        pp.encode_broadcast_into(buf, frame)
+        assert _hex(buf) == hex_text, name
+        assert pp.decode_broadcast_into(Broadcast(), _frame(hex_text), Command) == frame, name
+
+
+def test_flipped_bit_fails_the_crc_and_leaves_the_message_untouched():
+    frame = _frame(COMMANDS[1][2])
+    target = Command(robot_id=9, seq=1, vx_m_s=0.25)
+    before = Command().copy_from(target)
+    for bit in range(pp.COMMAND_LEN * 8):
+        flipped = bytearray(frame)
+        flipped[bit // 8] ^= 1 << (bit % 8)
+        _raises(CrcError, pp.decode_command_into, target, flipped)
+        assert target == before
+
+
+def test_wrong_length_is_a_length_error():
+    _raises(LengthError, pp.decode_command_into, Command(), bytearray(11))
+    _raises(LengthError, pp.decode_feedback_into, Feedback(), bytearray(13))
+    _raises(LengthError, pp.decode_broadcast_into, Broadcast(), bytearray(127), Command)
+
+
+def test_feedback_frame_is_not_a_command():
+    _raises(UnknownTypeError, pp.decode_command_into, Command(), _frame(FEEDBACKS[0][2]))
+    _raises(UnknownTypeError, pp.decode_feedback_into, Feedback(), _frame(COMMANDS[0][2]))
+
+
+def test_out_of_range_values_raise_instead_of_saturating():
+    buf = bytearray(pp.COMMAND_LEN)
+    for bad in (
+        Command(vx_m_s=32.768), Command(kick_m_s=6.6), Command(kick_m_s=-0.1), Command(dribbler=1.01),
+        Command(omega_rad_s=float("nan")), Command(vy_m_s=float("inf")), Command(seq=256),
+        Command(vx_m_s="fast"),
+    ):
+        _raises(FieldRangeError, pp.encode_command_into, buf, bad)
+    _raises(BadIdError, pp.encode_command_into, buf, Command(robot_id=16))
+    _raises(FieldRangeError, pp.encode_feedback_into, buf, Feedback(telemetry_index=8))
+    _raises(FieldRangeError, pp.encode_feedback_into, buf, Feedback(omega_rad_s=25.8))
+
+
+def test_raw_kick_above_the_limit_is_rejected_on_decode():
+    frame = bytearray(pp.COMMAND_LEN)
+    pp.encode_command_into(frame, Command(robot_id=1))
+    frame[8] = pp.KICK_RAW_MAX + 1
+    frame[11] = pp.crc8(frame, 11)
+    _raises(FieldRangeError, pp.decode_command_into, Command(), frame)
+
+
+def test_every_error_is_a_protocol_error():
+    for error in (LengthError, CrcError, UnknownTypeError, BadIdError, FieldRangeError):
+        assert issubclass(error, ProtocolError)
+        assert issubclass(error, ValueError)
+
+
+def _chunks(frame_hex):
+    frame = _frame(frame_hex)
+    return [frame[i : i + pp.BROADCAST_CHUNK_LEN] for i in range(0, pp.BROADCAST_LEN, pp.BROADCAST_CHUNK_LEN)]
+
+
+def test_assembler_rebuilds_a_broadcast_from_its_four_chunks():
+    assembler = pp.BroadcastAssembler()
+    results = [assembler.feed(chunk) for chunk in _chunks(BROADCASTS[0][2])]
+    assert results == [False, False, False, True]
+    assert _hex(assembler.frame) == BROADCASTS[0][2]
+
+
+def test_assembler_drops_a_frame_with_a_lost_chunk_and_recovers():
+    chunks = _chunks(BROADCASTS[0][2])
+    assembler = pp.BroadcastAssembler()
+    results = [assembler.feed(c) for c in (chunks[0], chunks[1], chunks[3])]
+    results += [assembler.feed(c) for c in chunks]
+    assert results == [False, False, False, False, False, False, True]
+
+
+def test_assembler_ignores_chunks_until_a_frame_start():
+    chunks = _chunks(BROADCASTS[0][2])
+    assembler = pp.BroadcastAssembler()
+    assert not assembler.feed(chunks[2])
+    assert assembler.chunks == 0
