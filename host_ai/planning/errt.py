@@ -1,0 +1,156 @@
+"""ERRT (Bruce & Veloso 2002): an RRT with goal bias and a per-robot waypoint cache, then
+shortcut smoothing. The planner's fallback when no straight line or parabola is clear.
+
+Each extension is checked exactly as a segment (`Scene.segments_free`) and, in the same batch,
+the segment from the new node straight to the target, so the tree stops as soon as the target
+is in sight. `WaypointCache` keeps the nodes of a robot's recent paths across frames; sampling
+one of them (probability `waypoint_bias`) is what makes the next frame's tree grow along the last
+path. With `goal_bias` = `waypoint_bias` = 0 of the cache, no goal connection and no smoothing the
+same code is the plain RRT the benchmark compares against.
+
+It does not optimise (no RRT*), and it does not plan in time: obstacles are a snapshot.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from host_ai.planning.geometry import Scene, resample_polyline
+
+
+@dataclass(frozen=True)
+class ERRTSettings:
+    step_m: float = 0.4
+    node_limit: int = 400
+    goal_bias: float = 0.15
+    waypoint_bias: float = 0.4
+    cache_size: int = 100
+    connect_goal: bool = True  # try the straight segment to the target from every new node
+    smooth: bool = True
+    smooth_spacing_m: float = 0.25  # subdivision for the second shortcut pass
+
+
+PLAIN_RRT = ERRTSettings(
+    step_m=0.2, goal_bias=0.05, waypoint_bias=0.0, cache_size=0, connect_goal=False, smooth=False
+)
+
+
+class WaypointCache:
+    """The last `size` path nodes per robot id (a ring, oldest replaced first)."""
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self._points: dict[int, np.ndarray] = {}
+        self._next: dict[int, int] = {}
+
+    def points(self, robot_id: int) -> np.ndarray:
+        return self._points.get(robot_id, np.zeros((0, 2)))
+
+    def add(self, robot_id: int, nodes: np.ndarray) -> None:
+        if self.size <= 0 or not len(nodes):
+            return
+        nodes = np.asarray(nodes, dtype=float)[-self.size :]
+        held = self._points.get(robot_id, np.zeros((0, 2)))
+        if len(held) + len(nodes) <= self.size:
+            self._points[robot_id] = np.vstack([held, nodes])
+            return
+        if len(held) < self.size:
+            held = np.vstack([held, np.zeros((self.size - len(held), 2))])
+        slot = self._next.get(robot_id, 0)
+        index = (slot + np.arange(len(nodes))) % self.size
+        held[index] = nodes
+        self._points[robot_id] = held
+        self._next[robot_id] = int((slot + len(nodes)) % self.size)
+
+
+def grow_tree(
+    start: np.ndarray,
+    target: np.ndarray,
+    scene: Scene,
+    rng: np.random.Generator,
+    settings: ERRTSettings,
+    waypoints: np.ndarray,
+) -> np.ndarray | None:
+    """Raw tree path start -> target (P, 2), or None when the node limit is reached first."""
+    limit = settings.node_limit
+    nodes = np.empty((limit + 1, 2))
+    parent = np.zeros(limit + 1, dtype=int)
+    nodes[0] = start
+    count = 1
+    lo, span = scene.bounds[:2], scene.bounds[2:] - scene.bounds[:2]
+    draws = rng.random((2 * limit, 3))
+    use_cache = len(waypoints) > 0
+    found = -1
+    for r, p, q in draws:
+        if r < settings.goal_bias:
+            sample = target
+        elif use_cache and r < settings.goal_bias + settings.waypoint_bias:
+            sample = waypoints[int(p * len(waypoints)) % len(waypoints)]
+        else:
+            sample = lo + np.array([p, q]) * span
+        gap = nodes[:count] - sample
+        near = int(np.argmin(gap[:, 0] * gap[:, 0] + gap[:, 1] * gap[:, 1]))
+        reach = sample - nodes[near]
+        dist = float(np.hypot(reach[0], reach[1]))
+        if dist < 1e-9:
+            continue
+        new = nodes[near] + reach * min(1.0, settings.step_m / dist)
+        goal_gap = float(np.hypot(*(target - new)))
+        tries_goal = settings.connect_goal or goal_gap <= settings.step_m
+        if tries_goal:
+            free = scene.segments_free(np.stack([nodes[near], new]), np.stack([new, target]))
+        else:
+            free = scene.segments_free(nodes[near], new)
+        if not free[0]:
+            continue
+        nodes[count] = new
+        parent[count] = near
+        count += 1
+        if tries_goal and free[1]:
+            found = count - 1
+            break
+        if count > limit:
+            break
+    if found < 0:
+        return None
+    chain = [found]
+    while chain[-1] != 0:
+        chain.append(parent[chain[-1]])
+    return np.vstack([nodes[chain[::-1]], target])
+
+
+def shortcut(path: np.ndarray, scene: Scene) -> np.ndarray:
+    """Greedy shortcut: from each kept point, jump to the farthest later point in straight sight."""
+    kept = [0]
+    last = len(path) - 1
+    while kept[-1] < last:
+        i = kept[-1]
+        later = np.arange(i + 1, last + 1)
+        free = scene.segments_free(np.broadcast_to(path[i], (len(later), 2)), path[later])
+        free[0] = True  # the path's own edge (clear by construction)
+        kept.append(int(later[np.flatnonzero(free)[-1]]))
+    return path[kept]
+
+
+def smooth_path(path: np.ndarray, scene: Scene, spacing_m: float) -> np.ndarray:
+    """Shortcut the tree path, then subdivide it and shortcut again to pull corners taut."""
+    path = shortcut(path, scene)
+    if len(path) > 2:
+        path = shortcut(resample_polyline(path, spacing_m), scene)
+    return path
+
+
+def errt_path(
+    start: np.ndarray,
+    target: np.ndarray,
+    scene: Scene,
+    rng: np.random.Generator,
+    settings: ERRTSettings,
+    waypoints: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """(smoothed path, raw tree path) from start to target, or None."""
+    raw = grow_tree(start, target, scene, rng, settings, waypoints)
+    if raw is None:
+        return None
+    path = smooth_path(raw, scene, settings.smooth_spacing_m) if settings.smooth else raw
+    return path, raw

@@ -1,0 +1,241 @@
+"""The planner's world: field, defense areas and circular obstacles, with exact collision checks.
+
+A `Scene` holds what a robot's centre must avoid: discs (an obstacle's centre and the clearance
+the robot's centre keeps from it), axis-aligned rectangles (the defense areas, grown by a margin)
+and the outside of the field. Every check here is exact and vectorised over many segments and
+obstacles at once: closest point of a segment to a disc centre, Liang-Barsky clipping against a
+rectangle, and the convexity of the field. Nothing samples points along a path.
+
+It deliberately knows nothing about robots, parabolas or trees; the planners build on it.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+FIELD_LENGTH_M = 12.0
+FIELD_WIDTH_M = 9.0
+DEFENSE_DEPTH_M = 1.8
+DEFENSE_WIDTH_M = 3.6
+ROBOT_RADIUS_M = 0.09
+# Touching a clearance circle exactly is allowed; the planner keeps this much more.
+PLANNER_SLACK_M = 1e-6
+
+
+@dataclass(frozen=True)
+class Field:
+    """The playing area, origin at the centre, x along the length."""
+
+    length_m: float = FIELD_LENGTH_M
+    width_m: float = FIELD_WIDTH_M
+    defense_depth_m: float = DEFENSE_DEPTH_M
+    defense_width_m: float = DEFENSE_WIDTH_M
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """[xmin, ymin, xmax, ymax] of the area a robot's centre may use."""
+        half_x, half_y = self.length_m / 2, self.width_m / 2
+        return np.array([-half_x, -half_y, half_x, half_y])
+
+    def defense_areas(self, margin_m: float) -> np.ndarray:
+        """Both defense areas as rows [xmin, ymin, xmax, ymax], grown by `margin_m` on every side.
+
+        Row 0 is the area at the negative goal line, row 1 the one at the positive goal line.
+        """
+        half_x = self.length_m / 2
+        half_w = self.defense_width_m / 2
+        inner = half_x - self.defense_depth_m
+        return np.array(
+            [
+                [-half_x - margin_m, -half_w - margin_m, -inner + margin_m, half_w + margin_m],
+                [inner - margin_m, -half_w - margin_m, half_x + margin_m, half_w + margin_m],
+            ]
+        )
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        """True where a point (..., 2) lies on the field (boundary included)."""
+        b = self.bounds
+        p = np.asarray(points, dtype=float)
+        return (p[..., 0] >= b[0]) & (p[..., 0] <= b[2]) & (p[..., 1] >= b[1]) & (p[..., 1] <= b[3])
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Everything one robot's centre must avoid in one frame."""
+
+    bounds: np.ndarray  # [xmin, ymin, xmax, ymax] of the field
+    centres: np.ndarray  # (K, 2) obstacle centres
+    radii: np.ndarray  # (K,) clearance from each centre
+    rects: np.ndarray  # (M, 4) forbidden rectangles [xmin, ymin, xmax, ymax]
+
+    @classmethod
+    def build(
+        cls,
+        field: Field,
+        centres: np.ndarray,
+        radii: np.ndarray,
+        forbidden_rects: np.ndarray | None = None,
+        slack_m: float = 0.0,
+    ) -> "Scene":
+        centres = np.asarray(centres, dtype=float).reshape(-1, 2)
+        radii = np.asarray(radii, dtype=float).reshape(-1) + slack_m
+        rects = np.zeros((0, 4)) if forbidden_rects is None else np.asarray(forbidden_rects, float)
+        return cls(field.bounds, centres, radii, rects.reshape(-1, 4))
+
+    def without_rects(self) -> "Scene":
+        return Scene(self.bounds, self.centres, self.radii, np.zeros((0, 4)))
+
+    def points_free(self, points: np.ndarray) -> np.ndarray:
+        """True where a point (N, 2) is on the field, outside every disc and every rectangle."""
+        p = np.asarray(points, dtype=float).reshape(-1, 2)
+        b = self.bounds
+        ok = (p[:, 0] >= b[0]) & (p[:, 0] <= b[2]) & (p[:, 1] >= b[1]) & (p[:, 1] <= b[3])
+        if len(self.radii):
+            d2 = ((p[:, None, :] - self.centres[None, :, :]) ** 2).sum(-1)
+            ok &= ~(d2 < self.radii**2).any(axis=1)
+        if len(self.rects):
+            r = self.rects
+            inside = (
+                (p[:, None, 0] > r[:, 0])
+                & (p[:, None, 0] < r[:, 2])
+                & (p[:, None, 1] > r[:, 1])
+                & (p[:, None, 1] < r[:, 3])
+            )
+            ok &= ~inside.any(axis=1)
+        return ok
+
+    def segments_free(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """True where the segment a[i] -> b[i] keeps out of every forbidden region (exact)."""
+        a = np.asarray(a, dtype=float).reshape(-1, 2)
+        b = np.asarray(b, dtype=float).reshape(-1, 2)
+        bb = self.bounds
+        ok = (
+            (np.minimum(a[:, 0], b[:, 0]) >= bb[0])
+            & (np.maximum(a[:, 0], b[:, 0]) <= bb[2])
+            & (np.minimum(a[:, 1], b[:, 1]) >= bb[1])
+            & (np.maximum(a[:, 1], b[:, 1]) <= bb[3])
+        )
+        lo = np.minimum(a.min(axis=0), b.min(axis=0))
+        hi = np.maximum(a.max(axis=0), b.max(axis=0))
+        if len(self.radii):
+            # Only discs that reach the box around all segments can be hit.
+            c, r = self.centres, self.radii
+            near = (
+                (c[:, 0] + r > lo[0]) & (c[:, 0] - r < hi[0]) & (c[:, 1] + r > lo[1]) & (c[:, 1] - r < hi[1])
+            )
+            if near.any():
+                ok &= ~segments_hit_circles(a, b, c[near], r[near]).any(axis=1)
+        if len(self.rects):
+            r = self.rects
+            near = (r[:, 2] > lo[0]) & (r[:, 0] < hi[0]) & (r[:, 3] > lo[1]) & (r[:, 1] < hi[1])
+            if near.any():
+                ok &= ~segments_hit_rects(a, b, r[near]).any(axis=1)
+        return ok
+
+    def polyline_free(self, path: np.ndarray) -> bool:
+        path = np.asarray(path, dtype=float).reshape(-1, 2)
+        if len(path) == 1:
+            return bool(self.points_free(path)[0])
+        return bool(self.segments_free(path[:-1], path[1:]).all())
+
+
+def segments_hit_circles(
+    a: np.ndarray, b: np.ndarray, centres: np.ndarray, radii: np.ndarray
+) -> np.ndarray:
+    """(N, K) True where segment i comes closer than radii[k] to centres[k]."""
+    dx, dy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+    dd = dx * dx + dy * dy
+    rx = centres[None, :, 0] - a[:, 0, None]
+    ry = centres[None, :, 1] - a[:, 1, None]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = (rx * dx[:, None] + ry * dy[:, None]) / dd[:, None]
+    t = np.clip(np.where(dd[:, None] > 0, t, 0.0), 0.0, 1.0)
+    gx = rx - t * dx[:, None]
+    gy = ry - t * dy[:, None]
+    return gx * gx + gy * gy < radii[None, :] ** 2
+
+
+def segments_hit_rects(a: np.ndarray, b: np.ndarray, rects: np.ndarray) -> np.ndarray:
+    """(N, M) True where segment i passes through the open interior of rectangle m (Liang-Barsky)."""
+    d = (b - a)[:, None, :]
+    lo = rects[None, :, 0:2] - a[:, None, :]
+    hi = rects[None, :, 2:4] - a[:, None, :]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t1 = lo / d
+        t2 = hi / d
+    t_near = np.minimum(t1, t2)
+    t_far = np.maximum(t1, t2)
+    parallel = d == 0.0
+    # A segment parallel to a slab is inside it for all t, or for none.
+    inside_slab = (lo < 0.0) & (hi > 0.0)
+    t_near = np.where(parallel, np.where(inside_slab, -np.inf, np.inf), t_near)
+    t_far = np.where(parallel, np.where(inside_slab, np.inf, -np.inf), t_far)
+    enter = np.maximum(t_near.max(axis=-1), 0.0)
+    leave = np.minimum(t_far.min(axis=-1), 1.0)
+    return enter < leave
+
+
+def escape_point(scene: Scene, start: np.ndarray, step_out_m: float = 1e-3) -> np.ndarray | None:
+    """The nearest point outside the disc or rectangle that contains `start`, or None if none does.
+
+    Only the region(s) containing the start are left; leaving one disc into an overlapping one is
+    repeated a few times. The result is clamped to the field.
+    """
+    point = np.asarray(start, dtype=float).copy()
+    moved = False
+    for _ in range(4):
+        if scene.points_free(point)[0]:
+            return point if moved else None
+        gap = point - scene.centres
+        dist = np.hypot(gap[:, 0], gap[:, 1])
+        inside = np.flatnonzero(dist < scene.radii)
+        if len(inside):
+            k = inside[np.argmin(scene.radii[inside] - dist[inside])]
+            direction = gap[k] / dist[k] if dist[k] > 0 else np.array([1.0, 0.0])
+            point = scene.centres[k] + direction * (scene.radii[k] + step_out_m)
+        else:
+            r = scene.rects
+            px, py = point
+            hit = np.flatnonzero((px > r[:, 0]) & (px < r[:, 2]) & (py > r[:, 1]) & (py < r[:, 3]))
+            if not len(hit):
+                point = np.clip(point, scene.bounds[:2], scene.bounds[2:])
+            else:
+                xmin, ymin, xmax, ymax = r[hit[0]]
+                exits = np.array(
+                    [
+                        [xmin - step_out_m, py],
+                        [xmax + step_out_m, py],
+                        [px, ymin - step_out_m],
+                        [px, ymax + step_out_m],
+                    ]
+                )
+                on_field = (
+                    (exits[:, 0] >= scene.bounds[0])
+                    & (exits[:, 0] <= scene.bounds[2])
+                    & (exits[:, 1] >= scene.bounds[1])
+                    & (exits[:, 1] <= scene.bounds[3])
+                )
+                cost = np.hypot(*(exits - point).T) + np.where(on_field, 0.0, np.inf)
+                point = exits[np.argmin(cost)]
+        moved = True
+    return point if scene.points_free(point)[0] else None
+
+
+def resample_polyline(path: np.ndarray, spacing_m: float) -> np.ndarray:
+    """The same polyline with extra points on its segments so no two neighbours are > spacing_m apart."""
+    path = np.asarray(path, dtype=float).reshape(-1, 2)
+    if len(path) < 2:
+        return path
+    seg = np.diff(path, axis=0)
+    seg_len = np.hypot(seg[:, 0], seg[:, 1])
+    pieces = np.maximum(np.ceil(seg_len / spacing_m * (1 + 1e-12)), 1).astype(int)
+    owner = np.repeat(np.arange(len(seg)), pieces)
+    first = np.cumsum(pieces) - pieces
+    frac = (np.arange(pieces.sum()) - first[owner]) / pieces[owner]
+    points = path[owner] + frac[:, None] * seg[owner]
+    return np.vstack([points, path[-1:]])
+
+
+def polyline_length(path: np.ndarray) -> float:
+    seg = np.diff(np.asarray(path, dtype=float).reshape(-1, 2), axis=0)
+    return float(np.hypot(seg[:, 0], seg[:, 1]).sum())

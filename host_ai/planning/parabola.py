@@ -1,0 +1,426 @@
+"""The paper's parabola path (MRL ETDP 2020, section 2.1): four-point parabolas, candidate middle
+points from the obstacle grid, exact arc checks and the penalty that picks one.
+
+A parabola here is stored in world metres as p(X) = origin + X*axis_x + (k1*X + k2*X^2)*axis_y
+for X in [0, x_end], with origin = the start, axis_x a unit vector normal to the symmetry axis and
+axis_y = axis_x turned by +90 degrees (the symmetry axis direction). Everything is vectorised over
+many parabolas at once. Arc length is closed form; an arc is checked against discs by the roots of
+the cubic d|p(X) - c|^2/dX = 0, against rectangles by the quadratic crossings of their edges, and
+against the field by the extremes of each coordinate (a quadratic in X). Nothing samples points.
+
+It does not time a motion along the arc (see `trajectory`) or fall back to ERRT (see `planner`).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from host_ai.planning.geometry import Scene
+
+
+@dataclass(frozen=True)
+class Parabolas:
+    """N parabolic arcs from one start, as arrays (see the module docstring for the form)."""
+
+    origin: np.ndarray  # (N, 2)
+    axis_x: np.ndarray  # (N, 2) unit
+    axis_y: np.ndarray  # (N, 2) unit, axis_x turned by +90 degrees
+    k1: np.ndarray  # (N,)
+    k2: np.ndarray  # (N,) 1/m
+    x_end: np.ndarray  # (N,) m, > 0
+
+    def __len__(self) -> int:
+        return len(self.k1)
+
+    def take(self, index: np.ndarray) -> "Parabolas":
+        return Parabolas(*(getattr(self, name)[index] for name in self.__dataclass_fields__))
+
+    def points(self, x: np.ndarray) -> np.ndarray:
+        """World points (N, S, 2) at parameters x (N, S)."""
+        y = self.k1[:, None] * x + self.k2[:, None] * x * x
+        return (
+            self.origin[:, None, :]
+            + x[..., None] * self.axis_x[:, None, :]
+            + y[..., None] * self.axis_y[:, None, :]
+        )
+
+    def local(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(X, Y) of world points (K, 2) in each parabola's frame, each (N, K)."""
+        rel = points[None, :, :] - self.origin[:, None, :]
+        return (rel * self.axis_x[:, None, :]).sum(-1), (rel * self.axis_y[:, None, :]).sum(-1)
+
+    def slope(self, x: np.ndarray) -> np.ndarray:
+        return self.k1[:, None] + 2.0 * self.k2[:, None] * x
+
+    def arc_length(self, x0: np.ndarray | None = None, x1: np.ndarray | None = None) -> np.ndarray:
+        """Closed-form length (m) from X = x0 to X = x1 (default: the whole arc)."""
+        x0 = np.zeros_like(self.k1) if x0 is None else x0
+        x1 = self.x_end if x1 is None else x1
+        return _antiderivative(self.k1, self.k2, x1) - _antiderivative(self.k1, self.k2, x0)
+
+    def tangent_start(self) -> np.ndarray:
+        """(N, 2) unit tangent at the start, pointing along the arc."""
+        t = self.axis_x + self.k1[:, None] * self.axis_y
+        return t / np.hypot(t[:, 0], t[:, 1])[:, None]
+
+    def max_curvature(self) -> np.ndarray:
+        """Largest curvature (1/m) on the arc: at the vertex if it is on the arc, else at an end."""
+        x_vertex = np.where(self.k2 != 0, -self.k1 / np.where(self.k2 != 0, 2 * self.k2, 1), 0.0)
+        x_near = np.clip(x_vertex, 0.0, self.x_end)
+        slope = self.k1 + 2 * self.k2 * x_near
+        return 2 * np.abs(self.k2) / (1 + slope * slope) ** 1.5
+
+    def polyline(self, index: int, spacing_m: float) -> np.ndarray:
+        """Points along arc `index`, consecutive ones at most `spacing_m` apart (chord <= arc)."""
+        end = self.x_end[index]
+        steepest = np.abs(self.k1[index]) + 2 * abs(self.k2[index]) * end
+        pieces = max(int(np.ceil(end * np.sqrt(1 + steepest**2) / spacing_m * (1 + 1e-9))), 1)
+        x = np.linspace(0.0, end, pieces + 1)[None, :]
+        return self.take(np.array([index])).points(x)[0]
+
+
+def _antiderivative(k1: np.ndarray, k2: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Arc length from the vertex: s(Z) = Z/2 sqrt(1 + (cZ)^2) + asinh(cZ) / (2c), c = 2|k2|.
+
+    Z is X measured from the vertex; for k2 == 0 the arc is a line of slope k1.
+    """
+    flat = k2 == 0
+    c = 2 * np.abs(np.where(flat, 1.0, k2))
+    z = np.where(flat, x, x + k1 / np.where(flat, 1.0, 2 * k2))
+    curved = 0.5 * z * np.sqrt(1 + (c * z) ** 2) + np.arcsinh(c * z) / (2 * c)
+    return np.where(flat, x * np.sqrt(1 + k1 * k1), curved)
+
+
+def through_four(
+    p1: np.ndarray, p2: np.ndarray, start: np.ndarray, target: np.ndarray
+) -> tuple[Parabolas, np.ndarray]:
+    """Both parabolas through start, target and each pair of middle points (mathpages kmath037).
+
+    p1, p2 are (N, 2); start and target (2,). Returns 2N parabolas (root 0 of every pair, then
+    root 1) and a (2N,) mask of the real, non-degenerate ones. Only masked entries are meaningful.
+    x_end is made positive by flipping axis_x where needed; it does not check the visiting order.
+    """
+    p1 = np.asarray(p1, dtype=float).reshape(-1, 2)
+    p2 = np.asarray(p2, dtype=float).reshape(-1, 2)
+    start = np.asarray(start, dtype=float)
+    chord = np.asarray(target, dtype=float) - start
+    length = float(np.hypot(*chord))
+    u = chord / length
+    n = np.array([-u[1], u[0]])
+    x1, y1 = (p1 - start) @ u / length, (p1 - start) @ n / length
+    x2, y2 = (p2 - start) @ u / length, (p2 - start) @ n / length
+    a = y1 * y2 * (y2 - y1)
+    b = 2 * y1 * y2 * (x2 - x1)
+    c = y1 * x2 * (x2 - 1) - y2 * x1 * (x1 - 1)
+    disc = b * b - 4 * a * c
+    scale = np.abs(a) + np.abs(b) + np.abs(c)
+    real = (disc >= 0) & (scale > 0) & (np.abs(y1) > 1e-12) & (np.abs(y2) > 1e-12)
+    root_disc = np.sqrt(np.where(real, disc, 0.0))
+    # Stable roots: q / a and c / q; when a == 0 only c / q is finite.
+    q = -0.5 * (b + np.where(b >= 0, root_disc, -root_disc))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.concatenate([q / a, c / q])
+    valid = np.concatenate([real & (np.abs(a) > 1e-12 * scale), real & (np.abs(q) > 0)])
+    valid &= np.isfinite(t)
+    t = np.where(valid, t, 0.0)
+    theta = np.arctan(t)
+    cos, sin = np.cos(theta), np.sin(theta)
+    x1r, y1r = np.tile(x1, 2), np.tile(y1, 2)
+    x1p = x1r * cos + y1r * sin
+    y1p = -x1r * sin + y1r * cos
+    x4p, y4p = cos, -sin
+    denom = x1p * x4p * (x1p - x4p)
+    valid &= np.abs(denom) > 1e-9
+    safe = np.where(valid, denom, 1.0)
+    c2 = (x4p * y1p - x1p * y4p) / safe
+    c1 = (y4p - c2 * x4p * x4p) / x4p
+    # World form: X = length * x', axis_x = (cos u + sin n), axis_y = (-sin u + cos n).
+    axis_x = cos[:, None] * u + sin[:, None] * n
+    axis_y = -sin[:, None] * u + cos[:, None] * n
+    k1 = c1
+    k2 = c2 / length
+    x_end = length * x4p
+    flip = x_end < 0
+    axis_x = np.where(flip[:, None], -axis_x, axis_x)
+    k1 = np.where(flip, -k1, k1)
+    x_end = np.abs(x_end)
+    # Keep the frame right-handed so axis_y = axis_x turned by +90 degrees.
+    axis_y_rh = np.stack([-axis_x[:, 1], axis_x[:, 0]], axis=1)
+    same = (axis_y_rh * axis_y).sum(1) > 0
+    k1 = np.where(same, k1, -k1)
+    k2 = np.where(same, k2, -k2)
+    origin = np.broadcast_to(start, axis_x.shape).copy()
+    return Parabolas(origin, axis_x, axis_y_rh, k1, k2, x_end), valid
+
+
+def _cubic_real_roots(a3: np.ndarray, a2: np.ndarray, a1: np.ndarray, a0: np.ndarray) -> np.ndarray:
+    """Real roots (..., 4) of a3 x^3 + a2 x^2 + a1 x + a0 (NaN where a root is not real).
+
+    Cardano/trigonometric roots of the monic cubic, plus the root of the linear part (what is
+    left when a3, a2 vanish), each polished by Newton steps on the original polynomial. Extra
+    candidates are harmless: callers evaluate the distance at every one and take the minimum.
+    """
+    with np.errstate(all="ignore"):
+        big = np.abs(a3) > 1e-14
+        inv = 1.0 / np.where(big, a3, 1.0)
+        b, c, d = a2 * inv, a1 * inv, a0 * inv
+        p = c - b * b / 3
+        q = 2 * b**3 / 27 - b * c / 3 + d
+        delta = (q / 2) ** 2 + (p / 3) ** 3
+        sq = np.sqrt(np.maximum(delta, 0.0))
+        one = np.cbrt(-q / 2 + sq) + np.cbrt(-q / 2 - sq)
+        m = 2 * np.sqrt(np.maximum(-p / 3, 0.0))
+        arg = np.clip(3 * q / np.where(p != 0, p * m, 1.0), -1.0, 1.0)
+        phi = np.arccos(arg) / 3
+        three = [m * np.cos(phi - 2 * np.pi * k / 3) for k in range(3)]
+        shift = b / 3
+        r0 = np.where(delta > 0, one, three[0]) - shift
+        r1 = np.where(delta > 0, np.nan, three[1] - shift)
+        r2 = np.where(delta > 0, np.nan, three[2] - shift)
+        r0, r1, r2 = (np.where(big, r, np.nan) for r in (r0, r1, r2))
+        linear = -a0 / np.where(a1 != 0, a1, np.nan)
+        roots = np.stack([r0, r1, r2, linear], axis=-1)
+        A3, A2, A1, A0 = (x[..., None] for x in (a3, a2, a1, a0))
+        for _ in range(2):
+            f = ((A3 * roots + A2) * roots + A1) * roots + A0
+            df = (3 * A3 * roots + 2 * A2) * roots + A1
+            step = np.where(df != 0, f / np.where(df != 0, df, 1.0), 0.0)
+            roots = roots - step
+    return roots
+
+
+def arcs_clearance_ok(
+    arcs: Parabolas,
+    centres: np.ndarray,
+    radii: np.ndarray,
+    box: np.ndarray | None = None,
+    margin_m: np.ndarray | float = 0.0,
+) -> np.ndarray:
+    """(N,) True where arc i keeps at least radii[k] + margin_m[i] from every centres[k] (exact).
+
+    Only (arc, obstacle) pairs whose disc overlaps the arc's bounding box `box` are solved.
+    """
+    radii = radii[None, :] + np.broadcast_to(np.asarray(margin_m, dtype=float), (len(arcs),))[:, None]
+    ok = np.ones(len(arcs), dtype=bool)
+    if not radii.size or not len(arcs):
+        return ok
+    box = arc_bounding_boxes(arcs) if box is None else box
+    near = (
+        (centres[None, :, 0] + radii > box[:, None, 0])
+        & (centres[None, :, 0] - radii < box[:, None, 2])
+        & (centres[None, :, 1] + radii > box[:, None, 1])
+        & (centres[None, :, 1] - radii < box[:, None, 3])
+    )
+    arc_i, obstacle_k = np.nonzero(near)
+    if not len(arc_i):
+        return ok
+    rel = centres[obstacle_k] - arcs.origin[arc_i]
+    alpha = (rel * arcs.axis_x[arc_i]).sum(1)
+    beta = (rel * arcs.axis_y[arc_i]).sum(1)
+    k1, k2, end = arcs.k1[arc_i], arcs.k2[arc_i], arcs.x_end[arc_i]
+    roots = _cubic_real_roots(2 * k2 * k2, 3 * k1 * k2, 1 + k1 * k1 - 2 * beta * k2, -(alpha + beta * k1))
+    x = np.concatenate([np.zeros((len(arc_i), 1)), end[:, None], roots], axis=1)
+    x = np.clip(np.nan_to_num(x, nan=0.0), 0.0, end[:, None])
+    gap_x = x - alpha[:, None]
+    gap_y = k1[:, None] * x + k2[:, None] * x * x - beta[:, None]
+    hit = (gap_x * gap_x + gap_y * gap_y).min(axis=1) < radii[arc_i, obstacle_k] ** 2
+    ok[arc_i[hit]] = False
+    return ok
+
+
+def _coordinate_quadratic(arcs: Parabolas, axis: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """World coordinate `axis` along each arc as A X^2 + B X + C."""
+    a = arcs.k2 * arcs.axis_y[:, axis]
+    b = arcs.axis_x[:, axis] + arcs.k1 * arcs.axis_y[:, axis]
+    return a, b, arcs.origin[:, axis]
+
+
+def arc_bounding_boxes(arcs: Parabolas) -> np.ndarray:
+    """(N, 4) exact [xmin, ymin, xmax, ymax] of each arc (each coordinate is a quadratic in X)."""
+    box = np.empty((len(arcs), 4))
+    for axis in (0, 1):
+        a, b, c = _coordinate_quadratic(arcs, axis)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            turn = np.where(a != 0, -b / (2 * a), 0.0)
+        x = np.stack([np.zeros_like(a), arcs.x_end, np.clip(turn, 0.0, arcs.x_end)], axis=1)
+        values = a[:, None] * x * x + b[:, None] * x + c[:, None]
+        box[:, axis] = values.min(axis=1)
+        box[:, axis + 2] = values.max(axis=1)
+    return box
+
+
+def arcs_in_bounds(arcs: Parabolas, bounds: np.ndarray) -> np.ndarray:
+    """(N,) True where the whole arc stays inside [xmin, ymin, xmax, ymax]."""
+    box = arc_bounding_boxes(arcs)
+    return (box[:, 0] >= bounds[0]) & (box[:, 1] >= bounds[1]) & (box[:, 2] <= bounds[2]) & (
+        box[:, 3] <= bounds[3]
+    )
+
+
+def arcs_miss_rects(arcs: Parabolas, rects: np.ndarray) -> np.ndarray:
+    """(N,) True where no arc point enters the open interior of any rectangle (exact).
+
+    An arc whose ends are outside a rectangle enters it only by crossing an edge: each edge line
+    meets the arc where a quadratic in X vanishes.
+    """
+    ok = np.ones(len(arcs), dtype=bool)
+    if not len(rects):
+        return ok
+    ends = arcs.points(np.stack([np.zeros_like(arcs.x_end), arcs.x_end], axis=1))  # (N, 2, 2)
+    r = rects[None, None, :, :]
+    inside = (
+        (ends[..., 0, None] > r[..., 0])
+        & (ends[..., 0, None] < r[..., 2])
+        & (ends[..., 1, None] > r[..., 1])
+        & (ends[..., 1, None] < r[..., 3])
+    )
+    ok &= ~inside.any(axis=(1, 2))
+    quad = [_coordinate_quadratic(arcs, axis) for axis in (0, 1)]
+    for axis, edge_cols, span_cols in ((0, (0, 2), (1, 3)), (1, (1, 3), (0, 2))):
+        a, b, c = quad[axis]
+        oa, ob, oc = quad[1 - axis]
+        for col in edge_cols:
+            cc = c[:, None] - rects[None, :, col]
+            disc = b[:, None] ** 2 - 4 * a[:, None] * cc
+            root_disc = np.sqrt(np.maximum(disc, 0.0))
+            qq = -0.5 * (b[:, None] + np.where(b[:, None] >= 0, root_disc, -root_disc))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                roots = np.stack([qq / a[:, None], cc / qq], axis=-1)
+            roots = np.where((disc >= 0)[..., None] & np.isfinite(roots), roots, np.nan)
+            on_arc = (roots >= 0) & (roots <= arcs.x_end[:, None, None])
+            other = oa[:, None, None] * roots**2 + ob[:, None, None] * roots + oc[:, None, None]
+            lo = rects[None, :, span_cols[0], None]
+            hi = rects[None, :, span_cols[1], None]
+            crossing = on_arc & (other > lo) & (other < hi)
+            ok &= ~crossing.any(axis=(1, 2))
+    return ok
+
+
+def arcs_free(arcs: Parabolas, scene: Scene, chord_m: float = 0.0) -> np.ndarray:
+    """(N,) True where the arc stays on the field, clear of every disc and every rectangle.
+
+    With chord_m > 0 the discs and rectangles are grown by the largest sagitta of a chord that
+    long (kappa_max * chord^2 / 8), so the polyline sampled at that spacing is clear as well: each
+    chord stays within its sagitta of the arc, and on the field since the field is convex.
+    """
+    margin = arcs.max_curvature() * chord_m * chord_m / 8 * 1.001 + (1e-12 if chord_m else 0.0)
+    box = arc_bounding_boxes(arcs)
+    bounds = scene.bounds
+    ok = (box[:, 0] >= bounds[0]) & (box[:, 1] >= bounds[1])
+    ok &= (box[:, 2] <= bounds[2]) & (box[:, 3] <= bounds[3])
+    if len(scene.rects):
+        r = scene.rects + np.array([-1.0, -1.0, 1.0, 1.0]) * margin.max()
+        overlap = (
+            (box[:, None, 0] < r[:, 2])
+            & (box[:, None, 2] > r[:, 0])
+            & (box[:, None, 1] < r[:, 3])
+            & (box[:, None, 3] > r[:, 1])
+        ).any(axis=1)
+        idx = np.flatnonzero(ok & overlap)
+        if len(idx):
+            ok[idx] = arcs_miss_rects(arcs.take(idx), r)
+    idx = np.flatnonzero(ok)
+    if len(idx):
+        ok[idx] = arcs_clearance_ok(
+            arcs.take(idx), scene.centres, scene.radii, box[idx], margin[idx]
+        )
+    return ok
+
+
+def candidate_points(
+    start: np.ndarray,
+    target: np.ndarray,
+    centres: np.ndarray,
+    cell_min_m: float,
+    band_m: float,
+) -> np.ndarray:
+    """Middle-point candidates (M, 2): centres of large enough cells of the obstacle grid.
+
+    Paper eqs. 2-5: obstacles go to the start->target frame (start at the origin, target on +x);
+    those with 0 <= x <= x_t (and |y| <= band_m) give the vertical grid lines x = 0, their xs,
+    x_t and the horizontal lines y = 0, their ys and one line C beyond the outermost on each side.
+    A cell is a candidate when both its sides are at least C = cell_min_m long.
+    """
+    chord = target - start
+    length = float(np.hypot(*chord))
+    u = chord / length
+    n = np.array([-u[1], u[0]])
+    rel = centres - start
+    xs, ys = rel @ u, rel @ n
+    chosen = (xs >= 0) & (xs <= length) & (np.abs(ys) <= band_m)
+    xs, ys = xs[chosen], ys[chosen]
+    rx = np.unique(np.concatenate([[0.0, length], xs]))
+    low = min(ys.min(initial=0.0), 0.0) - cell_min_m
+    high = max(ys.max(initial=0.0), 0.0) + cell_min_m
+    ry = np.unique(np.concatenate([[low, 0.0, high], ys]))
+    wide = np.flatnonzero(np.diff(rx) >= cell_min_m)
+    tall = np.flatnonzero(np.diff(ry) >= cell_min_m)
+    cx = (rx[wide] + rx[wide + 1]) / 2
+    cy = (ry[tall] + ry[tall + 1]) / 2
+    gx, gy = np.meshgrid(cx, cy, indexing="ij")
+    gx, gy = gx.ravel(), gy.ravel()
+    return start + gx[:, None] * u + gy[:, None] * n
+
+
+@dataclass(frozen=True)
+class ParabolaSettings:
+    cell_min_m: float = 0.3  # the paper's C
+    band_m: float = 3.0  # obstacles farther than this from the start->target line are ignored
+    max_candidates: int = 24  # middle points kept (nearest the start->target line first)
+    weight_length: float = 1.0  # penalty per metre of arc
+    weight_curvature_m: float = 0.05  # penalty per 1/m of the largest curvature
+    weight_angle_m: float = 0.5  # penalty per radian between velocity and start tangent, at v_max
+    check_chunk: int = 32  # arcs collision-checked per batch, cheapest penalty first
+
+
+def best_parabola(
+    start: np.ndarray,
+    target: np.ndarray,
+    velocity_m_s: np.ndarray,
+    v_max_m_s: float,
+    scene: Scene,
+    settings: ParabolaSettings,
+    chord_m: float = 0.0,
+) -> Parabolas | None:
+    """The feasible candidate parabola with the smallest penalty, or None (then ERRT runs).
+
+    Penalty = w_len * arc length + w_curv * max curvature + w_angle * (|v| / v_max) * angle
+    between the current velocity and the arc's start tangent; +inf for arcs that leave the
+    field, enter a rectangle or come within an obstacle's clearance (grown by the sagitta of a
+    `chord_m` chord, see `arcs_free`).
+    """
+    points = candidate_points(start, target, scene.centres, settings.cell_min_m, settings.band_m)
+    points = points[scene.points_free(points)]
+    if len(points) < 2:
+        return None
+    if len(points) > settings.max_candidates:
+        offset = np.abs(np.cross(target - start, points - start)) / np.hypot(*(target - start))
+        points = points[np.argsort(offset, kind="stable")[: settings.max_candidates]]
+    i, j = np.triu_indices(len(points), k=1)
+    arcs, valid = through_four(points[i], points[j], start, target)
+    middle_x = np.stack(
+        [
+            ((np.tile(points[i], (2, 1)) - arcs.origin) * arcs.axis_x).sum(1),
+            ((np.tile(points[j], (2, 1)) - arcs.origin) * arcs.axis_x).sum(1),
+        ],
+        axis=1,
+    )
+    valid &= (middle_x > 0).all(axis=1) & (middle_x < arcs.x_end[:, None]).all(axis=1)
+    idx = np.flatnonzero(valid)
+    if not len(idx):
+        return None
+    arcs = arcs.take(idx)
+    penalty = settings.weight_length * arcs.arc_length()
+    penalty += settings.weight_curvature_m * arcs.max_curvature()
+    speed = float(np.hypot(*velocity_m_s))
+    if speed > 0:
+        cos_angle = arcs.tangent_start() @ (velocity_m_s / speed)
+        angle = np.arccos(np.clip(cos_angle, -1.0, 1.0))
+        penalty += settings.weight_angle_m * min(speed / v_max_m_s, 1.0) * angle
+    order = np.argsort(penalty, kind="stable")
+    for first in range(0, len(order), settings.check_chunk):
+        chunk = order[first : first + settings.check_chunk]
+        free = arcs_free(arcs.take(chunk), scene, chord_m)
+        if free.any():
+            return arcs.take(chunk[np.argmax(free): np.argmax(free) + 1])
+    return None

@@ -1,0 +1,222 @@
+"""The hybrid planner: straight line if clear, else the best parabola, else ERRT; then the path as
+a dense polyline, its eta and the next velocity command.
+
+One `HybridPlanner` serves all robots of a team: it keeps each robot's ERRT waypoint cache (by
+robot id) across frames, and a seeded random generator so runs repeat. Every returned path is
+clear as the polyline that is sent: segments are checked exactly, and a parabola is checked
+with its clearances grown by the sagitta of its chords, so the sampled chords are clear too.
+
+Rules it applies (documented in docs/host_ai.md): an obstacle's `r` is the clearance of the
+robot's centre from the obstacle's centre; defense areas (grown by `defense_margin_m`) are
+forbidden unless the robot has `allow_defense_area` (the goalkeeper); a start inside a forbidden
+region first leaves it by the shortest way (flag `escaped`); a target inside one gives method
+"none" (flag `target_blocked`) and a braking command.
+
+It does not validate wire input (see `messages`) and does not avoid moving obstacles in time.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from host_ai.planning.errt import ERRTSettings, WaypointCache, errt_path
+from host_ai.planning.geometry import (
+    PLANNER_SLACK_M,
+    ROBOT_RADIUS_M,
+    Field,
+    Scene,
+    escape_point,
+    polyline_length,
+    resample_polyline,
+)
+from host_ai.planning.parabola import ParabolaSettings, best_parabola
+from host_ai.planning.trajectory import (
+    bang_bang_time_s,
+    path_curvature,
+    profile_time_s,
+    speed_profile,
+    stoppable_speed_m_s,
+    tangent_command,
+)
+
+METHODS = ("straight", "parabola", "errt", "none")
+
+
+@dataclass(frozen=True)
+class Limits:
+    v_max_m_s: float
+    a_max_m_s2: float
+
+
+@dataclass(frozen=True)
+class RobotState:
+    robot_id: int
+    pos: np.ndarray
+    vel: np.ndarray
+    target: np.ndarray
+    allow_defense_area: bool = False
+
+
+@dataclass
+class Plan:
+    robot_id: int
+    method: str
+    path: np.ndarray  # (P, 2), neighbours at most `spacing_m` apart
+    length_m: float
+    eta_s: float
+    cmd_vel: np.ndarray  # (2,)
+    escaped: bool = False
+    target_blocked: bool = False
+    phase: str = "cruise"
+
+    def to_dict(self) -> dict:
+        reply = {
+            "id": self.robot_id,
+            "method": self.method,
+            "path": np.round(self.path, 6).tolist(),
+            "length_m": round(self.length_m, 6),
+            "eta_s": round(self.eta_s, 6),
+            "cmd_vel": np.round(self.cmd_vel, 6).tolist(),
+            "phase": self.phase,
+        }
+        if self.escaped:
+            reply["escaped"] = True
+        if self.target_blocked:
+            reply["target_blocked"] = True
+        return reply
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    spacing_m: float = 0.05
+    defense_margin_m: float = ROBOT_RADIUS_M
+    use_parabola: bool = True
+    use_straight: bool = True
+    parabola: ParabolaSettings = field(default_factory=ParabolaSettings)
+    errt: ERRTSettings = field(default_factory=ERRTSettings)
+    seed: int = 2020
+
+
+class HybridPlanner:
+    """Plans for many robots, one call per robot per frame (see `plan`)."""
+
+    def __init__(self, settings: PlannerSettings | None = None) -> None:
+        self.settings = settings or PlannerSettings()
+        self.rng = np.random.default_rng(self.settings.seed)
+        self.cache = WaypointCache(self.settings.errt.cache_size)
+
+    def scene_for(self, field_: Field, obstacles: np.ndarray, robot: RobotState) -> Scene:
+        rects = None if robot.allow_defense_area else field_.defense_areas(self.settings.defense_margin_m)
+        obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
+        return Scene.build(field_, obstacles[:, :2], obstacles[:, 2], rects, PLANNER_SLACK_M)
+
+    def plan(
+        self, field_: Field, obstacles: np.ndarray, robot: RobotState, limits: Limits, dt_s: float
+    ) -> Plan:
+        """One robot's plan; obstacles are rows (x, y, r)."""
+        scene = self.scene_for(field_, obstacles, robot)
+        pos = np.asarray(robot.pos, dtype=float)
+        target = np.asarray(robot.target, dtype=float)
+        vel = np.asarray(robot.vel, dtype=float)
+        start, escaped = pos, False
+        if not scene.points_free(pos)[0]:
+            exit_point = escape_point(scene, pos)
+            if exit_point is None:
+                return self._stay(robot, limits, dt_s, escaped=True)
+            start, escaped = exit_point, True
+        if not scene.points_free(target)[0]:
+            return self._stay(robot, limits, dt_s, escaped=escaped, target_blocked=True)
+        method, path, arc_tangent = self._route(scene, start, target, vel, limits, robot.robot_id)
+        if path is None:
+            return self._stay(robot, limits, dt_s, escaped=escaped)
+        if escaped:
+            path = np.vstack([pos, path])
+            arc_tangent = None
+        dense = resample_polyline(path, self.settings.spacing_m)
+        return self._finish(robot, method, dense, arc_tangent, escaped, limits, dt_s)
+
+    def _route(
+        self,
+        scene: Scene,
+        start: np.ndarray,
+        target: np.ndarray,
+        vel: np.ndarray,
+        limits: Limits,
+        robot_id: int,
+    ) -> tuple[str, np.ndarray | None, np.ndarray | None]:
+        """(method, sparse path, start tangent for an arc) by the first method that is clear."""
+        if np.hypot(*(target - start)) < 1e-9:
+            return "straight", np.stack([start, target]), None
+        if self.settings.use_straight and scene.segments_free(start, target)[0]:
+            return "straight", np.stack([start, target]), None
+        if self.settings.use_parabola:
+            spacing = self.settings.spacing_m
+            arc = best_parabola(
+                start, target, vel, limits.v_max_m_s, scene, self.settings.parabola, spacing
+            )
+            if arc is not None:
+                points = arc.polyline(0, spacing)
+                self.cache.add(robot_id, points[:: max(len(points) // 8, 1)])
+                return "parabola", points, arc.tangent_start()[0]
+        found = errt_path(
+            start, target, scene, self.rng, self.settings.errt, self.cache.points(robot_id)
+        )
+        if found is None:
+            return "none", None, None
+        path, raw = found
+        self.cache.add(robot_id, raw[1:-1])
+        return "errt", path, None
+
+    def _finish(
+        self,
+        robot: RobotState,
+        method: str,
+        path: np.ndarray,
+        arc_tangent: np.ndarray | None,
+        escaped: bool,
+        limits: Limits,
+        dt_s: float,
+    ) -> Plan:
+        vel = np.asarray(robot.vel, dtype=float)
+        v_max, a_max = limits.v_max_m_s, limits.a_max_m_s2
+        length = polyline_length(path)
+        if len(path) < 2 or length == 0.0:
+            return self._stay(robot, limits, dt_s, escaped=escaped, method=method)
+        chord = path[1] - path[0]
+        tangent = arc_tangent if arc_tangent is not None else chord / np.hypot(*chord)
+        v_t = float(tangent @ vel)
+        s, kappa = path_curvature(path)
+        with np.errstate(divide="ignore"):
+            cap = np.minimum(v_max, np.sqrt(a_max / kappa))
+        cap[-1] = 0.0
+        desired = float(stoppable_speed_m_s(s[1:], cap[1:], a_max * dt_s, a_max).min())
+        command = tangent_command(tangent, min(desired, v_max), vel, v_max, a_max, dt_s)
+        if method == "straight" and not escaped:
+            eta = bang_bang_time_s(length, v_t, v_max, a_max)
+        else:
+            s, _, speed = speed_profile(path, v_t, v_max, a_max)
+            eta = profile_time_s(s, speed)
+        return Plan(
+            robot.robot_id, method, path, length, eta, command.velocity_m_s, escaped,
+            False, command.phase,
+        )
+
+    def _stay(
+        self,
+        robot: RobotState,
+        limits: Limits,
+        dt_s: float,
+        escaped: bool = False,
+        target_blocked: bool = False,
+        method: str = "none",
+    ) -> Plan:
+        """No motion planned: hold position and brake as hard as a_max allows."""
+        vel = np.asarray(robot.vel, dtype=float)
+        speed = float(np.hypot(*vel))
+        reach = limits.a_max_m_s2 * dt_s
+        brake = vel * max(1.0 - reach / speed, 0.0) if speed > 0 else np.zeros(2)
+        pos = np.asarray(robot.pos, dtype=float).reshape(1, 2)
+        return Plan(
+            robot.robot_id, method, pos, 0.0, 0.0, brake, escaped, target_blocked,
+            "decelerate" if speed > 0 else "cruise",
+        )
