@@ -1,0 +1,623 @@
+"""The discrete-event engine: one 2.4 GHz channel set shared by simulated nRF24L01+ nodes.
+
+Time is an integer count of microseconds. Events sit in a heapq of (t_us, seq, fn, arg) tuples;
+`seq` keeps equal-time events in scheduling order, so a run is a pure function of the seed and
+the calls made. The air lives here: who hears a packet (mode, channel, address at its start and
+for its whole length), collisions (any two overlapping transmissions on one channel are lost at
+every receiver), per-link loss models, the fault-injection hook, and observation (subscribers
+and an optional JSONL trace; no event object is built while nobody listens).
+
+Deliberately not modelled: geometry and path loss (every node hears every other), RSSI and
+the capture effect (an overlap always destroys both packets), adjacent-channel interference,
+multipath, clock drift between nodes (all clocks read the simulator's time).
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import json
+import random
+from collections.abc import Callable
+from math import ceil
+from typing import IO, Any
+
+from protocol.compat import ticks_diff, wrap_ticks
+from sim_radio.faults import Delivery, Packet
+from sim_radio.interface import CHANNEL_MAX, FIFO_DEPTH, RX_DR
+from sim_radio.loss import LossModel, NoLoss, parse_loss_spec
+from sim_radio.profiles import Profile, get_profile, time_on_air_us
+from sim_radio.radio import RX, SimRadio
+
+EVENT_KINDS = (
+    "tx_start",  # a packet (or ACK) starts on air
+    "tx_end",  # it ends
+    "delivered",  # a receiver's RX FIFO got it
+    "dropped",  # a receiver that should have had it did not; see `cause`
+    "collision",  # it overlapped another transmission on its channel
+    "ack",  # a PTX received the ACK for its packet
+    "retransmit",  # a PTX got no ACK and will send again (after ARD)
+    "max_rt",  # a PTX gave up after ARC retransmits
+    "fault",  # the manipulator changed the packet (delay, corruption, duplicates)
+)
+
+DROP_CAUSES = (
+    "loss",  # the link's loss model
+    "collision",
+    "not_listening",  # not in RX (or still settling) at the packet's start, or left RX during it
+    "address",  # nobody has a pipe at that address
+    "channel",  # the intended receiver listens on another channel
+    "powered_off",  # the intended receiver is switched off
+    "fault",  # the manipulator dropped it
+    "crc",  # corrupted beyond the radio CRC (manipulator), or the sender was cut off mid-packet
+    "duplicate",  # the chip's PID/CRC check discarded a retransmission (it is still ACKed)
+    "rx_fifo_full",  # the 3-deep RX FIFO was full (the packet is not ACKed)
+)
+
+
+class Event:
+    """What subscribers receive. `dst` is a node name or None; `cause` only on drops."""
+
+    __slots__ = ("kind", "t_us", "src", "dst", "channel", "length", "cause", "is_ack")
+
+    def __init__(
+        self,
+        kind: str,
+        t_us: int,
+        src: str,
+        dst: str | None,
+        channel: int,
+        length: int,
+        cause: str | None = None,
+        is_ack: bool = False,
+    ) -> None:
+        self.kind = kind
+        self.t_us = t_us
+        self.src = src
+        self.dst = dst
+        self.channel = channel
+        self.length = length
+        self.cause = cause
+        self.is_ack = is_ack
+
+    def as_dict(self) -> dict[str, Any]:
+        return {name: getattr(self, name) for name in self.__slots__}
+
+    def __repr__(self) -> str:
+        cause = f" cause={self.cause}" if self.cause else ""
+        ack = " ack" if self.is_ack else ""
+        return (
+            f"<Event {self.kind} t={self.t_us} {self.src}->{self.dst} ch={self.channel} "
+            f"len={self.length}{cause}{ack}>"
+        )
+
+
+class Transmission:
+    """One packet on air (a data packet, or an ACK when `ack_for` is the waiting PTX)."""
+
+    __slots__ = (
+        "src", "payload", "address", "channel", "pid", "no_ack", "ack_for", "ack_attempt",
+        "start_us", "end_us", "collided", "aborted", "receivers", "misses", "dst",
+    )
+
+    def __init__(
+        self,
+        src: SimRadio,
+        payload: bytes,
+        address: bytes,
+        channel: int,
+        no_ack: bool,
+        ack_for: SimRadio | None,
+        start_us: int,
+        end_us: int,
+    ) -> None:
+        self.src = src
+        self.payload = payload
+        self.address = address
+        self.channel = channel
+        self.pid = src._pid
+        self.no_ack = no_ack
+        self.ack_for = ack_for
+        self.ack_attempt = 0
+        self.start_us = start_us
+        self.end_us = end_us
+        self.collided = False
+        self.aborted = False
+        self.receivers: list[tuple[SimRadio, int, int]] = []
+        self.misses: list[tuple[SimRadio, str]] = []
+        self.dst: SimRadio | None = ack_for
+
+
+class Clock:
+    """`ticks_us()`: the simulator's time wrapped like MicroPython's ticks."""
+
+    __slots__ = ("_sim",)
+
+    def __init__(self, sim: Simulator) -> None:
+        self._sim = sim
+
+    def ticks_us(self) -> int:
+        return wrap_ticks(self._sim._now)
+
+
+class Timer:
+    """One-shot timer: `call_at(ticks, callback)` replaces any pending deadline; `cancel()`."""
+
+    __slots__ = ("_sim", "_node", "_gen", "_callback")
+
+    def __init__(self, sim: Simulator, node: Node) -> None:
+        self._sim = sim
+        self._node = node
+        self._gen = 0
+        self._callback: Callable[[], None] | None = None
+
+    def call_at(self, ticks: int, callback: Callable[[], None]) -> None:
+        sim = self._sim
+        now = sim._now
+        delay = ticks_diff(ticks, wrap_ticks(now))
+        self._gen += 1
+        self._callback = callback
+        sim._push(now + delay if delay > 0 else now, self._fire, self._gen)
+
+    def cancel(self) -> None:
+        self._gen += 1
+        self._callback = None
+
+    @property
+    def pending(self) -> bool:
+        return self._callback is not None
+
+    def _fire(self, gen: int) -> None:
+        if gen != self._gen or not self._node._powered:
+            return
+        callback = self._callback
+        self._callback = None
+        callback()
+
+
+class Node:
+    """A radio-carrying device: `radio`, `clock`, `timer`, and `powered` (its supply switch)."""
+
+    def __init__(self, sim: Simulator, name: str, index: int, link: LossModel | None) -> None:
+        self.name = name
+        self.index = index
+        self.link = link
+        self._sim = sim
+        self._powered = True
+        self.clock = Clock(sim)
+        self.timer = Timer(sim, self)
+        self.radio = SimRadio(sim, self)
+
+    @property
+    def powered(self) -> bool:
+        return self._powered
+
+    @powered.setter
+    def powered(self, on: bool) -> None:
+        on = bool(on)
+        if on == self._powered:
+            return
+        self._powered = on
+        if on:
+            self.radio._switch_on()
+        else:
+            self.timer.cancel()
+            self.radio._switch_off()
+
+    def __repr__(self) -> str:
+        return f"<Node {self.name} {self.radio.mode}{'' if self._powered else ' off'}>"
+
+
+class _Link:
+    """Loss state of one pair of nodes (both directions share it, as interference does)."""
+
+    __slots__ = ("models", "rng")
+
+    def __init__(self, models: list[LossModel], rng: random.Random) -> None:
+        self.models = models
+        self.rng = rng
+
+    def lost(self) -> bool:
+        lost = False
+        for model in self.models:
+            if model.lost(self.rng):
+                lost = True
+        return lost
+
+
+def _call(callback: Callable[[], None]) -> None:
+    callback()
+
+
+class Simulator:
+    """The simulated air and its clock. See docs/sim_radio.md for the model and the API."""
+
+    def __init__(
+        self,
+        profile: str | Profile = "nrf24-2mbps",
+        seed: int = 0,
+        trace_path: str | None = None,
+        loss: str | LossModel | None = "none",
+    ) -> None:
+        self.profile = get_profile(profile)
+        self.seed = seed
+        self._now = 0
+        self._heap: list[tuple[int, int, Callable[[Any], None], Any]] = []
+        self._seq = itertools.count()
+        self._nodes: dict[str, Node] = {}
+        self._owners: dict[bytes, list[tuple[SimRadio, int]]] = {}
+        self._on_air: list[list[Transmission]] = [[] for _ in range(CHANNEL_MAX + 1)]
+        self._air_us = [ceil(time_on_air_us(n, self.profile)) for n in range(33)]
+        self._default_loss = parse_loss_spec(loss)
+        self._pair_loss: dict[tuple[str, str], LossModel] = {}
+        self._links: dict[tuple[int, int], _Link | None] = {}
+        self._subscribers: list[Callable[[Event], None]] = []
+        self._manipulator: Callable[[Packet], list[Delivery] | None] | None = None
+        self._trace: IO[str] | None = None
+        self.events_processed = 0
+        if trace_path is not None:
+            self._trace = open(trace_path, "w", encoding="utf-8")  # noqa: SIM115
+            self._subscribers.append(self._write_trace)
+
+    # ----- building -----
+
+    def add_node(self, name: str, link: str | LossModel | None = None) -> Node:
+        if not isinstance(name, str) or not name:
+            raise ValueError("node name must be a non-empty string")
+        if name in self._nodes:
+            raise ValueError(f"node {name!r} already exists")
+        model = None if link is None else parse_loss_spec(link)
+        node = Node(self, name, len(self._nodes), model)
+        self._nodes[name] = node
+        self._links.clear()
+        return node
+
+    def node(self, name: str) -> Node:
+        try:
+            return self._nodes[name]
+        except KeyError:
+            raise ValueError(f"no node {name!r}") from None
+
+    @property
+    def nodes(self) -> list[Node]:
+        return list(self._nodes.values())
+
+    def set_default_loss(self, spec: str | LossModel | None) -> None:
+        """Loss for links where neither node has its own `link` (resets every link's state)."""
+        self._default_loss = parse_loss_spec(spec)
+        self._links.clear()
+
+    def set_link_loss(self, a: str, b: str, spec: str | LossModel | None) -> None:
+        """Loss for the one link between nodes `a` and `b`, overriding their own and the
+        default (None removes the override). Resets every link's state."""
+        key = tuple(sorted((self.node(a).name, self.node(b).name)))
+        if spec is None:
+            self._pair_loss.pop(key, None)
+        else:
+            self._pair_loss[key] = parse_loss_spec(spec)
+        self._links.clear()
+
+    # ----- running -----
+
+    @property
+    def now_us(self) -> int:
+        return self._now
+
+    def schedule_at(self, t_us: int, callback: Callable[[], None]) -> None:
+        """Call `callback()` at simulated time `t_us` (an integer >= now)."""
+        if not isinstance(t_us, int):
+            raise TypeError(f"t_us must be an integer number of microseconds, got {t_us!r}")
+        if t_us < self._now:
+            raise ValueError(f"t_us={t_us} is in the past (now is {self._now})")
+        self._push(t_us, _call, callback)
+
+    def run_until(self, t_us: int) -> None:
+        """Process every event at or before `t_us`; afterwards `now_us == t_us`."""
+        if t_us < self._now:
+            raise ValueError(f"cannot run back to {t_us} (now is {self._now})")
+        heap = self._heap
+        pop = heapq.heappop
+        count = 0
+        while heap and heap[0][0] <= t_us:
+            t, _, fn, arg = pop(heap)
+            self._now = t
+            fn(arg)
+            count += 1
+        self.events_processed += count
+        self._now = t_us
+        if self._trace is not None:
+            self._trace.flush()
+
+    def run_for(self, dt_us: int) -> None:
+        self.run_until(self._now + dt_us)
+
+    # ----- observing and faults -----
+
+    def subscribe(self, callback: Callable[[Event], None]) -> None:
+        self._subscribers.append(callback)
+
+    def unsubscribe(self, callback: Callable[[Event], None]) -> None:
+        self._subscribers.remove(callback)
+
+    def set_manipulator(self, fn: Callable[[Packet], list[Delivery] | None] | None) -> None:
+        self._manipulator = fn
+
+    def close(self) -> None:
+        if self._trace is not None:
+            self._trace.close()
+            self._subscribers.remove(self._write_trace)
+            self._trace = None
+
+    def __enter__(self) -> Simulator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _write_trace(self, event: Event) -> None:
+        self._trace.write(json.dumps(event.as_dict(), separators=(",", ":")) + "\n")
+
+    def _emit(
+        self,
+        kind: str,
+        src: SimRadio,
+        dst: SimRadio | None,
+        channel: int,
+        length: int,
+        cause: str | None = None,
+        is_ack: bool = False,
+    ) -> None:
+        event = Event(
+            kind,
+            self._now,
+            src._node.name,
+            None if dst is None else dst._node.name,
+            channel,
+            length,
+            cause,
+            is_ack,
+        )
+        for callback in self._subscribers:
+            callback(event)
+
+    # ----- engine internals (called by SimRadio) -----
+
+    def _push(self, t_us: int, fn: Callable[[Any], None], arg: Any) -> None:
+        heapq.heappush(self._heap, (t_us, next(self._seq), fn, arg))
+
+    def _pipes_changed(self, radio: SimRadio) -> None:
+        """Re-register `radio` under each distinct RX address it has (lowest pipe wins)."""
+        for entries in self._owners.values():
+            entries[:] = [entry for entry in entries if entry[0] is not radio]
+        for pipe, address in sorted(radio._rx_pipes.items(), reverse=True):
+            entries = self._owners.setdefault(address, [])
+            entries[:] = [entry for entry in entries if entry[0] is not radio]
+            entries.append((radio, pipe))
+
+    def _start_transmission(
+        self,
+        radio: SimRadio,
+        payload: bytes,
+        address: bytes,
+        no_ack: bool,
+        ack_for: SimRadio | None,
+    ) -> Transmission:
+        now = self._now
+        channel = radio._channel
+        tx = Transmission(
+            radio, payload, address, channel, no_ack, ack_for, now, now + self._air_us[len(payload)]
+        )
+        on_air = self._on_air[channel]
+        for other in on_air:
+            if other.end_us > now:
+                other.collided = True
+                tx.collided = True
+        on_air.append(tx)
+        observed = bool(self._subscribers)
+        if ack_for is None:
+            owners = self._owners.get(address)
+            if owners:
+                receivers = tx.receivers
+                for rx, pipe in owners:
+                    if rx is radio:
+                        continue
+                    if tx.dst is None:
+                        tx.dst = rx
+                    if (
+                        rx._mode == RX
+                        and rx._channel == channel
+                        and rx._rx_since_us <= now
+                        and rx._node._powered
+                    ):
+                        receivers.append((rx, pipe, rx._rx_epoch))
+                    elif observed:
+                        if not rx._node._powered:
+                            cause = "powered_off"
+                        elif rx._channel != channel:
+                            cause = "channel"
+                        else:
+                            cause = "not_listening"
+                        tx.misses.append((rx, cause))
+        self._push(tx.end_us, self._end_transmission, tx)
+        if observed:
+            self._emit("tx_start", radio, tx.dst, channel, len(payload), None, ack_for is not None)
+        return tx
+
+    def _end_transmission(self, tx: Transmission) -> None:
+        self._on_air[tx.channel].remove(tx)
+        src = tx.src
+        if src._on_air is tx:
+            src._on_air = None
+        observed = bool(self._subscribers)
+        is_ack = tx.ack_for is not None
+        if observed:
+            length = len(tx.payload)
+            self._emit("tx_end", src, tx.dst, tx.channel, length, None, is_ack)
+            if tx.collided:
+                self._emit("collision", src, tx.dst, tx.channel, length, None, is_ack)
+        if is_ack:
+            self._end_ack(tx, observed)
+            return
+        for rx, pipe, epoch in tx.receivers:
+            self._receive(tx, rx, pipe, epoch, observed)
+        if observed:
+            for rx, cause in tx.misses:
+                self._emit("dropped", src, rx, tx.channel, len(tx.payload), cause)
+            if tx.dst is None:
+                self._emit("dropped", src, None, tx.channel, len(tx.payload), "address")
+        if not tx.aborted:
+            src._tx_finished(tx)
+
+    def _link_lost(self, a: SimRadio, b: SimRadio) -> bool:
+        ia, ib = a._node.index, b._node.index
+        key = (ia, ib) if ia < ib else (ib, ia)
+        try:
+            link = self._links[key]
+        except KeyError:
+            link = self._links[key] = self._make_link(a._node, b._node)
+        return link is not None and link.lost()
+
+    def _make_link(self, a: Node, b: Node) -> _Link | None:
+        first, second = sorted((a.name, b.name))
+        override = self._pair_loss.get((first, second))
+        if override is not None:
+            models = [override]
+        else:
+            models = [n.link for n in (a, b) if n.link is not None] or [self._default_loss]
+        models = [m.fresh() for m in models if not isinstance(m, NoLoss)]
+        if not models:
+            return None
+        return _Link(models, random.Random(f"{self.seed}/{first}/{second}"))
+
+    def _drop_cause(self, tx: Transmission, rx: SimRadio, epoch: int) -> str | None:
+        if not rx._node._powered:
+            return "powered_off"
+        if rx._rx_epoch != epoch:
+            return "not_listening"
+        if tx.collided:
+            return "collision"
+        if tx.aborted:
+            return "crc"
+        if self._link_lost(tx.src, rx):
+            return "loss"
+        return None
+
+    def _receive(
+        self, tx: Transmission, rx: SimRadio, pipe: int, epoch: int, observed: bool
+    ) -> None:
+        cause = self._drop_cause(tx, rx, epoch)
+        payload = tx.payload
+        later: list[Delivery] = []
+        if cause is None and self._manipulator is not None:
+            deliveries = self._manipulate(tx, rx, observed)
+            if deliveries is not None:
+                on_time = next((d for d in deliveries if d.delay_us == 0), None)
+                later = [d for d in deliveries if d is not on_time]
+                if on_time is None:
+                    cause = "delayed" if later else "fault"
+                elif on_time.crc_ok:
+                    payload = on_time.payload
+                else:
+                    cause = "crc"
+        if cause is None:
+            cause = rx._accept(pipe, tx, payload)
+        length = len(tx.payload)
+        if observed:
+            if cause is None:
+                self._emit("delivered", tx.src, rx, tx.channel, length)
+            elif cause != "delayed":
+                self._emit("dropped", tx.src, rx, tx.channel, length, cause)
+        for delivery in later:
+            if delivery.crc_ok:
+                self._push(
+                    self._now + delivery.delay_us, self._late_delivery, (tx, rx, delivery.payload)
+                )
+            elif observed:
+                self._emit("dropped", tx.src, rx, tx.channel, length, "crc")
+
+    def _manipulate(
+        self, tx: Transmission, rx: SimRadio, observed: bool
+    ) -> list[Delivery] | None:
+        packet = Packet(
+            src=tx.src._node.name,
+            dst=rx._node.name,
+            channel=tx.channel,
+            payload=tx.payload,
+            t_us=self._now,
+            is_ack=tx.ack_for is not None,
+            pid=tx.pid,
+        )
+        deliveries = self._manipulator(packet)
+        if deliveries is None:
+            return None
+        deliveries = list(deliveries)
+        for delivery in deliveries:
+            if not isinstance(delivery, Delivery):
+                raise TypeError(
+                    f"manipulator must return None or a list of Delivery, got {delivery!r}"
+                )
+        if observed and deliveries != [Delivery(tx.payload)]:
+            self._emit("fault", tx.src, rx, tx.channel, len(tx.payload), None, packet.is_ack)
+        return deliveries
+
+    def _late_delivery(self, arg: tuple[Transmission, SimRadio, bytes]) -> None:
+        tx, rx, payload = arg
+        observed = bool(self._subscribers)
+        if not rx._node._powered:
+            cause = "powered_off"
+        elif rx._mode != RX or rx._rx_since_us > self._now:
+            cause = "not_listening"
+        elif len(rx._rx_fifo) >= FIFO_DEPTH:
+            cause = "rx_fifo_full"
+        else:
+            cause = None
+            rx._rx_fifo.append(payload)
+            rx._raise_irq(self._now, RX_DR)
+        if observed:
+            kind = "delivered" if cause is None else "dropped"
+            self._emit(kind, tx.src, rx, tx.channel, len(tx.payload), cause)
+
+    def _end_ack(self, tx: Transmission, observed: bool) -> None:
+        ptx = tx.ack_for
+        waiting = ptx._ack_inflight is tx and ptx._attempt == tx.ack_attempt
+        if not waiting:
+            if observed:
+                self._emit("dropped", tx.src, ptx, tx.channel, len(tx.payload), "not_listening",
+                           True)
+            return
+        cause = None
+        if tx.collided:
+            cause = "collision"
+        elif tx.aborted:
+            cause = "crc"
+        elif self._link_lost(tx.src, ptx):
+            cause = "loss"
+        payload = tx.payload
+        if cause is None and self._manipulator is not None:
+            deliveries = self._manipulate(tx, ptx, observed)
+            if deliveries is not None:
+                if not deliveries:
+                    cause = "fault"
+                elif not deliveries[0].crc_ok:
+                    cause = "crc"
+                else:
+                    payload = deliveries[0].payload
+        if cause is None:
+            if observed:
+                self._emit("ack", tx.src, ptx, tx.channel, len(payload), None, True)
+            ptx._ack_received(payload)
+        else:
+            if observed:
+                self._emit("dropped", tx.src, ptx, tx.channel, len(tx.payload), cause, True)
+            ptx._attempt_failed()
+
+    def _note(self, kind: str, ptx: SimRadio) -> None:
+        """A PTX-side event ("retransmit", "max_rt") about its current packet."""
+        if self._subscribers:
+            owners = self._owners.get(ptx._tx_address)
+            dst = next((rx for rx, _ in owners or () if rx is not ptx), None)
+            self._emit(kind, ptx, dst, ptx._channel, len(ptx._payload))
+
+    def _dropped_at(self, rx: SimRadio, payload: bytes, cause: str) -> None:
+        if self._subscribers:
+            self._emit("dropped", rx, rx, rx._channel, len(payload), cause, True)
