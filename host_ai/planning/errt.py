@@ -11,6 +11,7 @@ same code is the plain RRT the benchmark compares against.
 It does not optimise (no RRT*), and it does not plan in time: obstacles are a snapshot.
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -78,35 +79,35 @@ def grow_tree(
     nodes[0] = start
     count = 1
     lo, span = scene.bounds[:2], scene.bounds[2:] - scene.bounds[:2]
-    draws = rng.random((2 * limit, 3))
-    use_cache = len(waypoints) > 0
+    draws = rng.random((2 * limit, 3)).tolist()
+    cached = waypoints.tolist()
+    tx, ty = float(target[0]), float(target[1])
+    step = settings.step_m
     found = -1
     for r, p, q in draws:
         if r < settings.goal_bias:
-            sample = target
-        elif use_cache and r < settings.goal_bias + settings.waypoint_bias:
-            sample = waypoints[int(p * len(waypoints)) % len(waypoints)]
+            sx, sy = tx, ty
+        elif cached and r < settings.goal_bias + settings.waypoint_bias:
+            sx, sy = cached[int(p * len(cached)) % len(cached)]
         else:
-            sample = lo + np.array([p, q]) * span
-        gap = nodes[:count] - sample
-        near = int(np.argmin(gap[:, 0] * gap[:, 0] + gap[:, 1] * gap[:, 1]))
-        reach = sample - nodes[near]
-        dist = float(np.hypot(reach[0], reach[1]))
+            sx, sy = lo[0] + p * span[0], lo[1] + q * span[1]
+        gx = nodes[:count, 0] - sx
+        gy = nodes[:count, 1] - sy
+        near = int(np.argmin(gx * gx + gy * gy))
+        px, py = nodes[near].tolist()
+        dist = math.hypot(sx - px, sy - py)
         if dist < 1e-9:
             continue
-        new = nodes[near] + reach * min(1.0, settings.step_m / dist)
-        goal_gap = float(np.hypot(*(target - new)))
-        tries_goal = settings.connect_goal or goal_gap <= settings.step_m
-        if tries_goal:
-            free = scene.segments_free(np.stack([nodes[near], new]), np.stack([new, target]))
-        else:
-            free = scene.segments_free(nodes[near], new)
-        if not free[0]:
+        scale = min(1.0, step / dist)
+        nx, ny = px + (sx - px) * scale, py + (sy - py) * scale
+        if not scene.segment_free(px, py, nx, ny):
             continue
-        nodes[count] = new
+        nodes[count] = nx, ny
         parent[count] = near
         count += 1
-        if tries_goal and free[1]:
+        if (settings.connect_goal or math.hypot(tx - nx, ty - ny) <= step) and scene.segment_free(
+            nx, ny, tx, ty
+        ):
             found = count - 1
             break
         if count > limit:

@@ -10,6 +10,7 @@ It deliberately knows nothing about robots, parabolas or trees; the planners bui
 """
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -121,7 +122,10 @@ class Scene:
             # Only discs that reach the box around all segments can be hit.
             c, r = self.centres, self.radii
             near = (
-                (c[:, 0] + r > lo[0]) & (c[:, 0] - r < hi[0]) & (c[:, 1] + r > lo[1]) & (c[:, 1] - r < hi[1])
+                (c[:, 0] + r > lo[0])
+                & (c[:, 0] - r < hi[0])
+                & (c[:, 1] + r > lo[1])
+                & (c[:, 1] - r < hi[1])
             )
             if near.any():
                 ok &= ~segments_hit_circles(a, b, c[near], r[near]).any(axis=1)
@@ -131,6 +135,40 @@ class Scene:
             if near.any():
                 ok &= ~segments_hit_rects(a, b, r[near]).any(axis=1)
         return ok
+
+    @cached_property
+    def _plain(self) -> tuple[tuple, tuple, tuple]:
+        """Obstacles as Python tuples, for checking one segment at a time without numpy overhead."""
+        discs = tuple(zip(*self.centres.T.tolist(), (self.radii**2).tolist(), strict=True))
+        return tuple(self.bounds.tolist()), discs, tuple(map(tuple, self.rects.tolist()))
+
+    def segment_free(self, ax: float, ay: float, bx: float, by: float) -> bool:
+        """`segments_free` for one segment in plain Python (the tree's inner loop)."""
+        (xmin, ymin, xmax, ymax), discs, rects = self._plain
+        if min(ax, bx) < xmin or max(ax, bx) > xmax or min(ay, by) < ymin or max(ay, by) > ymax:
+            return False
+        dx, dy = bx - ax, by - ay
+        dd = dx * dx + dy * dy
+        for cx, cy, r2 in discs:
+            rx, ry = cx - ax, cy - ay
+            t = (rx * dx + ry * dy) / dd if dd > 0 else 0.0
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            gx, gy = rx - t * dx, ry - t * dy
+            if gx * gx + gy * gy < r2:
+                return False
+        for x0, y0, x1, y1 in rects:
+            enter, leave = 0.0, 1.0
+            for d, a, lo, hi in ((dx, ax, x0, x1), (dy, ay, y0, y1)):
+                if d == 0.0:
+                    if not lo < a < hi:
+                        enter, leave = 1.0, 0.0
+                    continue
+                t1, t2 = (lo - a) / d, (hi - a) / d
+                enter = max(enter, min(t1, t2))
+                leave = min(leave, max(t1, t2))
+            if enter < leave:
+                return False
+        return True
 
     def polyline_free(self, path: np.ndarray) -> bool:
         path = np.asarray(path, dtype=float).reshape(-1, 2)

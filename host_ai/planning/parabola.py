@@ -200,7 +200,9 @@ def arcs_clearance_ok(
 
     Only (arc, obstacle) pairs whose disc overlaps the arc's bounding box `box` are solved.
     """
-    radii = radii[None, :] + np.broadcast_to(np.asarray(margin_m, dtype=float), (len(arcs),))[:, None]
+    radii = (
+        radii[None, :] + np.broadcast_to(np.asarray(margin_m, dtype=float), (len(arcs),))[:, None]
+    )
     ok = np.ones(len(arcs), dtype=bool)
     if not radii.size or not len(arcs):
         return ok
@@ -218,7 +220,9 @@ def arcs_clearance_ok(
     alpha = (rel * arcs.axis_x[arc_i]).sum(1)
     beta = (rel * arcs.axis_y[arc_i]).sum(1)
     k1, k2, end = arcs.k1[arc_i], arcs.k2[arc_i], arcs.x_end[arc_i]
-    roots = _cubic_real_roots(2 * k2 * k2, 3 * k1 * k2, 1 + k1 * k1 - 2 * beta * k2, -(alpha + beta * k1))
+    roots = _cubic_real_roots(
+        2 * k2 * k2, 3 * k1 * k2, 1 + k1 * k1 - 2 * beta * k2, -(alpha + beta * k1)
+    )
     x = np.concatenate([np.zeros((len(arc_i), 1)), end[:, None], roots], axis=1)
     x = np.clip(np.nan_to_num(x, nan=0.0), 0.0, end[:, None])
     gap_x = x - alpha[:, None]
@@ -252,8 +256,11 @@ def arc_bounding_boxes(arcs: Parabolas) -> np.ndarray:
 def arcs_in_bounds(arcs: Parabolas, bounds: np.ndarray) -> np.ndarray:
     """(N,) True where the whole arc stays inside [xmin, ymin, xmax, ymax]."""
     box = arc_bounding_boxes(arcs)
-    return (box[:, 0] >= bounds[0]) & (box[:, 1] >= bounds[1]) & (box[:, 2] <= bounds[2]) & (
-        box[:, 3] <= bounds[3]
+    return (
+        (box[:, 0] >= bounds[0])
+        & (box[:, 1] >= bounds[1])
+        & (box[:, 2] <= bounds[2])
+        & (box[:, 3] <= bounds[3])
     )
 
 
@@ -422,5 +429,5 @@ def best_parabola(
         chunk = order[first : first + settings.check_chunk]
         free = arcs_free(arcs.take(chunk), scene, chord_m)
         if free.any():
-            return arcs.take(chunk[np.argmax(free): np.argmax(free) + 1])
+            return arcs.take(chunk[np.argmax(free) : np.argmax(free) + 1])
     return None

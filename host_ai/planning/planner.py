@@ -9,8 +9,8 @@ with its clearances grown by the sagitta of its chords, so the sampled chords ar
 Rules it applies (documented in docs/host_ai.md): an obstacle's `r` is the clearance of the
 robot's centre from the obstacle's centre; defense areas (grown by `defense_margin_m`) are
 forbidden unless the robot has `allow_defense_area` (the goalkeeper); a start inside a forbidden
-region first leaves it by the shortest way (flag `escaped`); a target inside one gives method
-"none" (flag `target_blocked`) and a braking command.
+region first leaves it by the shortest way (flag `escaped`); a target inside one is replaced by
+the nearest free point (flag `target_blocked`; method "none" if there is none).
 
 It does not validate wire input (see `messages`) and does not avoid moving obstacles in time.
 """
@@ -106,7 +106,11 @@ class HybridPlanner:
         self.cache = WaypointCache(self.settings.errt.cache_size)
 
     def scene_for(self, field_: Field, obstacles: np.ndarray, robot: RobotState) -> Scene:
-        rects = None if robot.allow_defense_area else field_.defense_areas(self.settings.defense_margin_m)
+        rects = (
+            None
+            if robot.allow_defense_area
+            else field_.defense_areas(self.settings.defense_margin_m)
+        )
         obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
         return Scene.build(field_, obstacles[:, :2], obstacles[:, 2], rects, PLANNER_SLACK_M)
 
@@ -124,8 +128,11 @@ class HybridPlanner:
             if exit_point is None:
                 return self._stay(robot, limits, dt_s, escaped=True)
             start, escaped = exit_point, True
-        if not scene.points_free(target)[0]:
-            return self._stay(robot, limits, dt_s, escaped=escaped, target_blocked=True)
+        target_blocked = not scene.points_free(target)[0]
+        if target_blocked:
+            target = escape_point(scene, target)
+            if target is None:
+                return self._stay(robot, limits, dt_s, escaped=escaped, target_blocked=True)
         method, path, arc_tangent = self._route(scene, start, target, vel, limits, robot.robot_id)
         if path is None:
             return self._stay(robot, limits, dt_s, escaped=escaped)
@@ -133,7 +140,9 @@ class HybridPlanner:
             path = np.vstack([pos, path])
             arc_tangent = None
         dense = resample_polyline(path, self.settings.spacing_m)
-        return self._finish(robot, method, dense, arc_tangent, escaped, limits, dt_s)
+        plan = self._finish(robot, method, dense, arc_tangent, escaped, limits, dt_s)
+        plan.target_blocked = target_blocked
+        return plan
 
     def _route(
         self,
@@ -197,8 +206,15 @@ class HybridPlanner:
             s, _, speed = speed_profile(path, v_t, v_max, a_max)
             eta = profile_time_s(s, speed)
         return Plan(
-            robot.robot_id, method, path, length, eta, command.velocity_m_s, escaped,
-            False, command.phase,
+            robot.robot_id,
+            method,
+            path,
+            length,
+            eta,
+            command.velocity_m_s,
+            escaped,
+            False,
+            command.phase,
         )
 
     def _stay(
@@ -217,6 +233,13 @@ class HybridPlanner:
         brake = vel * max(1.0 - reach / speed, 0.0) if speed > 0 else np.zeros(2)
         pos = np.asarray(robot.pos, dtype=float).reshape(1, 2)
         return Plan(
-            robot.robot_id, method, pos, 0.0, 0.0, brake, escaped, target_blocked,
+            robot.robot_id,
+            method,
+            pos,
+            0.0,
+            0.0,
+            brake,
+            escaped,
+            target_blocked,
             "decelerate" if speed > 0 else "cruise",
         )

@@ -1,0 +1,155 @@
+"""A small synchronous client for the planner service, and two ways to start a server for it.
+
+    from host_ai.planning.client import PlannerClient, start_in_thread
+    server = start_in_thread()                 # or: spawn_subprocess()
+    with PlannerClient(server.host, server.port) as planner:
+        plans = planner.plan_batch(
+            {"length": 12.0, "width": 9.0},
+            [{"x": 0.5, "y": -1.0, "r": 0.18}],
+            [{"id": 3, "pos": [-5.0, 0.0], "vel": [0.0, 0.0], "target": [5.0, 0.0]}],
+            {"v_max": 3.0, "a_max": 3.0},
+            0.016,
+        )
+    server.stop()
+
+One persistent TCP socket, one request in flight at a time (requests carry an increasing id
+and the reply's id is checked). An error reply raises `PlannerError` with the server's code.
+It does not reconnect by itself: after a `ConnectionError`, make a new client.
+"""
+
+import asyncio
+import json
+import os
+import socket
+import subprocess
+import sys
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from host_ai.planning.service import PlannerService
+
+
+class PlannerError(RuntimeError):
+    """The service answered {"ok": false}; `code` is one of messages.ERROR_CODES."""
+
+    def __init__(self, code: str, message: str) -> None:
+        super().__init__(f"{code}: {message}")
+        self.code = code
+
+
+class PlannerClient:
+    def __init__(self, host: str = "127.0.0.1", port: int = 10_400, timeout_s: float = 5.0) -> None:
+        self.sock = socket.create_connection((host, port), timeout=timeout_s)
+        self.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        self.reader = self.sock.makefile("rb")
+        self.next_id = 1
+
+    def request(self, message: dict) -> dict:
+        """Send one request (v and id are filled in) and return its successful reply."""
+        request_id = self.next_id
+        self.next_id += 1
+        self.sock.sendall(json.dumps({"v": 1, "id": request_id, **message}).encode() + b"\n")
+        line = self.reader.readline()
+        if not line:
+            raise ConnectionError("planner service closed the connection")
+        reply = json.loads(line)
+        if not reply.get("ok"):
+            error = reply.get("error", {})
+            raise PlannerError(error.get("code", "?"), error.get("message", ""))
+        if reply.get("id") != request_id:
+            raise ConnectionError(f"reply id {reply.get('id')!r} does not match {request_id}")
+        return reply
+
+    def plan_batch(
+        self, field: dict, obstacles: list[dict], robots: list[dict], limits: dict, dt: float
+    ) -> list[dict]:
+        """Plans (dicts as in docs/host_ai.md) for every robot, in the order given."""
+        reply = self.request(
+            {
+                "op": "plan_batch",
+                "field": field,
+                "obstacles": obstacles,
+                "robots": robots,
+                "limits": limits,
+                "dt": dt,
+            }
+        )
+        return reply["plans"]
+
+    def plan(
+        self, field: dict, obstacles: list[dict], robot: dict, limits: dict, dt: float
+    ) -> dict:
+        reply = self.request(
+            {
+                "op": "plan",
+                "field": field,
+                "obstacles": obstacles,
+                "robot": robot,
+                "limits": limits,
+                "dt": dt,
+            }
+        )
+        return reply["plan"]
+
+    def ping(self) -> bool:
+        return self.request({"op": "ping"}).get("op") == "pong"
+
+    def stats(self) -> dict:
+        return self.request({"op": "stats"})["stats"]
+
+    def close(self) -> None:
+        self.reader.close()
+        self.sock.close()
+
+    def __enter__(self) -> "PlannerClient":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+@dataclass
+class RunningServer:
+    host: str
+    port: int
+    stop: Callable[[], None]
+
+
+def start_in_thread(host: str = "127.0.0.1", port: int = 0) -> RunningServer:
+    """Run a PlannerService on its own event loop in a daemon thread; returns once it listens."""
+    loop = asyncio.new_event_loop()
+    service = PlannerService()
+    bound = loop.run_until_complete(service.start(host, port))
+    thread = threading.Thread(target=loop.run_forever, name="planner-service", daemon=True)
+    thread.start()
+
+    def stop() -> None:
+        asyncio.run_coroutine_threadsafe(service.close(), loop).result(timeout=5)
+        loop.call_soon_threadsafe(loop.stop)
+        thread.join(timeout=5)
+        loop.close()
+
+    return RunningServer(host, bound, stop)
+
+
+def spawn_subprocess(host: str = "127.0.0.1", port: int = 0) -> RunningServer:
+    """Start `python -m host_ai.planning` and wait for its `listening on HOST:PORT` line."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "host_ai.planning", "--host", host, "--port", str(port)],
+        stdout=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
+    first = process.stdout.readline().strip()
+    if not first.startswith("listening on "):
+        process.kill()
+        raise RuntimeError(f"planner service did not start: {first!r}")
+    bound = int(first.rsplit(":", 1)[1])
+
+    def stop() -> None:
+        process.terminate()
+        process.wait(timeout=5)
+        process.stdout.close()
+
+    return RunningServer(host, bound, stop)

@@ -1,0 +1,202 @@
+"""The planner's wire format: newline-delimited JSON requests, checked into typed values.
+
+`parse_request(line)` turns one line into a `Request` or raises `RequestError` with a code from
+`ERROR_CODES` and a message naming the offending field; `error_reply` and `ok_reply` build the
+answers. Extra fields are ignored, so clients may send more than this version reads. The format
+is documented in docs/host_ai.md ("Planning" -> "Messages").
+
+It does not plan and does no I/O.
+"""
+
+import json
+import math
+from dataclasses import dataclass
+from dataclasses import field as dataclass_field
+
+import numpy as np
+
+from host_ai.planning.geometry import Field
+from host_ai.planning.planner import Limits, RobotState
+
+VERSION = 1
+OPS = ("plan_batch", "plan", "ping", "stats")
+ERROR_CODES = (
+    "bad_json",  # not JSON, or not a JSON object
+    "too_large",  # the line exceeds the server's limit
+    "bad_version",  # "v" is not VERSION
+    "unknown_op",
+    "missing_field",
+    "bad_type",  # a field has the wrong JSON type
+    "bad_value",  # NaN/inf, a non-positive limit or size, a negative radius, duplicate robot ids
+    "out_of_field",  # a robot's start or target lies off the field
+    "internal",  # the planner failed (a bug); the server keeps serving
+)
+
+
+class RequestError(ValueError):
+    """A request that cannot be served; `code` is one of ERROR_CODES."""
+
+    def __init__(self, code: str, message: str, request_id: object = None) -> None:
+        super().__init__(message)
+        self.code = code
+        self.message = message
+        self.request_id = request_id
+
+
+@dataclass
+class Request:
+    op: str
+    request_id: object = None
+    field: Field = dataclass_field(default_factory=Field)
+    obstacles: np.ndarray = dataclass_field(default_factory=lambda: np.zeros((0, 3)))
+    robots: list[RobotState] = dataclass_field(default_factory=list)
+    limits: Limits | None = None
+    dt_s: float = 0.016
+
+
+def _get(obj: dict, key: str, where: str) -> object:
+    if key not in obj:
+        raise RequestError("missing_field", f"{where}{key} is missing")
+    return obj[key]
+
+
+def _number(
+    value: object, where: str, positive: bool = False, minimum: float | None = None
+) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise RequestError("bad_type", f"{where} must be a number")
+    number = float(value)
+    if not math.isfinite(number):
+        raise RequestError("bad_value", f"{where} must be finite")
+    if positive and number <= 0:
+        raise RequestError("bad_value", f"{where} must be > 0")
+    if minimum is not None and number < minimum:
+        raise RequestError("bad_value", f"{where} must be >= {minimum}")
+    return number
+
+
+def _point(value: object, where: str) -> np.ndarray:
+    if not isinstance(value, list) or len(value) != 2:
+        raise RequestError("bad_type", f"{where} must be [x, y]")
+    return np.array([_number(value[0], f"{where}[0]"), _number(value[1], f"{where}[1]")])
+
+
+def _object(value: object, where: str) -> dict:
+    if not isinstance(value, dict):
+        raise RequestError("bad_type", f"{where} must be an object")
+    return value
+
+
+def _robot(value: object, where: str, field_: Field) -> RobotState:
+    obj = _object(value, where)
+    robot_id = _get(obj, "id", f"{where}.")
+    if isinstance(robot_id, bool) or not isinstance(robot_id, int):
+        raise RequestError("bad_type", f"{where}.id must be an integer")
+    allow = obj.get("allow_defense_area", False)
+    if not isinstance(allow, bool):
+        raise RequestError("bad_type", f"{where}.allow_defense_area must be true or false")
+    state = RobotState(
+        robot_id,
+        _point(_get(obj, "pos", f"{where}."), f"{where}.pos"),
+        _point(_get(obj, "vel", f"{where}."), f"{where}.vel"),
+        _point(_get(obj, "target", f"{where}."), f"{where}.target"),
+        allow,
+    )
+    for name in ("pos", "target"):
+        if not field_.contains(getattr(state, name)):
+            raise RequestError("out_of_field", f"{where}.{name} is off the field")
+    return state
+
+
+def _field(value: object) -> Field:
+    obj = _object(value, "field")
+    sizes = {
+        "length_m": _number(_get(obj, "length", "field."), "field.length", positive=True),
+        "width_m": _number(_get(obj, "width", "field."), "field.width", positive=True),
+    }
+    for wire, name in (("defense_depth", "defense_depth_m"), ("defense_width", "defense_width_m")):
+        if wire in obj:
+            sizes[name] = _number(obj[wire], f"field.{wire}", minimum=0.0)
+    return Field(**sizes)
+
+
+def _obstacles(value: object) -> np.ndarray:
+    if not isinstance(value, list):
+        raise RequestError("bad_type", "obstacles must be a list")
+    rows = np.zeros((len(value), 3))
+    for k, item in enumerate(value):
+        obj = _object(item, f"obstacles[{k}]")
+        for col, key in enumerate(("x", "y", "r")):
+            rows[k, col] = _number(
+                _get(obj, key, f"obstacles[{k}]."),
+                f"obstacles[{k}].{key}",
+                minimum=0.0 if key == "r" else None,
+            )
+    return rows
+
+
+def parse_request(line: bytes | str) -> Request:
+    """One request line -> Request, or RequestError (carrying the request id when it was read)."""
+    try:
+        message = json.loads(line)
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise RequestError("bad_json", f"not JSON: {exc}") from None
+    if not isinstance(message, dict):
+        raise RequestError("bad_json", "a request must be a JSON object")
+    request_id = message.get("id")
+    try:
+        return _parse(message, request_id)
+    except RequestError as exc:
+        exc.request_id = request_id
+        raise
+
+
+def _parse(message: dict, request_id: object) -> Request:
+    if request_id is not None and (
+        isinstance(request_id, bool) or not isinstance(request_id, int | str)
+    ):
+        raise RequestError("bad_type", "id must be an integer or a string")
+    version = _get(message, "v", "")
+    if isinstance(version, bool) or version != VERSION:
+        raise RequestError("bad_version", f"v must be {VERSION}, got {version!r}")
+    op = _get(message, "op", "")
+    if op not in OPS:
+        raise RequestError("unknown_op", f"op must be one of {', '.join(OPS)}, got {op!r}")
+    if op in ("ping", "stats"):
+        return Request(op, request_id)
+    field_ = _field(_get(message, "field", ""))
+    obstacles = _obstacles(_get(message, "obstacles", ""))
+    limits_obj = _object(_get(message, "limits", ""), "limits")
+    limits = Limits(
+        _number(_get(limits_obj, "v_max", "limits."), "limits.v_max", positive=True),
+        _number(_get(limits_obj, "a_max", "limits."), "limits.a_max", positive=True),
+    )
+    dt_s = _number(_get(message, "dt", ""), "dt", positive=True)
+    if op == "plan":
+        robots = [_robot(_get(message, "robot", ""), "robot", field_)]
+    else:
+        listed = _get(message, "robots", "")
+        if not isinstance(listed, list):
+            raise RequestError("bad_type", "robots must be a list")
+        robots = [_robot(item, f"robots[{k}]", field_) for k, item in enumerate(listed)]
+        ids = [robot.robot_id for robot in robots]
+        if len(set(ids)) != len(ids):
+            raise RequestError("bad_value", "robot ids in one plan_batch must differ")
+    return Request(op, request_id, field_, obstacles, robots, limits, dt_s)
+
+
+def error_reply(code: str, message: str, request_id: object = None) -> dict:
+    return {
+        "v": VERSION,
+        "id": request_id,
+        "ok": False,
+        "error": {"code": code, "message": message},
+    }
+
+
+def ok_reply(request_id: object, **fields: object) -> dict:
+    return {"v": VERSION, "id": request_id, "ok": True, **fields}
+
+
+def encode(reply: dict) -> bytes:
+    return json.dumps(reply, separators=(",", ":"), allow_nan=False).encode() + b"\n"
