@@ -1,0 +1,230 @@
+# portable: the robot's radio handler runs in the radio IRQ on the microcontroller
+"""The robot's side of the air link: addresses, decoding, the three reply modes, bad-frame counts.
+
+Addressing (nRF24L01+ pipes 2..5 share bytes 1..4 with pipe 1 and differ only in byte 0, so
+the robot's own address and the broadcast address share one 4-byte suffix):
+
+- robot N listens on pipe 1 at `robot_address(N)` = bytes([0x10 + N]) + b"MRL\\x5A"
+- every robot listens on pipe 2 at `BROADCAST_ADDRESS` = b"\\xB0MRL\\x5A"
+- one-by-one replies go to `BASE_ADDRESS` = b"\\xBAMRL\\x5A"
+
+Reply modes (firmware.config): ONE_BY_ONE answers each Command with a separate Feedback packet
+(NO_ACK) as soon as it is decoded; FAST keeps the newest Feedback loaded as the pipe-1 ACK
+payload, so the auto-ACK of the next Command carries it; BROADCAST takes this robot's record out
+of a 128-byte frame sent as four 32-byte chunks and does not answer. AUTO follows the frame:
+broadcast chunks -> BROADCAST, a unicast Command -> ONE_BY_ONE. FAST cannot be inferred from
+the air as the interface stands (a Command has no flag for it and `recv()` does not expose the
+NO_ACK bit), so it is chosen by configuration or `set_reply_mode`.
+
+A frame is applied only after it decoded completely and names this robot: bad CRC, wrong
+length or type, out-of-range fields and another robot's id are counted by reason and change
+nothing. It does not touch motors: `on_command(cmd)` is the robot's business.
+"""
+
+from firmware.config import REPLY_AUTO, REPLY_BROADCAST, REPLY_FAST, REPLY_ONE_BY_ONE
+from protocol.compat import const, ticks_diff
+from protocol.errors import BadIdError, CrcError, LengthError, ProtocolError, UnknownTypeError
+from protocol.messages import Broadcast, Command, Feedback
+from protocol.portable import (
+    BROADCAST_CHUNK_LEN,
+    BROADCAST_SLOTS,
+    COMMAND_LEN,
+    FEEDBACK_LEN,
+    BroadcastAssembler,
+    decode_broadcast_into,
+    decode_command_into,
+    encode_feedback_into,
+)
+
+RX_DR = const(0x40)
+TX_DS = const(0x20)
+MAX_RT = const(0x10)
+
+ADDRESS_SUFFIX = b"MRL\x5a"
+BROADCAST_ADDRESS = b"\xb0" + ADDRESS_SUFFIX
+BASE_ADDRESS = b"\xba" + ADDRESS_SUFFIX
+ROBOT_PIPE = const(1)
+BROADCAST_PIPE = const(2)
+
+
+def robot_address(robot_id):
+    """The 5-byte pipe-1 address robot `robot_id` (0..15) listens on."""
+    if robot_id < 0 or robot_id > 15:
+        raise BadIdError("robot id must be 0..15, got " + repr(robot_id))
+    return bytes([0x10 + robot_id]) + ADDRESS_SUFFIX
+
+
+class LinkStats:
+    """What the radio handler has seen, by outcome."""
+
+    def __init__(self):
+        self.commands = 0
+        self.broadcasts = 0
+        self.replies = 0
+        self.reply_failures = 0
+        self.ack_payloads = 0
+        self.bad_crc = 0
+        self.bad_length = 0
+        self.bad_type = 0
+        self.bad_field = 0
+        self.other_robot = 0
+        self.not_in_broadcast = 0
+
+    @property
+    def bad_frames(self):
+        return self.bad_crc + self.bad_length + self.bad_type + self.bad_field + self.other_robot
+
+
+class RadioLink:
+    """Receives through `radio`'s IRQ, hands valid commands to `on_command`, answers."""
+
+    def __init__(self, robot_id, radio, clock, config, on_command, fill_feedback):
+        self.robot_id = robot_id
+        self.address = robot_address(robot_id)
+        self.radio = radio
+        self.clock = clock
+        self.config = config
+        self.on_command = on_command
+        self.fill_feedback = fill_feedback
+        self.reply_mode = config.reply_mode
+        self.mode = REPLY_ONE_BY_ONE if config.reply_mode == REPLY_AUTO else config.reply_mode
+        self.stats = LinkStats()
+        self._scratch = Command()
+        self.command = Command()  # the last valid command for this robot
+        self.feedback = Feedback(robot_id=robot_id)
+        self._fb_buf = bytearray(FEEDBACK_LEN)
+        self._assembler = BroadcastAssembler()
+        self._pool = [Command() for _ in range(BROADCAST_SLOTS)]
+        self._pool_next = 0
+        self._broadcast = Broadcast(records=[None] * BROADCAST_SLOTS)
+        self._sending = False
+        self.last_valid_us = None
+
+    def start(self):
+        radio = self.radio
+        radio.set_channel(self.config.channel)
+        radio.open_tx_pipe(BASE_ADDRESS)
+        radio.open_rx_pipe(ROBOT_PIPE, self.address)
+        radio.open_rx_pipe(BROADCAST_PIPE, BROADCAST_ADDRESS)
+        radio.irq(self._irq)
+        radio.start_listening()
+        if self.mode == REPLY_FAST:
+            self._load_ack_payload()
+
+    def set_reply_mode(self, mode):
+        """Switch reply mode at run time (REPLY_AUTO re-enables inference)."""
+        self.reply_mode = mode
+        self.mode = REPLY_ONE_BY_ONE if mode == REPLY_AUTO else mode
+        if self.mode == REPLY_FAST and not self._sending:
+            self._load_ack_payload()
+
+    def us_since_valid(self):
+        """Microseconds since the last valid command, or None before the first."""
+        if self.last_valid_us is None:
+            return None
+        return ticks_diff(self.clock.ticks_us(), self.last_valid_us)
+
+    # -- IRQ -------------------------------------------------------------------------------
+    def _irq(self, flags):
+        if flags & (TX_DS | MAX_RT):
+            if self._sending:
+                self._sending = False
+                if flags & TX_DS:
+                    self.stats.replies += 1
+                else:
+                    self.stats.reply_failures += 1
+                self.radio.start_listening()
+            elif flags & TX_DS:
+                # On the receiving side TX_DS means an ACK payload went out with an auto-ACK.
+                self.stats.ack_payloads += 1
+        if flags & RX_DR:
+            answer = False
+            radio = self.radio
+            while radio.any():
+                if self.handle_frame(radio.recv()):
+                    answer = True
+            if answer:
+                self._answer()
+
+    def handle_frame(self, frame):
+        """Decode one received packet; True when it was a valid Command for this robot."""
+        n = len(frame)
+        stats = self.stats
+        try:
+            if n == BROADCAST_CHUNK_LEN:
+                if self._assembler.feed(frame):
+                    self._take_broadcast()
+                return False
+            if n != COMMAND_LEN:
+                raise LengthError("packet of " + str(n) + " bytes")
+            cmd = decode_command_into(self._scratch, frame)
+        except CrcError:
+            stats.bad_crc += 1
+            return False
+        except LengthError:
+            stats.bad_length += 1
+            return False
+        except UnknownTypeError:
+            stats.bad_type += 1
+            return False
+        except ProtocolError:
+            stats.bad_field += 1
+            return False
+        if cmd.robot_id != self.robot_id:
+            stats.other_robot += 1
+            return False
+        stats.commands += 1
+        if self.reply_mode == REPLY_AUTO and self.mode == REPLY_BROADCAST:
+            self.mode = REPLY_ONE_BY_ONE
+        self._accept(cmd)
+        self._scratch, self.command = self.command, cmd
+        return True
+
+    def _take_broadcast(self):
+        self._pool_next = 0
+        try:
+            decode_broadcast_into(self._broadcast, self._assembler.frame, self._next_command)
+        except ProtocolError:
+            self.stats.bad_field += 1
+            return
+        self.stats.broadcasts += 1
+        if self.reply_mode == REPLY_AUTO:
+            self.mode = REPLY_BROADCAST
+        pool = self._pool
+        for i in range(self._pool_next):
+            record = pool[i]
+            if record.robot_id == self.robot_id:
+                self._accept(record)
+                pool[i], self.command = self.command, record
+                return
+        self.stats.not_in_broadcast += 1
+
+    def _next_command(self):
+        cmd = self._pool[self._pool_next]
+        self._pool_next += 1
+        return cmd
+
+    def _accept(self, cmd):
+        self.last_valid_us = self.clock.ticks_us()
+        self.on_command(cmd)
+
+    # -- replies ---------------------------------------------------------------------------
+    def _build_feedback(self):
+        fb = self.feedback
+        fb.seq = self.command.seq
+        self.fill_feedback(fb)
+        return encode_feedback_into(self._fb_buf, fb)
+
+    def _answer(self):
+        mode = self.mode
+        if mode == REPLY_ONE_BY_ONE:
+            buf = self._build_feedback()
+            radio = self.radio
+            radio.stop_listening()
+            self._sending = True
+            radio.send_start(buf, no_ack=True)
+        elif mode == REPLY_FAST:
+            self._load_ack_payload()
+
+    def _load_ack_payload(self):
+        self.radio.write_ack_payload(ROBOT_PIPE, self._build_feedback())
