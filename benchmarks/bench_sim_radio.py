@@ -66,10 +66,9 @@ class OneByOneBase:
         if flags & TX_DS:
             self.radio.start_listening()
         if flags & RX_DR:
-            while self.radio.any():
-                reply = self.radio.recv()
-                self.replies[reply[0] % len(self.replies)] += 1
-                self.reply_times_us.append(self.clock.ticks_us())
+            self.reply_times_us.append(self.clock.ticks_us())
+            reply = self.radio.recv()
+            self.replies[reply[0] % len(self.replies)] += 1
 
 
 class EchoRobot:
@@ -88,14 +87,11 @@ class EchoRobot:
 
     def on_irq(self, flags: int) -> None:
         if flags & RX_DR:
-            command = None
-            while self.radio.any():
-                command = self.radio.recv()
-            if command is not None:
-                self.commands += 1
-                self.reply[1] = command[1]
-                self.radio.stop_listening()
-                self.radio.send_start(self.reply, no_ack=True)
+            command = self.radio.recv()
+            self.commands += 1
+            self.reply[1] = command[1]
+            self.radio.stop_listening()
+            self.radio.send_start(self.reply, no_ack=True)
         if flags & TX_DS:
             self.radio.start_listening()
 
