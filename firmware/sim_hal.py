@@ -9,7 +9,7 @@ for docs/radio_interface.md's objects when no radio simulator runs (unit tests, 
 """
 
 from firmware.hal import DribblerHal, Hal, KickerHal, WheelHal
-from protocol.compat import const, ticks_diff, wrap_ticks
+from protocol.compat import const, ticks_add, ticks_diff
 
 RX_DR = const(0x40)
 TX_DS = const(0x20)
@@ -138,9 +138,12 @@ class ManualClock:
 
     def __init__(self, now_us=0):
         self.now_us = now_us
+        # The tick period minus one, as a small int (TICKS_PERIOD itself is a big int on the
+        # 64-bit unix port and would allocate on every call).
+        self._mask = ticks_add(0, -1)
 
     def ticks_us(self):
-        return wrap_ticks(self.now_us)
+        return self.now_us & self._mask
 
     def advance(self, delta_us):
         self.now_us += delta_us
