@@ -99,6 +99,7 @@ def through_four(
     p1, p2 are (N, 2); start and target (2,). Returns 2N parabolas (root 0 of every pair, then
     root 1) and a (2N,) mask of the real, non-degenerate ones. Only masked entries are meaningful.
     x_end is made positive by flipping axis_x where needed; it does not check the visiting order.
+    Degenerate roots (two points at the same x', |c2| >= 1e3 in chord units) are left out.
     """
     p1 = np.asarray(p1, dtype=float).reshape(-1, 2)
     p2 = np.asarray(p2, dtype=float).reshape(-1, 2)
@@ -125,15 +126,23 @@ def through_four(
     t = np.where(valid, t, 0.0)
     theta = np.arctan(t)
     cos, sin = np.cos(theta), np.sin(theta)
-    x1r, y1r = np.tile(x1, 2), np.tile(y1, 2)
-    x1p = x1r * cos + y1r * sin
-    y1p = -x1r * sin + y1r * cos
     x4p, y4p = cos, -sin
-    denom = x1p * x4p * (x1p - x4p)
+    # Fit c2 through start, target and whichever middle point is better conditioned (the other
+    # may sit on the axis through the start, x' = 0, or below the target, x' = x4').
+    fits = []
+    for xm, ym in ((np.tile(x1, 2), np.tile(y1, 2)), (np.tile(x2, 2), np.tile(y2, 2))):
+        xp = xm * cos + ym * sin
+        yp = -xm * sin + ym * cos
+        fits.append((xp * x4p * (xp - x4p), x4p * yp - xp * y4p))
+    use_second = np.abs(fits[1][0]) > np.abs(fits[0][0])
+    denom = np.where(use_second, fits[1][0], fits[0][0])
+    numer = np.where(use_second, fits[1][1], fits[0][1])
     valid &= np.abs(denom) > 1e-9
     safe = np.where(valid, denom, 1.0)
-    c2 = (x4p * y1p - x1p * y4p) / safe
+    c2 = numer / safe
     c1 = (y4p - c2 * x4p * x4p) / x4p
+    # A root this sharp (vertex radius < chord / 2000) is a numerical ghost of a degenerate set.
+    valid &= np.abs(c2) < 1e3
     # World form: X = length * x', axis_x = (cos u + sin n), axis_y = (-sin u + cos n).
     axis_x = cos[:, None] * u + sin[:, None] * n
     axis_y = -sin[:, None] * u + cos[:, None] * n
@@ -338,6 +347,7 @@ def candidate_points(
     start: np.ndarray,
     target: np.ndarray,
     centres: np.ndarray,
+    radii: np.ndarray,
     cell_min_m: float,
     band_m: float,
 ) -> np.ndarray:
@@ -345,8 +355,10 @@ def candidate_points(
 
     Paper eqs. 2-5: obstacles go to the start->target frame (start at the origin, target on +x);
     those with 0 <= x <= x_t (and |y| <= band_m) give the vertical grid lines x = 0, their xs,
-    x_t and the horizontal lines y = 0, their ys and one line C beyond the outermost on each side.
-    A cell is a candidate when both its sides are at least C = cell_min_m long.
+    x_t and the horizontal lines y = 0, their ys and one line beyond the outermost on each side.
+    A cell is a candidate when both its sides are at least C = cell_min_m long. The paper leaves
+    the outer lines' offset free; here it is 2 r + C, so the outer cells' centres clear the
+    outermost obstacles by C / 2 beyond their clearance r.
     """
     chord = target - start
     length = float(np.hypot(*chord))
@@ -356,9 +368,10 @@ def candidate_points(
     xs, ys = rel @ u, rel @ n
     chosen = (xs >= 0) & (xs <= length) & (np.abs(ys) <= band_m)
     xs, ys = xs[chosen], ys[chosen]
+    outer = 2 * radii[chosen].max(initial=0.0) + cell_min_m
     rx = np.unique(np.concatenate([[0.0, length], xs]))
-    low = min(ys.min(initial=0.0), 0.0) - cell_min_m
-    high = max(ys.max(initial=0.0), 0.0) + cell_min_m
+    low = min(ys.min(initial=0.0), 0.0) - outer
+    high = max(ys.max(initial=0.0), 0.0) + outer
     ry = np.unique(np.concatenate([[low, 0.0, high], ys]))
     wide = np.flatnonzero(np.diff(rx) >= cell_min_m)
     tall = np.flatnonzero(np.diff(ry) >= cell_min_m)
@@ -373,11 +386,11 @@ def candidate_points(
 class ParabolaSettings:
     cell_min_m: float = 0.3  # the paper's C
     band_m: float = 3.0  # obstacles farther than this from the start->target line are ignored
-    max_candidates: int = 24  # middle points kept (nearest the start->target line first)
+    max_candidates: int = 16  # middle points kept (nearest the start->target line first)
     weight_length: float = 1.0  # penalty per metre of arc
     weight_curvature_m: float = 0.05  # penalty per 1/m of the largest curvature
     weight_angle_m: float = 0.5  # penalty per radian between velocity and start tangent, at v_max
-    check_chunk: int = 32  # arcs collision-checked per batch, cheapest penalty first
+    check_chunk: int = 16  # arcs collision-checked per batch, cheapest penalty first
 
 
 def best_parabola(
@@ -396,7 +409,9 @@ def best_parabola(
     field, enter a rectangle or come within an obstacle's clearance (grown by the sagitta of a
     `chord_m` chord, see `arcs_free`).
     """
-    points = candidate_points(start, target, scene.centres, settings.cell_min_m, settings.band_m)
+    points = candidate_points(
+        start, target, scene.centres, scene.radii, settings.cell_min_m, settings.band_m
+    )
     points = points[scene.points_free(points)]
     if len(points) < 2:
         return None
