@@ -9,6 +9,9 @@ tests reuse these classes. It does not measure the basestation's own code.
 
 from __future__ import annotations
 
+import heapq
+import itertools
+import tempfile
 import time
 from math import ceil
 
@@ -110,8 +113,21 @@ def build_one_by_one(
     return sim, base, robots
 
 
-def measure(profile_name: str, robot_count: int, sim_seconds: float) -> dict[str, float]:
-    sim, base, _ = build_one_by_one(robot_count, profile_name)
+def measure(
+    profile_name: str, robot_count: int, sim_seconds: float, observe: str = "off"
+) -> dict[str, float]:
+    """observe: "off", "subscriber" (one counting callback) or "trace" (JSONL to a temp file)."""
+    with tempfile.TemporaryDirectory() as folder:
+        trace_path = f"{folder}/trace.jsonl" if observe == "trace" else None
+        sim, base, _ = build_one_by_one(robot_count, profile_name, trace_path=trace_path)
+        if observe == "subscriber":
+            seen = []
+            sim.subscribe(lambda event: seen.append(event.kind))
+        with sim:
+            return _timed_run(sim, base, profile_name, robot_count, sim_seconds)
+
+
+def _timed_run(sim, base, profile_name, robot_count, sim_seconds) -> dict[str, float]:
     started = time.perf_counter()
     sim.run_for(int(sim_seconds * 1e6))
     wall_s = time.perf_counter() - started
@@ -125,25 +141,73 @@ def measure(profile_name: str, robot_count: int, sim_seconds: float) -> dict[str
     }
 
 
+def heapq_core_events_per_s(processes: int = 17, events: int = 200_000) -> float:
+    """Bare engine cost: `processes` callbacks each rescheduling itself, as sim_radio's loop does."""
+    heap: list = []
+    seq = itertools.count()
+
+    def step(period_us: int) -> None:
+        heapq.heappush(heap, (now[0] + period_us, next(seq), step, period_us))
+
+    now = [0]
+    for i in range(processes):
+        heapq.heappush(heap, (i, next(seq), step, 100 + i))
+    started = time.perf_counter()
+    for _ in range(events):
+        t, _, fn, arg = heapq.heappop(heap)
+        now[0] = t
+        fn(arg)
+    return events / (time.perf_counter() - started)
+
+
+def simpy_core_events_per_s(processes: int = 17, events: int = 200_000) -> float | None:
+    """The same pattern as SimPy processes yielding timeouts; None if SimPy is not installed."""
+    try:
+        import simpy
+    except ImportError:
+        return None
+    env = simpy.Environment()
+
+    def process(period_us: int):
+        while True:
+            yield env.timeout(period_us)
+
+    for i in range(processes):
+        env.process(process(100 + i))
+    started = time.perf_counter()
+    for _ in range(events):
+        env.step()
+    return events / (time.perf_counter() - started)
+
+
 def main() -> None:
-    print("| profile | robots | slot (us) | frame rate (Hz) | sim s / wall s | events / wall s "
-          "| replies / commands |")
-    print("|---|---|---|---|---|---|---|")
-    for profile_name in ("nrf24-2mbps", "mrl-2020"):
-        for robot_count in (8, 11, 14, 16):
-            if profile_name == "mrl-2020" and robot_count != 16:
-                continue
-            best = max(
-                (measure(profile_name, robot_count, 5.0) for _ in range(3)),
-                key=lambda figures: figures["speed_x"],
-            )
-            print(
-                f"| {profile_name} | {robot_count} | {slot_us(get_profile(profile_name))} "
-                f"| {best['frame_hz']:.1f} | {best['speed_x']:.1f}x "
-                f"| {best['events_per_s'] / 1e3:.0f} k | {best['replies']}/{best['exchanges']} |"
-            )
+    heapq_rate = heapq_core_events_per_s()
+    simpy_rate = simpy_core_events_per_s()
+    print("| engine core (17 self-rescheduling processes) | events / wall s |")
+    print("|---|---|")
+    print(f"| heapq of (t_us, seq, fn, arg) tuples | {heapq_rate / 1e3:.0f} k |")
+    print(f"| SimPy 4 processes yielding timeouts | "
+          f"{'not installed' if simpy_rate is None else f'{simpy_rate / 1e3:.0f} k'} |")
+    print()
+    print("| profile | robots | observation | slot (us) | frame rate (Hz) | sim s / wall s "
+          "| events / wall s | replies / commands |")
+    print("|---|---|---|---|---|---|---|---|")
+    runs = [("nrf24-2mbps", n, "off") for n in (8, 11, 14, 16)] + [
+        ("mrl-2020", 16, "off"), ("nrf24-2mbps", 16, "subscriber"), ("nrf24-2mbps", 16, "trace")]
+    for profile_name, robot_count, observe in runs:
+        seconds = 5.0 if observe == "off" else 1.0
+        best = max(
+            (measure(profile_name, robot_count, seconds, observe) for _ in range(3)),
+            key=lambda figures: figures["speed_x"],
+        )
+        print(
+            f"| {profile_name} | {robot_count} | {observe} "
+            f"| {slot_us(get_profile(profile_name))} "
+            f"| {best['frame_hz']:.1f} | {best['speed_x']:.1f}x "
+            f"| {best['events_per_s'] / 1e3:.0f} k | {best['replies']}/{best['exchanges']} |"
+        )
     print("\n(target: >= 10x real time for nrf24-2mbps with 16 robots, tracing off; best of 3 runs "
-          "of 5 simulated seconds)")
+          "of 5 simulated seconds, 1 s with observation)")
 
 
 if __name__ == "__main__":
