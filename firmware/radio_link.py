@@ -1,12 +1,9 @@
 # portable: the robot's radio handler runs in the radio IRQ on the microcontroller
 """The robot's side of the air link: addresses, decoding, the three reply modes, bad-frame counts.
 
-Addressing (nRF24L01+ pipes 2..5 share bytes 1..4 with pipe 1 and differ only in byte 0, so
-the robot's own address and the broadcast address share one 4-byte suffix):
-
-- robot N listens on pipe 1 at `robot_address(N)` = bytes([0x10 + N]) + b"MRL\\x5A"
-- every robot listens on pipe 2 at `BROADCAST_ADDRESS` = b"\\xB0MRL\\x5A"
-- one-by-one replies go to `BASE_ADDRESS` = b"\\xBAMRL\\x5A"
+Addressing is protocol.addresses (shared with the wireless board): robot N listens on pipe 1 at
+`robot_address(N)`, every robot on pipe 2 at `BROADCAST_ADDRESS`, one-by-one replies go to
+`BASE_ADDRESS`.
 
 Reply modes (firmware.config): ONE_BY_ONE answers each Command with a separate Feedback packet
 (NO_ACK) as soon as it is decoded; FAST keeps the newest Feedback loaded as the pipe-1 ACK
@@ -22,8 +19,9 @@ nothing. It does not touch motors: `on_command(cmd)` is the robot's business.
 """
 
 from firmware.config import REPLY_AUTO, REPLY_BROADCAST, REPLY_FAST, REPLY_ONE_BY_ONE
+from protocol.addresses import BASE_ADDRESS, BROADCAST_ADDRESS, robot_address
 from protocol.compat import const, ticks_diff
-from protocol.errors import BadIdError, CrcError, LengthError, ProtocolError, UnknownTypeError
+from protocol.errors import CrcError, LengthError, ProtocolError, UnknownTypeError
 from protocol.messages import Broadcast, Command, Feedback
 from protocol.portable import (
     BROADCAST_CHUNK_LEN,
@@ -40,18 +38,8 @@ RX_DR = const(0x40)
 TX_DS = const(0x20)
 MAX_RT = const(0x10)
 
-ADDRESS_SUFFIX = b"MRL\x5a"
-BROADCAST_ADDRESS = b"\xb0" + ADDRESS_SUFFIX
-BASE_ADDRESS = b"\xba" + ADDRESS_SUFFIX
 ROBOT_PIPE = const(1)
 BROADCAST_PIPE = const(2)
-
-
-def robot_address(robot_id):
-    """The 5-byte pipe-1 address robot `robot_id` (0..15) listens on."""
-    if robot_id < 0 or robot_id > 15:
-        raise BadIdError("robot id must be 0..15, got " + repr(robot_id))
-    return bytes([0x10 + robot_id]) + ADDRESS_SUFFIX
 
 
 class LinkStats:
