@@ -7,8 +7,8 @@ from scipy.integrate import quad
 
 from host_ai.planning.geometry import Field, Scene
 from host_ai.planning.parabola import (
-    ParabolaSettings,
     Parabolas,
+    ParabolaSettings,
     arc_bounding_boxes,
     arcs_clearance_ok,
     arcs_free,
