@@ -5,8 +5,8 @@ The setpoint is a fraction of the maximum dribbler torque (the Command's `dribbl
 kept here as 0..1000). The torque loop's voltage is capped at `dribbler_voltage_max_v`, which
 limits the free-running speed: without a ball the roller spins up until that cap and draws
 only its friction current; with a ball against it the load holds the speed down and the loop
-reaches the setpoint. So "ball on the dribbler" is a current above the learned free-running
-current by `dribbler_ball_current_a`, for `dribbler_ball_ticks` in a row. Detection therefore
+reaches the setpoint. So "ball on the dribbler" is a current above the free-running current
+(learned while the loop is voltage-limited and well short of its setpoint) by `dribbler_ball_current_a`, for `dribbler_ball_ticks` in a row. Detection therefore
 needs the dribbler on at a setpoint above that margin; it does not see a ball otherwise.
 """
 
@@ -60,9 +60,10 @@ class DribblerDriver:
             self._see_ball(False)
             return
         saturated = self.loop.run(self.current_ref_ma, meas, 0, self._vmax_mv, vbus_mv)
-        if saturated:
-            # Voltage-limited means free-running: learn its current (a slow low-pass).
-            self.free_current_ma += (meas - self.free_current_ma) >> 4
+        if saturated and meas < self.current_ref_ma - self._ball_margin_ma:
+            # Voltage-limited and well short of the setpoint means free-running: learn its
+            # current (a slow low-pass, so a ball arriving does not drag it up).
+            self.free_current_ma += (meas - self.free_current_ma) >> 5
         self._see_ball(meas - self.free_current_ma > self._ball_margin_ma)
 
     def _see_ball(self, loaded):
