@@ -1,0 +1,403 @@
+# portable: the wireless board's scheduler runs on its microcontroller under MicroPython
+"""The wireless board's radio schedulers: broadcast (the old scheme), one-by-one (the paper's)
+and fast (ours: the feedback rides in the auto-ACK payload).
+
+Every scheduler is driven only by the radio's IRQ and a one-shot timer, both passed in with the
+clock (docs/radio_interface.md), so the same code runs on the board and on sim_radio. The newest
+command for each robot always wins: the PC overwrites a robot's slot in a CommandTable and the
+scheduler reads the slot when that robot's turn comes; nothing queues. Per-robot sequence
+numbers are the scheduler's own. What happened is told to a listener (the statistics on the PC,
+or the uplink to it) through four calls:
+
+    on_sent(robot_id, seq, t)              a command went on air (t in ticks)
+    on_reply(robot_id, seq, latency_us, fb) its feedback arrived (fb is reused: copy it)
+    on_lost(robot_id, seq, cause)           "timeout", "crc" or "gap" (a reply to another command)
+    on_cycle(t, polled)                     a cycle over all robots ended
+
+It does not compute statistics, talk to the PC, or decide timing constants: the reply window
+and the other numbers come in a config (basestation.timing computes them from a radio profile).
+"""
+
+from protocol import portable as pp
+from protocol.addresses import BASE_ADDRESS, BROADCAST_ADDRESS, DEFAULT_CHANNEL, robot_address
+from protocol.compat import const, ticks_add, ticks_diff
+from protocol.errors import CrcError, ProtocolError
+from protocol.messages import Broadcast, Command, Feedback
+
+RX_DR = const(0x40)
+TX_DS = const(0x20)
+MAX_RT = const(0x10)
+
+OFFLINE_AFTER_MISSES = const(5)  # K: misses in a row that move a robot to the probe slot
+PROBE_EVERY_CYCLES = const(4)  # M: an offline robot is polled once every M cycles
+
+_IDLE = const(0)
+_SENDING = const(1)
+_WAITING = const(2)
+
+
+class CommandTable:
+    """The newest command for each robot the board serves; the PC side overwrites slots."""
+
+    def __init__(self, robot_ids):
+        self.robot_ids = list(robot_ids)
+        self.commands = {}
+        for robot_id in self.robot_ids:
+            pp.check_id(robot_id)
+            self.commands[robot_id] = Command(robot_id=robot_id)
+
+    def set(self, cmd):
+        """Replace robot `cmd.robot_id`'s command (its seq is ignored); False if not served."""
+        slot = self.commands.get(cmd.robot_id)
+        if slot is None:
+            return False
+        slot.copy_from(cmd)
+        return True
+
+
+class PollPlan:
+    """Which robots a cycle polls: every online robot in id order; a robot that missed
+    `offline_after` exchanges in a row is offline and polled only every `probe_every` cycles
+    (a probe slot), so a dead robot costs one slot in M cycles, not one in every cycle."""
+
+    def __init__(self, robot_ids, offline_after=OFFLINE_AFTER_MISSES, probe_every=PROBE_EVERY_CYCLES):
+        self.robot_ids = list(robot_ids)
+        self.offline_after = offline_after
+        self.probe_every = probe_every
+        self.misses = {}
+        for robot_id in self.robot_ids:
+            self.misses[robot_id] = 0
+        self.cycle = 0
+        self.order = []
+
+    def online(self, robot_id):
+        return self.misses[robot_id] < self.offline_after
+
+    def next_cycle(self):
+        """The robots to poll in the coming cycle (a list reused between cycles). When every
+        robot is offline the cycles without one are skipped: the next cycle is a probe."""
+        order = self.order
+        del order[:]
+        while not order:
+            probing = self.cycle % self.probe_every == 0
+            for robot_id in self.robot_ids:
+                if probing or self.misses[robot_id] < self.offline_after:
+                    order.append(robot_id)
+            self.cycle += 1
+        return order
+
+    def answered(self, robot_id):
+        self.misses[robot_id] = 0
+
+    def missed(self, robot_id):
+        self.misses[robot_id] += 1
+
+
+class _Scheduler:
+    """What the schemes share: the injected hardware, sequence numbers, the cycle loop."""
+
+    def __init__(self, radio, clock, timer, table, listener, config):
+        self.radio = radio
+        self.clock = clock
+        self.timer = timer
+        self.table = table
+        self.listener = listener
+        self.config = config
+        self.plan = PollPlan(
+            table.robot_ids,
+            config.get("offline_after", OFFLINE_AFTER_MISSES),
+            config.get("probe_every", PROBE_EVERY_CYCLES),
+        )
+        self.seqs = {}
+        for robot_id in table.robot_ids:
+            self.seqs[robot_id] = 0
+        self.tx = bytearray(pp.COMMAND_LEN)
+        self.feedback = Feedback()
+        self.order = []
+        self.index = 0
+        self.state = _IDLE
+        self.running = False
+        self.cycle_start = 0
+        self.cycles = 0
+
+    def start(self):
+        self.radio.irq(self._irq)
+        self.radio.set_channel(self.config.get("channel", DEFAULT_CHANNEL))
+        self._configure()
+        self.running = True
+        self._begin_cycle()
+
+    def stop(self):
+        self.running = False
+        self.timer.cancel()
+        self.radio.irq(None)
+
+    def _configure(self):
+        pass
+
+    def _begin_cycle(self):
+        self.cycle_start = self.clock.ticks_us()
+        self.order = self.plan.next_cycle()
+        self.index = 0
+        self._next()
+
+    def _end_cycle(self):
+        self.cycles += 1
+        self.listener.on_cycle(self.clock.ticks_us(), len(self.order))
+        if self.running:
+            self._begin_cycle()
+
+    def _next(self):
+        if not self.running:
+            return
+        if self.index >= len(self.order):
+            self._end_cycle()
+            return
+        robot_id = self.order[self.index]
+        self.index += 1
+        self._exchange(robot_id)
+
+    def _stamp(self, robot_id):
+        """Encode robot_id's newest command with its next sequence number into self.tx."""
+        seq = (self.seqs[robot_id] + 1) & 0xFF
+        self.seqs[robot_id] = seq
+        cmd = self.table.commands[robot_id]
+        cmd.seq = seq
+        pp.encode_command_into(self.tx, cmd)
+        return seq
+
+
+class OneByOneScheduler(_Scheduler):
+    """The paper's scheme: a 12-byte command to one robot (NO_ACK), then listen for its 12-byte
+    reply until a calculated window ends, then the next robot. As on MRL's board the slot is the
+    window, reply or not ("after a calculated time ... the other robot's data will be sent"),
+    so a cycle's length does not depend on loss. config: reply_window_us (from the send call)."""
+
+    def _configure(self):
+        self.radio.open_rx_pipe(1, BASE_ADDRESS)
+        self.window_us = self.config["reply_window_us"]
+        self.robot_id = -1
+        self.seq = 0
+        self.sent_at = 0
+        self.crc_seen = False
+        self.stale_seen = False
+
+    def _exchange(self, robot_id):
+        self.robot_id = robot_id
+        self.seq = self._stamp(robot_id)
+        self.crc_seen = False
+        self.stale_seen = False
+        radio = self.radio
+        radio.stop_listening()
+        radio.open_tx_pipe(robot_address(robot_id))
+        self.sent_at = self.clock.ticks_us()
+        self.state = _SENDING
+        radio.send_start(self.tx, True)
+        self.timer.call_at(ticks_add(self.sent_at, self.window_us), self._on_window_end)
+        self.listener.on_sent(robot_id, self.seq, self.sent_at)
+
+    def _irq(self, flags):
+        if flags & TX_DS and self.state == _SENDING:
+            self.state = _WAITING
+            self.radio.start_listening()
+        if flags & RX_DR:
+            self._drain()
+
+    def _drain(self):
+        radio = self.radio
+        while radio.any():
+            data = radio.recv()
+            if self.state != _WAITING:
+                continue
+            try:
+                pp.decode_feedback_into(self.feedback, data)
+            except ProtocolError as exc:
+                if isinstance(exc, CrcError):
+                    self.crc_seen = True
+                else:
+                    self.stale_seen = True
+                continue
+            if self.feedback.robot_id != self.robot_id or self.feedback.seq != self.seq:
+                self.stale_seen = True
+                continue
+            self.state = _IDLE
+            self.plan.answered(self.robot_id)
+            latency = ticks_diff(self.clock.ticks_us(), self.sent_at)
+            self.listener.on_reply(self.robot_id, self.seq, latency, self.feedback)
+            return
+
+    def _on_window_end(self):
+        if self.state == _IDLE:
+            self._next()
+            return
+        self.state = _IDLE
+        cause = "crc" if self.crc_seen else ("gap" if self.stale_seen else "timeout")
+        self.plan.missed(self.robot_id)
+        self.listener.on_lost(self.robot_id, self.seq, cause)
+        self._next()
+
+
+class FastScheduler(_Scheduler):
+    """Ours: each robot keeps its newest feedback loaded as the ACK payload, so one auto-ACKed
+    command is the whole exchange (no robot MCU time on the critical path). On the ACK the next
+    robot's command goes out first and the ACK payload is read and decoded while that packet is
+    in TX settling, so SPI reads and decoding leave the critical path too. No retransmits
+    (ARC 0): a lost command is replaced by a newer one next cycle. The ACK carries the feedback
+    the robot prepared after its previous command (its seq echoes that one); a reply counts when
+    it decodes and comes from the addressed robot. config: ack_window_us (a safety deadline from
+    the send call, for an IRQ that never comes)."""
+
+    def _configure(self):
+        radio = self.radio
+        radio.stop_listening()
+        radio.set_retries(250, 0)
+        self.window_us = self.config["ack_window_us"]
+        self.robot_id = -1
+        self.seq = 0
+        self.sent_at = 0
+
+    def _exchange(self, robot_id):
+        self.robot_id = robot_id
+        self.seq = self._stamp(robot_id)
+        radio = self.radio
+        radio.open_tx_pipe(robot_address(robot_id))
+        self.sent_at = self.clock.ticks_us()
+        self.state = _SENDING
+        radio.send_start(self.tx)
+        self.timer.call_at(ticks_add(self.sent_at, self.window_us), self._on_window_end)
+        self.listener.on_sent(robot_id, self.seq, self.sent_at)
+
+    def _irq(self, flags):
+        if self.state != _SENDING or not flags & (TX_DS | MAX_RT):
+            return
+        robot_id = self.robot_id
+        seq = self.seq
+        latency = ticks_diff(self.clock.ticks_us(), self.sent_at)
+        self.state = _IDLE
+        self.timer.cancel()
+        if flags & MAX_RT:
+            self.radio.flush_tx()
+            self._settle(robot_id, seq, latency, "timeout")
+            return
+        self._next()
+        self._settle(robot_id, seq, latency, self._read_ack_payload(robot_id))
+
+    def _read_ack_payload(self, robot_id):
+        """None when the ACK carried robot_id's feedback (now in self.feedback), else the cause."""
+        radio = self.radio
+        cause = "gap"  # an ACK without a payload: the command arrived, no feedback came back
+        while radio.any():
+            data = radio.recv()
+            try:
+                pp.decode_feedback_into(self.feedback, data)
+            except ProtocolError as exc:
+                cause = "crc" if isinstance(exc, CrcError) else "gap"
+                continue
+            if self.feedback.robot_id == robot_id:
+                cause = None
+        return cause
+
+    def _settle(self, robot_id, seq, latency, cause):
+        if cause is None:
+            self.plan.answered(robot_id)
+            self.listener.on_reply(robot_id, seq, latency, self.feedback)
+        else:
+            self.plan.missed(robot_id)
+            self.listener.on_lost(robot_id, seq, cause)
+            if self.state == _IDLE:
+                self._next()
+
+    def _on_window_end(self):
+        if self.state != _SENDING:
+            return
+        self.state = _IDLE
+        self.radio.flush_tx()
+        self._settle(self.robot_id, self.seq, self.window_us, "timeout")
+
+
+class BroadcastScheduler(_Scheduler):
+    """The old scheme: the 128-byte frame with every robot's record, sent as four 32-byte NO_ACK
+    chunks to the broadcast address. Inferred from the paper's Table 1 (docs/basestation.md): a
+    cycle sends the frame once per robot, in that robot's slot the frame that holds its record,
+    and a cycle starts no sooner than `period_us` after the previous one. No replies: the board
+    learns nothing of loss (on_sent only). config: period_us, channel."""
+
+    def _configure(self):
+        radio = self.radio
+        radio.stop_listening()
+        radio.open_tx_pipe(BROADCAST_ADDRESS)
+        self.period_us = self.config.get("period_us", 0)
+        count = (len(self.table.robot_ids) + pp.BROADCAST_SLOTS - 1) // pp.BROADCAST_SLOTS
+        self.frames = []
+        self.frame_msgs = []
+        for index in range(count):
+            self.frames.append(bytearray(pp.BROADCAST_LEN))
+            self.frame_msgs.append(Broadcast(0, index, count))
+        self.frame_seq = 0
+        self.chunk = 0
+        self.current = None
+        self.robot_id = -1
+
+    def _begin_cycle(self):
+        self.frame_seq = (self.frame_seq + 1) & 0xFF
+        robot_ids = self.table.robot_ids
+        for index in range(len(self.frames)):
+            msg = self.frame_msgs[index]
+            msg.seq = self.frame_seq
+            for slot in range(pp.BROADCAST_SLOTS):
+                n = index * pp.BROADCAST_SLOTS + slot
+                msg.records[slot] = self.table.commands[robot_ids[n]] if n < len(robot_ids) else None
+            pp.encode_broadcast_into(self.frames[index], msg)
+        self.cycle_start = self.clock.ticks_us()
+        self.order = robot_ids
+        self.index = 0
+        self._next()
+
+    def _end_cycle(self):
+        self.cycles += 1
+        self.listener.on_cycle(self.clock.ticks_us(), len(self.order))
+        if not self.running:
+            return
+        due = ticks_add(self.cycle_start, self.period_us)
+        if ticks_diff(due, self.clock.ticks_us()) > 0:
+            self.timer.call_at(due, self._begin_cycle)
+        else:
+            self._begin_cycle()
+
+    def _exchange(self, robot_id):
+        self.robot_id = robot_id
+        self.current = self.frames[(self.index - 1) // pp.BROADCAST_SLOTS]
+        self.chunk = 0
+        self.seqs[robot_id] = self.frame_seq
+        self.listener.on_sent(robot_id, self.frame_seq, self.clock.ticks_us())
+        self._send_chunk()
+
+    def _send_chunk(self):
+        start = self.chunk * pp.BROADCAST_CHUNK_LEN
+        self.chunk += 1
+        self.state = _SENDING
+        self.radio.send_start(memoryview(self.current)[start : start + pp.BROADCAST_CHUNK_LEN], True)
+
+    def _irq(self, flags):
+        if not flags & (TX_DS | MAX_RT) or self.state != _SENDING:
+            return
+        self.state = _IDLE
+        if self.chunk < pp.BROADCAST_CHUNKS:
+            self._send_chunk()
+        else:
+            self._next()
+
+
+SCHEDULERS = {
+    "broadcast": BroadcastScheduler,
+    "one-by-one": OneByOneScheduler,
+    "fast": FastScheduler,
+}
+
+
+def make_scheduler(scheme, radio, clock, timer, table, listener, config):
+    """The scheduler for `scheme` ("broadcast", "one-by-one" or "fast")."""
+    cls = SCHEDULERS.get(scheme)
+    if cls is None:
+        raise ValueError("unknown scheme " + repr(scheme) + "; have broadcast, one-by-one, fast")
+    return cls(radio, clock, timer, table, listener, config)

@@ -1,0 +1,119 @@
+"""The wireless board and a team of robots on sim_radio: the harness behind the bench, the
+tests, the emulator and the CLI's simulator mode.
+
+The board runs the real portable scheduler; each robot runs the firmware's real radio handler
+(firmware.radio_link.RadioLink) on its own simulated nRF24L01+, answering with its feedback.
+Robots here have no plant (the radio timing does not depend on it); the end-to-end demo puts
+whole simulated robots behind the same radios. Nothing here paces to wall-clock time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from basestation.scheduler import CommandTable, make_scheduler
+from basestation.stats import LinkStats
+from basestation.timing import scheduler_config
+from firmware.config import REPLY_AUTO, REPLY_FAST, RobotConfig
+from firmware.radio_link import RadioLink
+from protocol.addresses import DEFAULT_CHANNEL
+from protocol.messages import Command, Feedback
+from sim_radio import Simulator
+from sim_radio.profiles import Profile, get_profile
+
+SCHEMES = ("broadcast", "one-by-one", "fast")
+
+
+@dataclass
+class SimRobotRadio:
+    """One robot's radio side: its node, its firmware radio handler, what it last obeyed."""
+
+    robot_id: int
+    node: Any
+    link: RadioLink
+    commands: list[Command] = field(default_factory=list)
+    battery_v: float = 16.4
+
+    def on_command(self, cmd: Command) -> None:
+        self.commands.append(Command().copy_from(cmd))
+        if len(self.commands) > 64:
+            del self.commands[:32]
+
+    def fill_feedback(self, fb: Feedback) -> None:
+        last = self.link.command
+        fb.battery_v = self.battery_v
+        fb.vx_m_s = last.vx_m_s
+        fb.vy_m_s = last.vy_m_s
+
+
+class SimSystem:
+    """A board running `scheme` for `robots` robots on one simulated channel."""
+
+    def __init__(
+        self,
+        scheme: str,
+        robots: int | list[int],
+        profile: str | Profile = "nrf24-2mbps",
+        loss: str | None = "none",
+        seed: int = 0,
+        window_s: float = 1.0,
+        trace_path: str | None = None,
+        **config: Any,
+    ) -> None:
+        if scheme not in SCHEMES:
+            raise ValueError(f"unknown scheme {scheme!r}; have {', '.join(SCHEMES)}")
+        robot_ids = list(range(robots)) if isinstance(robots, int) else list(robots)
+        if not robot_ids or len(robot_ids) > 16:
+            raise ValueError("between 1 and 16 robots")
+        self.scheme = scheme
+        self.profile = get_profile(profile)
+        self.sim = Simulator(self.profile, seed=seed, trace_path=trace_path, loss=loss)
+        self.board = self.sim.add_node("base")
+        self.table = CommandTable(robot_ids)
+        self.stats = LinkStats(robot_ids, window_s=window_s)
+        self.robots: dict[int, SimRobotRadio] = {}
+        for robot_id in robot_ids:
+            self.robots[robot_id] = self._add_robot(robot_id)
+        self.scheduler = make_scheduler(
+            scheme, self.board.radio, self.board.clock, self.board.timer, self.table, self.stats,
+            scheduler_config(scheme, self.profile, **config),
+        )
+        self.started = False
+
+    def _add_robot(self, robot_id: int) -> SimRobotRadio:
+        node = self.sim.add_node(f"robot{robot_id}")
+        config = RobotConfig()
+        config.channel = DEFAULT_CHANNEL
+        config.reply_mode = REPLY_FAST if self.scheme == "fast" else REPLY_AUTO
+        holder: dict[str, SimRobotRadio] = {}
+        link = RadioLink(
+            robot_id, node.radio, node.clock, config,
+            lambda cmd: holder["robot"].on_command(cmd),
+            lambda fb: holder["robot"].fill_feedback(fb),
+        )
+        robot = SimRobotRadio(robot_id, node, link)
+        holder["robot"] = robot
+        link.start()
+        return robot
+
+    def start(self) -> None:
+        if not self.started:
+            self.scheduler.start()
+            self.started = True
+
+    def run_for(self, seconds: float) -> dict[str, Any]:
+        """Advance the simulation and return the statistics snapshot."""
+        self.start()
+        self.sim.run_for(round(seconds * 1e6))
+        return self.snapshot()
+
+    def snapshot(self) -> dict[str, Any]:
+        return self.stats.snapshot(broadcast=self.scheme == "broadcast")
+
+    def set_powered(self, robot_id: int, on: bool) -> None:
+        """Switch a robot's radio off or on (the robot 'dies' and comes back)."""
+        self.robots[robot_id].node.powered = on
+
+    def set_command(self, cmd: Command) -> bool:
+        return self.table.set(cmd)

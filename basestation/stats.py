@@ -1,0 +1,220 @@
+"""Lost-packet statistics per robot and overall, as plain data, and pure renderings of them.
+
+`LinkStats` is a scheduler listener (on_sent / on_reply / on_lost / on_cycle); it keeps exact
+counters (every command sent is, once its slot has ended, either received or lost with one cause,
+never both and never twice) and a sliding window of recent outcomes. `snapshot()` returns plain
+dicts; `render_markdown` and `render_rich` only read a snapshot. Nothing here talks to a radio.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any
+
+from protocol.compat import ticks_diff
+from protocol.messages import Feedback
+
+LOSS_CAUSES = ("timeout", "crc", "gap")
+
+
+def percentile(sorted_values: list[int], q: float) -> float | None:
+    """The q-quantile (0..1) by linear interpolation, or None for no values."""
+    if not sorted_values:
+        return None
+    pos = q * (len(sorted_values) - 1)
+    lo = math.floor(pos)
+    hi = min(lo + 1, len(sorted_values) - 1)
+    return sorted_values[lo] + (sorted_values[hi] - sorted_values[lo]) * (pos - lo)
+
+
+@dataclass
+class RobotCounters:
+    """One robot's totals. `pending` is a command whose slot has not ended yet."""
+
+    robot_id: int
+    sent: int = 0
+    received: int = 0
+    lost: dict[str, int] = field(default_factory=lambda: dict.fromkeys(LOSS_CAUSES, 0))
+    pending: int = 0
+    burst: int = 0
+    burst_max: int = 0
+    latencies_us: list[int] = field(default_factory=list)
+    last_feedback: Feedback | None = None
+    recent: deque[tuple[float, bool]] = field(default_factory=deque)  # (t_s, received)
+
+
+class LinkStats:
+    """Scheduler listener that accounts for every exchange. Times come from the scheduler's clock
+    (ticks), unwrapped here into seconds since the first event."""
+
+    def __init__(self, robot_ids: list[int], window_s: float = 1.0, track_feedback: bool = True) -> None:
+        self.robots = {rid: RobotCounters(rid) for rid in robot_ids}
+        self.window_s = window_s
+        self.track_feedback = track_feedback
+        self.cycles = 0
+        self.cycle_times_s: deque[tuple[float, int]] = deque()  # (t_s, robots polled)
+        self._first_tick: int | None = None
+        self._last_tick = 0
+        self._elapsed_us = 0
+        self.now_s = 0.0
+
+    # ----- time -----
+    def _advance(self, ticks: int) -> float:
+        if self._first_tick is None:
+            self._first_tick = ticks
+            self._last_tick = ticks
+        self._elapsed_us += ticks_diff(ticks, self._last_tick)
+        self._last_tick = ticks
+        self.now_s = self._elapsed_us / 1e6
+        return self.now_s
+
+    def _outcome(self, robot: RobotCounters, received: bool) -> None:
+        if robot.pending <= 0:
+            raise RuntimeError(f"robot {robot.robot_id}: an outcome without a command sent")
+        robot.pending -= 1
+        robot.recent.append((self.now_s, received))
+        self._trim(robot.recent)
+
+    def _trim(self, recent: deque[tuple[float, Any]]) -> None:
+        horizon = self.now_s - self.window_s
+        while recent and recent[0][0] < horizon:
+            recent.popleft()
+
+    # ----- the listener interface -----
+    def on_sent(self, robot_id: int, seq: int, t: int) -> None:
+        self._advance(t)
+        robot = self.robots[robot_id]
+        robot.sent += 1
+        robot.pending += 1
+
+    def on_reply(self, robot_id: int, seq: int, latency_us: int, feedback: Feedback) -> None:
+        robot = self.robots[robot_id]
+        self._outcome(robot, True)
+        robot.received += 1
+        robot.burst = 0
+        robot.latencies_us.append(latency_us)
+        if self.track_feedback:
+            robot.last_feedback = Feedback().copy_from(feedback)
+
+    def on_lost(self, robot_id: int, seq: int, cause: str) -> None:
+        robot = self.robots[robot_id]
+        self._outcome(robot, False)
+        robot.lost[cause] += 1
+        robot.burst += 1
+        robot.burst_max = max(robot.burst_max, robot.burst)
+
+    def on_cycle(self, t: int, polled: int) -> None:
+        now = self._advance(t)
+        self.cycles += 1
+        self.cycle_times_s.append((now, polled))
+        self._trim(self.cycle_times_s)
+
+    # ----- reading -----
+    def snapshot(self, broadcast: bool = False) -> dict[str, Any]:
+        """Everything as plain data. With `broadcast`, the board has no replies: loss is unknown."""
+        elapsed = max(self.now_s, 1e-9)
+        window = min(self.window_s, elapsed)
+        rows = []
+        for robot in self.robots.values():
+            lost = sum(robot.lost.values())
+            settled = robot.received + lost
+            latencies = sorted(robot.latencies_us)
+            recent_ok = sum(1 for _, ok in robot.recent if ok)
+            fb = robot.last_feedback
+            rows.append({
+                "robot": robot.robot_id,
+                "sent": robot.sent,
+                "received": None if broadcast else robot.received,
+                "lost": None if broadcast else lost,
+                "lost_by_cause": None if broadcast else dict(robot.lost),
+                "pending": robot.pending,
+                "loss_pct": None if broadcast or not settled else 100.0 * lost / settled,
+                "window_loss_pct": None if broadcast or not robot.recent
+                else 100.0 * (len(robot.recent) - recent_ok) / len(robot.recent),
+                "burst_max": None if broadcast else robot.burst_max,
+                "latency_us": {
+                    "mean": sum(latencies) / len(latencies) if latencies else None,
+                    "p50": percentile(latencies, 0.50),
+                    "p95": percentile(latencies, 0.95),
+                    "p99": percentile(latencies, 0.99),
+                },
+                "rate_hz": (robot.sent if broadcast else robot.received) / elapsed,
+                "window_rate_hz": None if broadcast else recent_ok / window,
+                "battery_v": fb.battery_v if fb else None,
+                "fault": _fault(fb),
+            })
+        sent = sum(r.sent for r in self.robots.values())
+        received = sum(r.received for r in self.robots.values())
+        lost = sum(sum(r.lost.values()) for r in self.robots.values())
+        return {
+            "elapsed_s": self.now_s,
+            "cycles": self.cycles,
+            "cycle_hz": self.cycles / elapsed,
+            "window_cycle_hz": len(self.cycle_times_s) / window,
+            "sent": sent,
+            "received": None if broadcast else received,
+            "lost": None if broadcast else lost,
+            "loss_pct": None if broadcast or not (received + lost) else 100.0 * lost / (received + lost),
+            "robots": rows,
+        }
+
+
+def _fault(fb: Feedback | None) -> str:
+    if fb is None:
+        return "-"
+    names = [name for name, on in (
+        ("wheel", fb.wheel_fault), ("dribbler", fb.dribbler_fault),
+        ("battery", fb.low_battery), ("kicker", fb.kicker_fault),
+    ) if on]
+    return ",".join(names) if names else "ok"
+
+
+def _fmt(value: float | None, spec: str) -> str:
+    return "n/a" if value is None else format(value, spec)
+
+
+TABLE_COLUMNS = ("robot", "loss %", "loss % (1 s)", "Hz", "p95 latency us", "burst", "battery V", "fault")
+
+
+def table_rows(snapshot: dict[str, Any]) -> list[list[str]]:
+    """The live table's cells, one list per robot (shared by every rendering)."""
+    return [[
+        str(r["robot"]),
+        _fmt(r["loss_pct"], ".1f"),
+        _fmt(r["window_loss_pct"], ".1f"),
+        _fmt(r["window_rate_hz"] if r["window_rate_hz"] is not None else r["rate_hz"], ".1f"),
+        _fmt(r["latency_us"]["p95"], ".0f"),
+        _fmt(r["burst_max"], "d"),
+        _fmt(r["battery_v"], ".1f"),
+        r["fault"],
+    ] for r in snapshot["robots"]]
+
+
+def summary_line(snapshot: dict[str, Any]) -> str:
+    return (f"{snapshot['elapsed_s']:.2f} s, {snapshot['cycles']} cycles, cycle rate "
+            f"{snapshot['cycle_hz']:.1f} Hz, sent {snapshot['sent']}, loss "
+            f"{_fmt(snapshot['loss_pct'], '.2f')} %")
+
+
+def render_markdown(snapshot: dict[str, Any]) -> str:
+    """The per-robot table and an overall line, as Markdown."""
+    lines = ["| " + " | ".join(TABLE_COLUMNS) + " |", "|" + "---|" * len(TABLE_COLUMNS)]
+    lines += ["| " + " | ".join(row) + " |" for row in table_rows(snapshot)]
+    lines.append("")
+    lines.append(summary_line(snapshot))
+    return "\n".join(lines)
+
+
+def render_rich(snapshot: dict[str, Any], title: str = "basestation") -> Any:
+    """The same table as a rich Table (for the live view)."""
+    from rich.table import Table
+
+    table = Table(title=title, caption=summary_line(snapshot))
+    for name in TABLE_COLUMNS:
+        table.add_column(name, justify="right")
+    for row in table_rows(snapshot):
+        style = "red" if row[2] not in ("n/a", "0.0") and float(row[2]) >= 50 else None
+        table.add_row(*row, style=style)
+    return table
