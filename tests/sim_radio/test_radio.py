@@ -1,6 +1,8 @@
 """The simulated nRF24L01+: settling, addressing, auto-ACK, retransmission, counters, FIFOs."""
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sim_radio import MAX_RT, RX_DR, SEND_FAILED, SEND_OK, TX_DS, Delivery, Simulator
 from sim_radio.profiles import get_profile, spi_call_us
@@ -370,3 +372,77 @@ def test_manipulator_corruption_caught_by_radio_crc_is_dropped():
     sim.run_for(5000)
     assert ptx.radio.send_done() == SEND_FAILED
     assert {d.cause for d in drops} == {"crc"}
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    arc=st.integers(0, 15),
+    ard_steps=st.integers(1, 16),
+    lost_attempts=st.integers(0, 16),
+    lose_acks=st.booleans(),
+)
+def test_retransmit_accounting(arc, ard_steps, lost_attempts, lose_acks):
+    sim, ptx, prx = make_pair()
+    starts = events_of(sim, {"tx_start"})
+    hits = []
+
+    def lose_first_attempts(packet):
+        if packet.is_ack == lose_acks and len(hits) < lost_attempts:
+            hits.append(packet)
+            return []
+        return None
+
+    sim.set_manipulator(lose_first_attempts)
+    ptx.radio.set_retries(250 * ard_steps, arc)
+    ptx.radio.send_start(b"cmd")
+    sim.run_for(16 * (4000 + 400))
+    data_starts = [e for e in starts if not e.is_ack]
+    if lost_attempts <= arc:
+        assert ptx.radio.send_done() == SEND_OK
+        assert ptx.radio.observe_tx() == (0, lost_attempts)
+        assert len(data_starts) == lost_attempts + 1
+    else:
+        assert ptx.radio.send_done() == SEND_FAILED
+        assert ptx.radio.observe_tx() == (1, arc)
+        assert len(data_starts) == arc + 1
+    # the PRX delivers the packet once however often it was sent
+    delivered = 0
+    while prx.radio.any():
+        prx.radio.recv()
+        delivered += 1
+    assert delivered == (1 if lose_acks and lost_attempts > 0 else int(lost_attempts <= arc))
+
+
+def test_ack_payload_scheme_robot_keeps_newest_feedback_loaded():
+    sim, ptx, prx = make_pair()
+    replies = []
+
+    def robot_irq(flags):
+        if flags & RX_DR:
+            command = prx.radio.recv()
+            prx.radio.flush_tx()
+            prx.radio.write_ack_payload(1, b"fb" + command)
+
+    def base_irq(flags):
+        if flags & RX_DR:
+            replies.append(ptx.radio.recv())
+
+    prx.radio.irq(robot_irq)
+    ptx.radio.irq(base_irq)
+    prx.radio.write_ack_payload(1, b"fb-none")
+    for i in range(3):
+        ptx.radio.send_start(b"c%d" % i)
+        sim.run_for(1000)
+    # each ACK carries the feedback loaded before its command arrived
+    assert replies == [b"fb-none", b"fbc0", b"fbc1"]
+
+
+def test_channel_change_while_listening_settles_again():
+    sim, ptx, prx = make_pair()
+    drops = events_of(sim, {"dropped"})
+    ptx.radio.send_start(b"x", no_ack=True)  # on air 20 + 130 us from now
+    sim.run_for(100)
+    prx.radio.set_channel(2)  # retune: deaf until 100 + 3 + 130 us
+    sim.run_for(1000)
+    assert not prx.radio.any()
+    assert [d.cause for d in drops] == ["not_listening"]
