@@ -1,0 +1,160 @@
+# portable: the radio handler: addresses, reply modes, bad frames counted and harmless
+from firmware.config import REPLY_AUTO, REPLY_BROADCAST, REPLY_FAST, REPLY_ONE_BY_ONE, RobotConfig
+from firmware.radio_link import BASE_ADDRESS, BROADCAST_ADDRESS, robot_address
+from protocol.errors import BadIdError
+from protocol.messages import Broadcast, Command, Feedback
+from protocol.portable import (
+    BROADCAST_CHUNK_LEN,
+    BROADCAST_LEN,
+    crc8_short,
+    decode_feedback_into,
+    encode_broadcast_into,
+)
+from tests.firmware.helpers import ROBOT_ID, command_frame, make_robot, outputs, tick
+
+
+def test_addresses_share_the_pipe_suffix_and_differ_per_robot():
+    a = robot_address(3)
+    b = robot_address(4)
+    assert len(a) == 5 and a != b
+    assert a[1:] == b[1:] == BROADCAST_ADDRESS[1:]  # nRF24 pipes 2..5 only differ in byte 0
+    assert BASE_ADDRESS not in (a, b, BROADCAST_ADDRESS)
+    try:
+        robot_address(16)
+    except BadIdError:
+        return
+    raise AssertionError("robot id 16 accepted")
+
+
+def test_start_listens_on_its_own_and_the_broadcast_address():
+    robot, hal, clock, radio = make_robot()
+    assert radio.rx_addresses[1] == robot_address(ROBOT_ID)
+    assert radio.rx_addresses[2] == BROADCAST_ADDRESS
+    assert radio.tx_address == BASE_ADDRESS and radio.listening
+
+
+def test_one_by_one_answers_with_a_feedback_echoing_seq():
+    robot, hal, clock, radio = make_robot()
+    radio.deliver(command_frame(seq=77, vx_m_s=1.0))
+    assert len(radio.sent) == 1
+    address, payload, no_ack = radio.sent[0]
+    assert address == BASE_ADDRESS and no_ack
+    fb = decode_feedback_into(Feedback(), payload)
+    assert fb.robot_id == ROBOT_ID and fb.seq == 77
+    assert radio.listening  # back to RX after TX_DS
+    assert robot.link.stats.commands == 1 and robot.link.stats.replies == 1
+
+
+def test_fast_mode_preloads_the_ack_payload_instead_of_sending():
+    robot, hal, clock, radio = make_robot(RobotConfig(reply_mode=REPLY_FAST))
+    assert len(radio.ack_payloads) == 1  # loaded at start for the first command's ACK
+    radio.deliver(command_frame(seq=5))
+    radio.deliver(command_frame(seq=6))
+    assert radio.sent == []
+    assert len(radio.ack_payloads) == 3
+    pipe, payload = radio.ack_payloads[-1]
+    assert pipe == 1 and decode_feedback_into(Feedback(), payload).seq == 6
+
+
+def broadcast_chunks(records, seq=9):
+    frame = bytearray(BROADCAST_LEN)
+    encode_broadcast_into(frame, Broadcast(seq=seq, frame_index=0, frame_count=1, records=records))
+    return [frame[i : i + BROADCAST_CHUNK_LEN] for i in range(0, BROADCAST_LEN, BROADCAST_CHUNK_LEN)]
+
+
+def test_broadcast_takes_its_own_record_and_does_not_answer():
+    robot, hal, clock, radio = make_robot()
+    records = [None] * 12
+    records[0] = Command(robot_id=1, vx_m_s=-1.0)
+    records[5] = Command(robot_id=ROBOT_ID, vx_m_s=0.75, omega_rad_s=1.5)
+    for chunk in broadcast_chunks(records):
+        radio.deliver(chunk)
+    assert radio.sent == []
+    assert robot.link.mode == REPLY_BROADCAST and robot.link.stats.broadcasts == 1
+    assert robot.limiter.target_vx_um_s == 750000 and robot.limiter.target_omega_urad_s == 1500000
+    assert robot.link.command.vx_m_s == 0.75
+
+
+def test_auto_mode_goes_back_to_one_by_one_on_a_unicast_command():
+    robot, hal, clock, radio = make_robot(RobotConfig(reply_mode=REPLY_AUTO))
+    records = [None] * 12
+    records[2] = Command(robot_id=ROBOT_ID, vx_m_s=0.5)
+    for chunk in broadcast_chunks(records):
+        radio.deliver(chunk)
+    assert robot.link.mode == REPLY_BROADCAST
+    radio.deliver(command_frame(seq=3))
+    assert robot.link.mode == REPLY_ONE_BY_ONE and len(radio.sent) == 1
+
+
+def test_a_broadcast_without_this_robot_is_counted_and_ignored():
+    robot, hal, clock, radio = make_robot()
+    records = [None] * 12
+    records[0] = Command(robot_id=ROBOT_ID + 1, vx_m_s=2.0)
+    for chunk in broadcast_chunks(records):
+        radio.deliver(chunk)
+    assert robot.link.stats.not_in_broadcast == 1 and robot.link.last_valid_us is None
+
+
+def running_robot():
+    """A robot driving on a valid command for a while: its outputs are live and non-trivial."""
+    robot, hal, clock, radio = make_robot()
+    radio.deliver(command_frame(seq=1, vx_m_s=1.0, dribbler=0.5, kicker_arm=True))
+    tick(robot, clock, 20)
+    return robot, hal, clock, radio
+
+
+def bad_frames():
+    good = command_frame(seq=2, vx_m_s=-2.0, omega_rad_s=3.0, dribbler=1.0)
+    crc = bytearray(good)
+    crc[11] ^= 0x5A
+    flipped = bytearray(good)
+    flipped[3] ^= 0x01  # payload bit flip: CRC no longer matches
+    other = command_frame(robot_id=ROBOT_ID + 1, seq=2, vx_m_s=-2.0)
+    wrong_type = bytearray(good)
+    wrong_type[0] = (2 << 4) | ROBOT_ID
+    return [
+        ("bad crc", crc, "bad_crc"),
+        ("bit flip", flipped, "bad_crc"),
+        ("other robot", other, "other_robot"),
+        ("garbage", bytes(range(200, 212)), "bad_crc"),
+        ("truncated", good[:7], "bad_length"),
+        ("empty", b"", "bad_length"),
+        ("too long", good + b"\x00", "bad_length"),
+        ("wrong type", wrong_type, "bad_crc"),
+    ]
+
+
+def test_bad_frames_never_change_an_output_and_are_counted():
+    for name, frame, counter in bad_frames():
+        robot, hal, clock, radio = running_robot()
+        stats = robot.link.stats
+        before_counter = getattr(stats, counter)
+        before_bad = stats.bad_frames
+        # A twin robot that receives nothing from here on is the reference for the outputs.
+        twin, twin_hal, twin_clock, twin_radio = running_robot()
+        radio.deliver(frame)
+        tick(robot, clock, 5)
+        tick(twin, twin_clock, 5)
+        assert outputs(hal) == outputs(twin_hal), name
+        assert getattr(stats, counter) == before_counter + 1, name
+        assert stats.bad_frames == before_bad + 1, name
+        assert len(radio.sent) == len(twin_radio.sent), name  # no reply to a bad frame
+        assert robot.link.command.seq == 1, name
+
+
+def test_a_wrong_type_with_a_valid_crc_is_counted_as_a_type_error():
+    robot, hal, clock, radio = running_robot()
+    frame = bytearray(command_frame(seq=2))
+    frame[0] = (2 << 4) | ROBOT_ID
+    frame[11] = crc8_short(frame)
+    radio.deliver(frame)
+    assert robot.link.stats.bad_type == 1 and robot.link.command.seq == 1
+
+
+def test_an_out_of_range_field_with_a_valid_crc_is_refused():
+    robot, hal, clock, radio = running_robot()
+    frame = bytearray(command_frame(seq=2))
+    frame[8] = 200  # kick raw above 130 (6.5 m/s)
+    frame[11] = crc8_short(frame)
+    radio.deliver(frame)
+    assert robot.link.stats.bad_field == 1 and robot.link.command.seq == 1
