@@ -416,7 +416,8 @@ def best_parabola(
     if len(points) < 2:
         return None
     if len(points) > settings.max_candidates:
-        offset = np.abs(np.cross(target - start, points - start)) / np.hypot(*(target - start))
+        chord, rel = target - start, points - start
+        offset = np.abs(chord[0] * rel[:, 1] - chord[1] * rel[:, 0])
         points = points[np.argsort(offset, kind="stable")[: settings.max_candidates]]
     i, j = np.triu_indices(len(points), k=1)
     arcs, valid = through_four(points[i], points[j], start, target)

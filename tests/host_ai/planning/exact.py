@@ -48,14 +48,11 @@ def segment_enters_rect(ax, ay, bx, by, rect):
     )
 
 
-def path_violations(path, obstacles, rects, bounds, skip_first_segment=False):
+def path_violations(path, obstacles, rects, bounds):
     """List of human-readable reasons the polyline is not clear (empty when it is)."""
     problems = []
     xmin, ymin, xmax, ymax = bounds
-    segments = list(zip(path[:-1], path[1:], strict=True))
-    if skip_first_segment:
-        segments = segments[1:]
-    for (ax, ay), (bx, by) in segments:
+    for (ax, ay), (bx, by) in zip(path[:-1], path[1:], strict=True):
         for x, y in ((ax, ay), (bx, by)):
             if not (xmin <= x <= xmax and ymin <= y <= ymax):
                 problems.append(f"point ({x:.3f}, {y:.3f}) off the field")
