@@ -255,6 +255,7 @@ class Simulator:
         self._manipulator: Callable[[Packet], list[Delivery] | None] | None = None
         self._trace: IO[str] | None = None
         self.events_processed = 0
+        self._running = False
         if trace_path is not None:
             self._trace = open(trace_path, "w", encoding="utf-8")  # noqa: SIM115
             self._subscribers.append(self._write_trace)
@@ -315,6 +316,17 @@ class Simulator:
         """Process every event at or before `t_us`; afterwards `now_us == t_us`."""
         if t_us < self._now:
             raise ValueError(f"cannot run back to {t_us} (now is {self._now})")
+        if self._running:
+            raise RuntimeError("run_until called from inside a simulator callback")
+        self._running = True
+        try:
+            self._run(t_us)
+        finally:
+            self._running = False
+        if self._trace is not None:
+            self._trace.flush()
+
+    def _run(self, t_us: int) -> None:
         heap = self._heap
         pop = heapq.heappop
         count = 0
@@ -325,8 +337,6 @@ class Simulator:
             count += 1
         self.events_processed += count
         self._now = t_us
-        if self._trace is not None:
-            self._trace.flush()
 
     def run_for(self, dt_us: int) -> None:
         self.run_until(self._now + dt_us)

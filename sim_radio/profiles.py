@@ -51,7 +51,7 @@ class Profile:
     power_up_us: int = 1500  # power-down -> standby with a crystal (datasheet Tpd2stby)
     ard_us: int = 250  # SETUP_RETR reset value
     arc: int = 3  # SETUP_RETR reset value
-    ack_timeout_us: int = 250  # PTX gives up on an ACK without an address match (500 at 250k)
+    ack_timeout_us: int = 0  # PTX gives up on an ACK with no address match; 0: 250 us, 500 at 250k
     spi_clock_hz: int = 8_000_000
     spi_register_op_bytes: int = 2  # command byte + one data byte
     spi_transaction_overhead_us: float = 1.0  # CS toggling and driver call, per transaction
@@ -63,6 +63,9 @@ class Profile:
     def __post_init__(self) -> None:
         if self.data_rate_bps not in DATA_RATES_BPS:
             raise ValueError(f"profile {self.name}: data_rate_bps must be one of {DATA_RATES_BPS}")
+        if self.ack_timeout_us == 0:
+            default_us = 500 if self.data_rate_bps == 250_000 else 250
+            object.__setattr__(self, "ack_timeout_us", default_us)
         if not 3 <= self.address_width_bytes <= 5:
             raise ValueError(f"profile {self.name}: address_width_bytes must be 3..5")
         if self.crc_bytes not in (1, 2):
@@ -79,7 +82,10 @@ class Profile:
             raise ValueError(f"profile {self.name}: overheads must be >= 0")
 
     def replace(self, **changes: object) -> Profile:
-        """A copy with some fields changed (validated again)."""
+        """A copy with some fields changed (validated again). A new data rate without an explicit
+        ack_timeout_us re-derives the ACK timeout."""
+        if "data_rate_bps" in changes and "ack_timeout_us" not in changes:
+            changes["ack_timeout_us"] = 0
         return dataclasses.replace(self, **changes)
 
 

@@ -361,7 +361,7 @@ class SimRadio:
         duplicate = last is not None and last[0] == tx.pid and last[1] == payload
         if duplicate:
             if not tx.no_ack:
-                self._send_ack(tx, pipe, self._last_ack.get(pipe, b""))
+                self._send_ack(tx, self._last_ack.get(pipe, b""))
             return "duplicate"
         if len(self._rx_fifo) >= FIFO_DEPTH:
             return "rx_fifo_full"
@@ -381,10 +381,10 @@ class SimRadio:
                     self._ack_unconfirmed.add(pipe)
                     break
             self._last_ack[pipe] = ack_payload
-            self._send_ack(tx, pipe, ack_payload)
+            self._send_ack(tx, ack_payload)
         return None
 
-    def _send_ack(self, tx: Transmission, pipe: int, payload: bytes) -> None:
+    def _send_ack(self, tx: Transmission, payload: bytes) -> None:
         start = self._sim._now + self._settling_us
         ack_end = start + self._sim._air_us[len(payload)]
         if ack_end > self._busy_until_us:
@@ -392,13 +392,12 @@ class SimRadio:
         if self._mode == RX:
             self._rx_epoch += 1
             self._rx_since_us = ack_end + self._settling_us
-        self._sim._push(
-            start, self._ack_start, (tx.src, tx.src._attempt, self._rx_pipes[pipe], payload)
-        )
+        self._sim._push(start, self._ack_start, (tx.src, tx.src._attempt, tx.address, payload,
+                                                  self._gen))
 
-    def _ack_start(self, arg: tuple[SimRadio, int, bytes, bytes]) -> None:
-        ptx, attempt, address, payload = arg
-        if not self._node._powered:
+    def _ack_start(self, arg: tuple[SimRadio, int, bytes, bytes, int]) -> None:
+        ptx, attempt, address, payload, gen = arg
+        if gen != self._gen or not self._node._powered:
             return
         tx = self._sim._start_transmission(self, payload, address, True, ptx)
         tx.ack_attempt = attempt

@@ -85,3 +85,10 @@ def test_datasheet_profile_sits_near_the_physical_floor():
     floor_us = 130 + 84.5 + 130 + 84.5
     exchange_us = one_by_one_exchange_us("nrf24-2mbps")
     assert floor_us < exchange_us < 1.5 * floor_us
+
+
+def test_ack_timeout_follows_the_data_rate():
+    profile = get_profile("nrf24-2mbps")
+    assert profile.ack_timeout_us == 250
+    assert profile.replace(data_rate_bps=250_000).ack_timeout_us == 500
+    assert profile.replace(data_rate_bps=250_000, ack_timeout_us=750).ack_timeout_us == 750
