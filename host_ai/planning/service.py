@@ -104,18 +104,13 @@ class PlannerService:
                     del buffer[: end + 1]
                     if discarding:
                         discarding = False
+                    elif len(line) > MAX_LINE_BYTES:
+                        writer.write(self._too_large())
                     elif line.strip():
                         writer.write(encode(self.handle_line(line)))
                 if len(buffer) > MAX_LINE_BYTES:
                     if not discarding:
-                        self.errors["too_large"] += 1
-                        writer.write(
-                            encode(
-                                error_reply(
-                                    "too_large", f"a line is limited to {MAX_LINE_BYTES} bytes"
-                                )
-                            )
-                        )
+                        writer.write(self._too_large())
                     buffer.clear()
                     discarding = True
                 await writer.drain()
@@ -125,14 +120,25 @@ class PlannerService:
             self.clients -= 1
             writer.close()
 
+    def _too_large(self) -> bytes:
+        self.errors["too_large"] += 1
+        return encode(error_reply("too_large", f"a line is limited to {MAX_LINE_BYTES} bytes"))
+
     async def start(self, host: str = "127.0.0.1", port: int = DEFAULT_PORT) -> int:
         """Listen; returns the bound port (useful with port 0)."""
         self.server = await asyncio.start_server(self.serve_client, host, port)
         return self.server.sockets[0].getsockname()[1]
 
     async def close(self) -> None:
+        """Stop listening and end every open connection."""
         if self.server is not None:
             self.server.close()
+        current = asyncio.current_task()
+        clients = [task for task in asyncio.all_tasks() if task is not current]
+        for task in clients:
+            task.cancel()
+        await asyncio.gather(*clients, return_exceptions=True)
+        if self.server is not None:
             await self.server.wait_closed()
 
 

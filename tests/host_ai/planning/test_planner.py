@@ -31,7 +31,7 @@ def _check(plan, obstacles, allow=False):
     return path_violations(path.tolist(), obstacles.tolist(), rects, FIELD.bounds.tolist())
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(st.integers(0, 2**31 - 1))
 def test_every_returned_path_is_collision_free_on_random_scenes(seed):
     scene = random_scene(seed)

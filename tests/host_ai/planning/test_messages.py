@@ -1,0 +1,134 @@
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from host_ai.planning.messages import ERROR_CODES, RequestError, parse_request
+
+
+def _request(**changes):
+    message = {
+        "v": 1,
+        "id": 7,
+        "op": "plan_batch",
+        "field": {"length": 12.0, "width": 9.0},
+        "obstacles": [{"x": 0.5, "y": -1.0, "r": 0.18}],
+        "robots": [{"id": 3, "pos": [-5.0, 0.0], "vel": [0.0, 0.0], "target": [5.0, 0.0]}],
+        "limits": {"v_max": 3.0, "a_max": 3.0},
+        "dt": 0.016,
+    }
+    message.update(changes)
+    return json.dumps(message)
+
+
+def _code(line):
+    with pytest.raises(RequestError) as caught:
+        parse_request(line)
+    return caught.value.code
+
+
+def test_the_issue_example_parses():
+    request = parse_request(_request())
+    assert request.op == "plan_batch" and request.request_id == 7
+    assert request.obstacles.tolist() == [[0.5, -1.0, 0.18]]
+    assert request.robots[0].robot_id == 3 and request.limits.v_max_m_s == 3.0
+
+
+def test_extra_fields_are_ignored():
+    request = parse_request(
+        _request(colour="blue", obstacles=[{"x": 0, "y": 0, "r": 0.1, "vel": [1, 0]}])
+    )
+    assert len(request.obstacles) == 1
+
+
+@pytest.mark.parametrize(
+    "line, code",
+    [
+        (b"{not json", "bad_json"),
+        (b"[1, 2]", "bad_json"),
+        (b"\xff\xfe", "bad_json"),
+        (_request(v=2), "bad_version"),
+        (_request(op="teleport"), "unknown_op"),
+        (_request(dt="fast"), "bad_type"),
+        (_request(dt=0.0), "bad_value"),
+        (_request(limits={"v_max": 3.0}), "missing_field"),
+        (_request(limits={"v_max": True, "a_max": 3.0}), "bad_type"),
+        (_request(obstacles=[{"x": 0, "y": 0, "r": -1}]), "bad_value"),
+        (_request(obstacles={"x": 0}), "bad_type"),
+        (
+            _request(robots=[{"id": 3, "pos": [9.0, 0.0], "vel": [0, 0], "target": [0, 0]}]),
+            "out_of_field",
+        ),
+        (
+            _request(robots=[{"id": 3, "pos": [0.0, 0.0], "vel": [0, 0], "target": [0, 5.0]}]),
+            "out_of_field",
+        ),
+        (_request(robots=[{"id": 3, "pos": [0.0], "vel": [0, 0], "target": [0, 0]}]), "bad_type"),
+        (
+            _request(robots=[{"id": "three", "pos": [0, 0], "vel": [0, 0], "target": [0, 0]}]),
+            "bad_type",
+        ),
+        (
+            _request(robots=[{"id": 1, "pos": [0, 0], "vel": [0, 0], "target": [1, 1]}] * 2),
+            "bad_value",
+        ),
+        (_request(id=[1]), "bad_type"),
+        ('{"v": 1, "op": "plan_batch", "field": {"length": NaN, "width": 9}}', "bad_value"),
+        ('{"v": 1, "op": "ping", "id": 1, "x": Infinity}', None),
+    ],
+)
+def test_bad_requests_get_the_right_error_code(line, code):
+    if code is None:
+        assert parse_request(line).op == "ping"
+    else:
+        assert _code(line) == code
+
+
+def test_nan_inside_a_robot_is_refused():
+    line = _request().replace("[-5.0, 0.0]", "[NaN, 0.0]")
+    assert _code(line) == "bad_value"
+
+
+def test_error_carries_the_request_id():
+    with pytest.raises(RequestError) as caught:
+        parse_request(_request(id=41, op="dance"))
+    assert caught.value.request_id == 41
+
+
+json_value = st.recursive(
+    st.none() | st.booleans() | st.floats(allow_nan=True) | st.integers() | st.text(max_size=5),
+    lambda inner: (
+        st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=8), inner, max_size=4)
+    ),
+    max_leaves=20,
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.dictionaries(
+        st.sampled_from(["v", "id", "op", "field", "obstacles", "robots", "robot", "limits", "dt"]),
+        json_value,
+        max_size=9,
+    )
+)
+def test_arbitrary_json_is_parsed_or_refused_with_a_known_code(message):
+    message.setdefault("v", 1)
+    try:
+        request = parse_request(json.dumps(message))
+    except RequestError as exc:
+        assert exc.code in ERROR_CODES
+    else:
+        assert request.op in ("ping", "stats", "plan", "plan_batch")
+        assert np.isfinite(request.obstacles).all()
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.binary(max_size=200))
+def test_arbitrary_bytes_never_raise_anything_else(data):
+    try:
+        parse_request(data)
+    except RequestError as exc:
+        assert exc.code in ERROR_CODES
