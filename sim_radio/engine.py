@@ -456,7 +456,8 @@ class Simulator:
     def _end_transmission(self, tx: Transmission) -> None:
         self._on_air[tx.channel].remove(tx)
         src = tx.src
-        if src._on_air is tx:
+        still_sending = src._on_air is tx  # not flushed or cut off meanwhile
+        if still_sending:
             src._on_air = None
         observed = bool(self._subscribers)
         is_ack = tx.ack_for is not None
@@ -475,7 +476,7 @@ class Simulator:
                 self._emit("dropped", src, rx, tx.channel, len(tx.payload), cause)
             if tx.dst is None:
                 self._emit("dropped", src, None, tx.channel, len(tx.payload), "address")
-        if not tx.aborted:
+        if still_sending:
             src._tx_finished(tx)
 
     def _link_lost(self, a: SimRadio, b: SimRadio) -> bool:

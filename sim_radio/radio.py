@@ -192,9 +192,18 @@ class SimRadio:
         return True
 
     def flush_tx(self) -> None:
-        """Drop the queued ACK payloads."""
+        """Drop the queued ACK payloads and the payload being sent: pending retransmissions
+        stop and the radio returns to standby without TX_DS or MAX_RT (send_done() is None).
+        A packet already on air finishes, and no ACK for it is awaited."""
         self._spend(self._cost["flush_tx"])
         self._ack_fifo.clear()
+        if self._mode == TX:
+            self._attempt += 1
+            self._ack_inflight = None
+            self._mode = STANDBY
+            if self._on_air is not None:
+                self._busy_until_us = max(self._busy_until_us, self._on_air.end_us)
+                self._on_air = None
 
     def flush_rx(self) -> None:
         self._spend(self._cost["flush_rx"])
@@ -308,7 +317,6 @@ class SimRadio:
 
     def _tx_finished(self, tx: Transmission) -> None:
         """Our packet left the air: done (NO_ACK) or wait for the ACK."""
-        self._on_air = None
         now = self._sim._now
         if tx.no_ack:
             self._finish(SEND_OK, TX_DS)

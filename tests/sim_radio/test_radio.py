@@ -446,3 +446,21 @@ def test_channel_change_while_listening_settles_again():
     sim.run_for(1000)
     assert not prx.radio.any()
     assert [d.cause for d in drops] == ["not_listening"]
+
+
+def test_flush_tx_stops_retransmissions_and_frees_the_radio():
+    sim, ptx, prx = make_pair()
+    prx.radio.stop_listening()
+    starts = events_of(sim, {"tx_start"})
+    ptx.radio.set_retries(1000, 15)
+    ptx.radio.send_start(b"lost")
+    sim.run_for(500)  # first attempt over, waiting ARD
+    ptx.radio.flush_tx()
+    assert ptx.radio.mode == "standby" and ptx.radio.send_done() is None
+    sim.run_for(20_000)
+    assert len(starts) == 1
+    prx.radio.start_listening()
+    sim.run_for(500)
+    ptx.radio.send_start(b"next")
+    sim.run_for(2000)
+    assert ptx.radio.send_done() == SEND_OK and prx.radio.recv() == b"next"
