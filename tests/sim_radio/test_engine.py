@@ -9,7 +9,9 @@ import pytest
 from benchmarks.bench_sim_radio import build_one_by_one, slot_us
 from protocol.compat import TICKS_PERIOD, ticks_add, ticks_diff
 from sim_radio import Delivery, Simulator, flip_byte, get_profile, one_by_one_exchange_us
+from sim_radio.loss import parse_loss_spec
 from sim_radio.profiles import spi_call_us
+from tests.sim_radio.test_loss import gilbert_elliott_sigma
 
 ADDRESS = b"RXADR"
 
@@ -154,6 +156,14 @@ def test_simulated_bernoulli_loss_within_3_sigma():
     count = 4000
     loss = 1 - send_many(sim, tx, rx, count) / count
     assert abs(loss - 0.1) < 3 * math.sqrt(0.1 * 0.9 / count)
+
+
+def test_simulated_gilbert_elliott_mean_loss_within_3_sigma():
+    sim, tx, rx = make_link(loss="ge:0.1", seed=5)
+    count = 6000
+    loss = 1 - send_many(sim, tx, rx, count) / count
+    model = parse_loss_spec("ge:0.1")
+    assert abs(loss - 0.1) < 3 * gilbert_elliott_sigma(model, count)
 
 
 def test_per_node_link_quality_beats_the_default():
