@@ -225,6 +225,14 @@ class _Link:
         return lost
 
 
+class _QuotedNames(dict):
+    """JSON text of each name, cause or None, computed once."""
+
+    def __missing__(self, key: str | None) -> str:
+        text = self[key] = json.dumps(key)
+        return text
+
+
 def _call(callback: Callable[[], None]) -> None:
     callback()
 
@@ -256,6 +264,7 @@ class Simulator:
         self._trace: IO[str] | None = None
         self.events_processed = 0
         self._running = False
+        self._quoted = _QuotedNames()
         if trace_path is not None:
             self._trace = open(trace_path, "w", encoding="utf-8")  # noqa: SIM115
             self._subscribers.append(self._write_trace)
@@ -365,7 +374,15 @@ class Simulator:
         self.close()
 
     def _write_trace(self, event: Event) -> None:
-        self._trace.write(json.dumps(event.as_dict(), separators=(",", ":")) + "\n")
+        """One JSON line per event, the same text as json.dumps(event.as_dict()) without spaces,
+        formatted by hand: the trace is the slowest observer, and names repeat."""
+        quoted = self._quoted
+        line = (
+            f'{{"kind":"{event.kind}","t_us":{event.t_us},"src":{quoted[event.src]},'
+            f'"dst":{quoted[event.dst]},"channel":{event.channel},"length":{event.length},'
+            f'"cause":{quoted[event.cause]},"is_ack":{"true" if event.is_ack else "false"}}}\n'
+        )
+        self._trace.write(line)
 
     def _emit(
         self,

@@ -2,6 +2,7 @@
 the one-by-one exchange timing against the profile's formula."""
 
 import hashlib
+import json
 import math
 
 import pytest
@@ -145,6 +146,16 @@ def test_same_seed_gives_the_same_trace(tmp_path):
     second, _ = trace_digest(tmp_path, 7, "b.jsonl")
     assert first == second
     assert '"cause":"loss"' in path.read_text()
+
+
+def test_trace_lines_are_the_events_as_json(tmp_path):
+    path = tmp_path / "t.jsonl"
+    events = []
+    with build_one_by_one(2, trace_path=str(path), loss="bern:0.3", seed=2)[0] as sim:
+        sim.subscribe(events.append)
+        sim.run_for(20_000)
+    lines = path.read_text().splitlines()
+    assert [json.loads(line) for line in lines] == [event.as_dict() for event in events]
 
 
 def test_other_seed_gives_another_trace(tmp_path):
