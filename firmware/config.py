@@ -54,11 +54,12 @@ class RobotConfig:
         self.gyro_bias_shift = 12  # gyro bias learning rate while the wheels say "at rest"
         # Dribbler: a brushed DC motor on an H-bridge with a current sensor.
         self.dribbler_current_max_a = 3.0  # current at dribbler = 1.0 (maximum torque)
-        self.dribbler_kp_v_a = 2.0
-        self.dribbler_ki_v_as = 1500.0
+        self.dribbler_kp_v_a = 0.4
+        self.dribbler_ki_v_as = 800.0
         self.dribbler_voltage_max_v = 6.0  # free-running speed limit of the torque loop
         self.dribbler_ball_current_a = 0.4  # current above free-running meaning "ball on it"
         self.dribbler_ball_ticks = 20  # that long (ticks) above/below before the flag changes
+        self.dribbler_spinup_us = 400000  # no ball verdict before free running or this long
         # Kicker: boost charger on a capacitor, two IGBT pulse outputs (flat, chip). The pulse width
         # comes from the calibrated energy -> ball speed model of the solenoids.
         self.cap_farad = 0.0044

@@ -26,6 +26,9 @@ class DribblerDriver:
         self._vmax_mv = round(config.dribbler_voltage_max_v * 1000)
         self._ball_margin_ma = round(config.dribbler_ball_current_a * 1000)
         self._ball_ticks = config.dribbler_ball_ticks
+        self._spinup_ticks = config.dribbler_spinup_us // config.control_period_us
+        self._running_ticks = 0
+        self._spun_up = False
         self.torque_permille = 0
         self.current_ref_ma = 0
         self.current_ma = 0
@@ -38,6 +41,9 @@ class DribblerDriver:
     def set_torque(self, permille):
         """Hold `permille` / 1000 of the maximum dribbler torque (0 = off)."""
         permille = 0 if permille < 0 else (1000 if permille > 1000 else permille)
+        if permille == 0 or self.torque_permille == 0:
+            self._running_ticks = 0
+            self._spun_up = False
         self.torque_permille = permille
         self.current_ref_ma = (permille * self._max_ma) // 1000
 
@@ -63,8 +69,17 @@ class DribblerDriver:
         if saturated and meas < self.current_ref_ma - self._ball_margin_ma:
             # Voltage-limited and well short of the setpoint means free-running: learn its
             # current (a slow low-pass, so a ball arriving does not drag it up).
-            self.free_current_ma += (meas - self.free_current_ma) >> 5
-        self._see_ball(meas - self.free_current_ma > self._ball_margin_ma)
+            if self._spun_up:
+                self.free_current_ma += (meas - self.free_current_ma) >> 5
+            else:
+                self.free_current_ma = meas
+                self._spun_up = True
+        if self._running_ticks < self._spinup_ticks:
+            self._running_ticks += 1
+        elif not self._spun_up:
+            self._spun_up = True  # never reached free running: a ball was there from the start
+        # While spinning up the roller draws its full setpoint without any ball: no verdict.
+        self._see_ball(self._spun_up and meas - self.free_current_ma > self._ball_margin_ma)
 
     def _see_ball(self, loaded):
         if loaded == self.ball:

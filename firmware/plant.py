@@ -57,6 +57,7 @@ class PlantParams:
     charger_max_v: float = 250.0
     solenoid_resistance_ohm: float = 2.5
     kick_m_s_per_joule: float = 0.12
+    chip_m_s_per_joule: float = 0.10
     # Sensors.
     current_a_per_count: float = 20.0 / 65536
     current_zero_count: int = 32768
@@ -154,7 +155,8 @@ class Plant:
         after = before * math.exp(-width_us * 1e-6 / (p.solenoid_resistance_ohm * p.cap_farad))
         energy_j = 0.5 * p.cap_farad * (before**2 - after**2)
         self.cap_v = after
-        speed = p.kick_m_s_per_joule * energy_j if self.ball_in_dribbler else 0.0
+        k = p.chip_m_s_per_joule if chip else p.kick_m_s_per_joule
+        speed = k * energy_j if self.ball_in_dribbler else 0.0
         kick = Kick(self.time_s, chip, width_us, before, speed)
         self.kicks.append(kick)
         return kick

@@ -134,15 +134,20 @@ class Robot:
         refs = self.wheel_ref_mrad_s
         self.kinematics.to_wheels(limiter.vx_um_s // 1000, limiter.vy_um_s // 1000, limiter.omega_urad_s // 1000, refs)
         stopping = self.failsafe or self.estop
-        at_rest = stopping and limiter.vx_um_s == 0 and limiter.vy_um_s == 0 and limiter.omega_urad_s == 0
         speeds = self.wheel_speed_mrad_s
+        at_rest = stopping and limiter.vx_um_s == 0 and limiter.vy_um_s == 0 and limiter.omega_urad_s == 0
+        if at_rest:
+            # Brake all four together once all are slow: braking one early would yaw the robot.
+            for speed in speeds:
+                if speed > 200 or speed < -200:
+                    at_rest = False
         vbus = self.vbus_mv
         peak = self._peak_ma
         i = 0
         for wheel in self.wheels:
             if self.cutoff:
                 wheel.coast()
-            elif at_rest and -200 < wheel.speed_mrad_s < 200:
+            elif at_rest:
                 if wheel.mode != MODE_BRAKE:
                     wheel.brake()
             else:
@@ -182,7 +187,7 @@ class Robot:
 
     def _failsafe_check(self):
         since = self.link.us_since_valid()
-        expired = since is None or since > self._failsafe_us
+        expired = since is None or since >= self._failsafe_us
         if expired and not self.failsafe:
             self.failsafe = True
             self.failsafe_trips += 1

@@ -35,6 +35,7 @@ def plant_params_for(config: RobotConfig, **overrides: object) -> PlantParams:
         "cap_farad": config.cap_farad,
         "solenoid_resistance_ohm": config.solenoid_resistance_ohm,
         "kick_m_s_per_joule": config.kick_m_s_per_joule,
+        "chip_m_s_per_joule": config.chip_m_s_per_joule,
     }
     values.update(overrides)
     return PlantParams(**values)  # type: ignore[arg-type]
@@ -63,7 +64,7 @@ class SimRobot:
         self.hal.kicker.flat_pulse.on_fire = lambda width_us: self.plant.kick(width_us, chip=False)
         self.hal.kicker.chip_pulse.on_fire = lambda width_us: self.plant.kick(width_us, chip=True)
         self.fault_flags = [(0, 0)] * 4
-        self._write_sensors()
+        self.write_sensors()
         self.robot = Robot(robot_id, self.hal, self.config)
 
     # -- placing and reading ---------------------------------------------------------------
@@ -118,9 +119,9 @@ class SimRobot:
 
     def tick(self) -> None:
         """One control period: sensors -> control_tick -> outputs -> plant."""
-        self._write_sensors()
+        self.write_sensors()
         self.robot.control_tick()
-        self._read_outputs()
+        self.read_outputs()
         self.plant.step(self.period_us * 1e-6)
         if self.owns_clock:
             self.clock.advance(self.period_us)
@@ -133,7 +134,7 @@ class SimRobot:
             if each_tick is not None:
                 each_tick(self)  # type: ignore[operator]
 
-    def _write_sensors(self) -> None:
+    def write_sensors(self) -> None:
         plant, hal, p = self.plant, self.hal, self.plant.params
         for k, wheel in enumerate(hal.wheels):
             wheel.counter.advance(plant.take_counts(k))
@@ -146,7 +147,7 @@ class SimRobot:
         hal.imu.gyro_z = plant.gyro_lsb()
         hal.imu.accel_x, hal.imu.accel_y = plant.accel_lsb()
 
-    def _read_outputs(self) -> None:
+    def read_outputs(self) -> None:
         plant, hal = self.plant, self.hal
         for wheel, drive in zip(hal.wheels, plant.drives, strict=True):
             drive.duty = wheel.pwm.duty / 65535

@@ -41,13 +41,13 @@ def failsafe_trip_tick(timeout_us):
 
 def test_failsafe_trips_right_after_the_timeout():
     k, robot = failsafe_trip_tick(100000)
-    assert k == 101  # first tick with more than 100 ms since the last valid command
+    assert k == 100  # the tick 100 ms after the last valid command
     assert robot.limiter.target_vx_um_s == 0 and robot.failsafe_trips == 1
 
 
 def test_failsafe_timeout_is_configurable():
     k, _ = failsafe_trip_tick(30000)
-    assert k == 31
+    assert k == 30
 
 
 def test_a_valid_command_clears_the_failsafe():
