@@ -48,7 +48,8 @@ class SimRobotRadio:
 
 
 class SimSystem:
-    """A board running `scheme` for `robots` robots on one simulated channel."""
+    """A board running `scheme` for `robots` robots on one simulated channel. The scheduler's
+    events go to `listener` (default: this system's own LinkStats, `self.stats`)."""
 
     def __init__(
         self,
@@ -59,6 +60,7 @@ class SimSystem:
         seed: int = 0,
         window_s: float = 1.0,
         trace_path: str | None = None,
+        listener: Any = None,
         **config: Any,
     ) -> None:
         if scheme not in SCHEMES:
@@ -72,11 +74,12 @@ class SimSystem:
         self.board = self.sim.add_node("base")
         self.table = CommandTable(robot_ids)
         self.stats = LinkStats(robot_ids, window_s=window_s)
+        self.listener = self.stats if listener is None else listener
         self.robots: dict[int, SimRobotRadio] = {}
         for robot_id in robot_ids:
             self.robots[robot_id] = self._add_robot(robot_id)
         self.scheduler = make_scheduler(
-            scheme, self.board.radio, self.board.clock, self.board.timer, self.table, self.stats,
+            scheme, self.board.radio, self.board.clock, self.board.timer, self.table, self.listener,
             scheduler_config(scheme, self.profile, **config),
         )
         self.started = False

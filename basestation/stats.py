@@ -54,6 +54,7 @@ class LinkStats:
         self.window_s = window_s
         self.track_feedback = track_feedback
         self.cycles = 0
+        self.unmatched = 0
         self.cycle_times_s: deque[tuple[float, int]] = deque()  # (t_s, robots polled)
         self._first_tick: int | None = None
         self._last_tick = 0
@@ -70,12 +71,16 @@ class LinkStats:
         self.now_s = self._elapsed_us / 1e6
         return self.now_s
 
-    def _outcome(self, robot: RobotCounters, received: bool) -> None:
+    def _outcome(self, robot: RobotCounters, received: bool) -> bool:
+        """False (and counted in `unmatched`) for an outcome with no command outstanding: only
+        possible when events were lost on the way (a serial uplink that dropped bytes)."""
         if robot.pending <= 0:
-            raise RuntimeError(f"robot {robot.robot_id}: an outcome without a command sent")
+            self.unmatched += 1
+            return False
         robot.pending -= 1
         robot.recent.append((self.now_s, received))
         self._trim(robot.recent)
+        return True
 
     def _trim(self, recent: deque[tuple[float, Any]]) -> None:
         horizon = self.now_s - self.window_s
@@ -85,13 +90,17 @@ class LinkStats:
     # ----- the listener interface -----
     def on_sent(self, robot_id: int, seq: int, t: int) -> None:
         self._advance(t)
-        robot = self.robots[robot_id]
+        robot = self.robots.get(robot_id)
+        if robot is None:
+            self.unmatched += 1
+            return
         robot.sent += 1
         robot.pending += 1
 
     def on_reply(self, robot_id: int, seq: int, latency_us: int, feedback: Feedback) -> None:
-        robot = self.robots[robot_id]
-        self._outcome(robot, True)
+        robot = self.robots.get(robot_id)
+        if robot is None or not self._outcome(robot, True):
+            return
         robot.received += 1
         robot.burst = 0
         robot.latencies_us.append(latency_us)
@@ -99,8 +108,9 @@ class LinkStats:
             robot.last_feedback = Feedback().copy_from(feedback)
 
     def on_lost(self, robot_id: int, seq: int, cause: str) -> None:
-        robot = self.robots[robot_id]
-        self._outcome(robot, False)
+        robot = self.robots.get(robot_id)
+        if robot is None or cause not in robot.lost or not self._outcome(robot, False):
+            return
         robot.lost[cause] += 1
         robot.burst += 1
         robot.burst_max = max(robot.burst_max, robot.burst)
@@ -157,6 +167,7 @@ class LinkStats:
             "received": None if broadcast else received,
             "lost": None if broadcast else lost,
             "loss_pct": None if broadcast or not (received + lost) else 100.0 * lost / (received + lost),
+            "unmatched_events": self.unmatched,
             "robots": rows,
         }
 

@@ -1,0 +1,7 @@
+"""`python -m basestation` is the `basestation` command."""
+
+import sys
+
+from basestation.cli import main
+
+sys.exit(main())

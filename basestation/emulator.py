@@ -1,0 +1,174 @@
+"""The wireless-board emulator: the real scheduler, sim_radio and simulated robots behind a real
+pseudo-terminal, so the PC side is exercised through a tty exactly as with the hardware.
+
+The emulator owns the pty's master end and publishes the slave end under a stable path (a
+symlink), which is what the PC opens. `vanish()` closes the pty and removes the path (a board
+unplugged); `come_back()` makes a new pty at the same path. Simulated time is paced to wall-clock
+time. This module does not parse arguments; the CLI's `emulate` command wraps it.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+import tty
+from pathlib import Path
+from typing import Any
+
+from basestation.board import BoardLink, UplinkListener
+from basestation.sim_system import SimSystem
+
+
+class PtyPort:
+    """The master end of a pty as a board UART: non-blocking read(); write() queues what the
+    pty cannot take yet (up to `max_backlog` bytes, beyond which bytes are dropped and counted
+    in `dropped_bytes`), as the board's UART TX buffer would."""
+
+    def __init__(self, max_backlog: int = 1 << 20) -> None:
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)
+        tty.setraw(self.master)
+        os.set_blocking(self.master, False)
+        self.slave_name = os.ttyname(self.slave)
+        self.backlog = bytearray()
+        self.max_backlog = max_backlog
+        self.dropped_bytes = 0
+        self.closed = False
+
+    def read(self) -> bytes | None:
+        if self.closed:
+            return None
+        try:
+            return os.read(self.master, 4096)
+        except OSError:
+            return None
+
+    def write(self, data: Any) -> None:
+        if self.closed or len(self.backlog) + len(data) > self.max_backlog:
+            self.dropped_bytes += len(data)
+            return
+        self.backlog += data
+        self.flush()
+
+    def flush(self) -> None:
+        while self.backlog and not self.closed:
+            try:
+                written = os.write(self.master, self.backlog)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                self.dropped_bytes += len(self.backlog)
+                self.backlog.clear()
+                return
+            del self.backlog[:written]
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            self.dropped_bytes += len(self.backlog)
+            self.backlog.clear()
+            os.close(self.master)
+            os.close(self.slave)
+
+
+class _SwitchablePort:
+    """What the board code holds: forwards to the current pty (or to nothing while vanished)."""
+
+    def __init__(self) -> None:
+        self.port: PtyPort | None = None
+        self.dropped_bytes = 0
+
+    def read(self) -> bytes | None:
+        return self.port.read() if self.port is not None else None
+
+    def write(self, data: Any) -> None:
+        if self.port is None:
+            self.dropped_bytes += len(data)
+        else:
+            self.port.write(data)
+
+
+class Emulator:
+    """A simulated wireless board with its robots, reachable at `path` as a serial port."""
+
+    def __init__(self, path: str | Path, scheme: str = "one-by-one", robots: int = 11,
+                 profile: str = "nrf24-2mbps", loss: str | None = "none", seed: int = 0,
+                 speed: float = 1.0) -> None:
+        self.path = Path(path)
+        self.speed = speed
+        self.uart = _SwitchablePort()
+        self.system = SimSystem(scheme, robots, profile, loss, seed, listener=UplinkListener(self.uart))
+        self.board = BoardLink(self.uart, self.system.table)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+        self.come_back()
+
+    # ----- the port -----
+    def come_back(self) -> None:
+        """(Re)create the pty and publish it at `path`."""
+        with self._lock:
+            port = PtyPort()
+            tmp = self.path.with_name(self.path.name + ".new")
+            if tmp.is_symlink() or tmp.exists():
+                tmp.unlink()
+            tmp.symlink_to(port.slave_name)
+            os.replace(tmp, self.path)
+            self.uart.port = port
+
+    def vanish(self) -> None:
+        """Unplug: close the pty and remove the path."""
+        with self._lock:
+            port, self.uart.port = self.uart.port, None
+            if self.path.is_symlink():
+                self.path.unlink()
+            if port is not None:
+                self.uart.dropped_bytes += port.dropped_bytes
+                port.close()
+
+    # ----- running -----
+    def step(self, sim_us: int) -> None:
+        """Take the PC's bytes, then advance the simulation by `sim_us`."""
+        with self._lock:
+            while self.board.poll():
+                pass
+            self.system.sim.run_for(sim_us)
+            if self.uart.port is not None:
+                self.uart.port.flush()
+
+    def run(self, duration_s: float | None = None, tick_s: float = 0.002) -> None:
+        """Run paced to wall-clock time (times `speed`) until stopped or `duration_s` passed."""
+        self.system.start()
+        started = time.monotonic()
+        simulated_us = 0
+        last_report = started
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if duration_s is not None and now - started >= duration_s:
+                break
+            target_us = int((now - started) * 1e6 * self.speed)
+            self.step(max(0, target_us - simulated_us))
+            simulated_us = max(simulated_us, target_us)
+            if now - last_report >= 0.5:
+                with self._lock:
+                    self.board.report()
+                last_report = now
+            time.sleep(tick_s)
+
+    def start(self) -> Emulator:
+        self._thread = threading.Thread(target=self.run, name="board-emulator", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+        self.vanish()
+
+    def __enter__(self) -> Emulator:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()

@@ -1,0 +1,224 @@
+"""The PC's end of the serial link to the wireless board (pyserial, opened only through
+`serial_for_url`, so a device path, `socket://host:port`, `spy://...` and `loop://` all work).
+
+`BoardClient` sends command sets and feeds every event the board sends up to a scheduler
+listener (normally basestation.stats.LinkStats), so statistics are computed the same way for a
+real board, the emulator and the in-process simulator. Each command set is either acknowledged
+by the board (delivered) or counted as dropped: superseded by a later acknowledged set, timed
+out, or outstanding when the port went away. A reader thread reconnects when the port
+disappears and comes back. It does not schedule radio traffic.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import serial
+
+from protocol import decode
+from protocol.errors import ProtocolError
+from protocol.link import (
+    CAUSES,
+    MSG_BOARD,
+    MSG_CYCLE,
+    MSG_LOST,
+    MSG_REPLY,
+    MSG_SENT,
+    MSG_SET_ACK,
+    Deframer,
+    Framer,
+    check_message,
+)
+from protocol.messages import Command
+from protocol.portable import COMMAND_LEN, encode_command_into
+
+ACK_TIMEOUT_S = 0.5
+
+
+class LinkError(Exception):
+    """The port could not be opened (names the URL)."""
+
+
+@dataclass
+class LinkCounters:
+    sets_sent: int = 0
+    sets_delivered: int = 0
+    sets_dropped: int = 0
+    bad_frames: int = 0
+    bad_messages: int = 0
+    reconnects: int = 0
+    board_bad_frames: int = 0
+    board_commands: int = 0
+
+
+class BoardClient:
+    """The PC side of the link. `listener` gets on_sent / on_reply / on_lost / on_cycle."""
+
+    def __init__(self, url: str, listener: Any, baudrate: int = 2_000_000, reconnect_s: float = 0.1) -> None:
+        self.url = url
+        self.listener = listener
+        self.baudrate = baudrate
+        self.reconnect_s = reconnect_s
+        self.counters = LinkCounters()
+        self._lock = threading.Lock()
+        self._write_lock = threading.Lock()
+        self._framer = Framer()
+        self._deframer = Deframer(self._on_frame)
+        self._outstanding: dict[int, float] = {}
+        self._set_seq = 0
+        self._port: serial.SerialBase | None = None
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._frame = bytearray(COMMAND_LEN)
+
+    # ----- lifecycle -----
+    def open(self) -> BoardClient:
+        """Open the port (LinkError names it when it cannot be opened) and start reading."""
+        try:
+            self._port = self._open_port()
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise LinkError(f"cannot open {self.url}: {exc}") from None
+        self._thread = threading.Thread(target=self._read_loop, name="board-link", daemon=True)
+        self._thread.start()
+        return self
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2)
+        self._close_port()
+        with self._lock:
+            self._drop_outstanding()
+
+    def __enter__(self) -> BoardClient:
+        return self.open()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def connected(self) -> bool:
+        return self._port is not None
+
+    def _open_port(self) -> serial.SerialBase:
+        return serial.serial_for_url(self.url, baudrate=self.baudrate, timeout=0.02, write_timeout=0.5)
+
+    def _close_port(self) -> None:
+        port, self._port = self._port, None
+        if port is not None:
+            try:
+                port.close()
+            except (serial.SerialException, OSError):
+                pass
+
+    # ----- sending -----
+    def send_commands(self, commands: list[Command]) -> int | None:
+        """Send one command set; returns its set number, or None (counted dropped) when the
+        port is gone right now."""
+        frames = []
+        for cmd in commands:
+            encode_command_into(self._frame, cmd)
+            frames.append(bytes(self._frame))
+        with self._lock:
+            self._set_seq = (self._set_seq + 1) & 0xFFFF
+            set_seq = self._set_seq
+            self.counters.sets_sent += 1
+            wire = bytes(self._framer.commands(set_seq, frames))
+            port = self._port
+            if port is None:
+                self.counters.sets_dropped += 1
+                return None
+            self._outstanding[set_seq] = time.monotonic()
+        try:
+            with self._write_lock:
+                port.write(wire)
+        except (serial.SerialException, OSError):
+            self._lost_port()
+        return set_seq
+
+    def expire(self) -> None:
+        """Count sets that waited longer than ACK_TIMEOUT_S for their acknowledgement as dropped."""
+        now = time.monotonic()
+        with self._lock:
+            for set_seq, sent_at in list(self._outstanding.items()):
+                if now - sent_at > ACK_TIMEOUT_S:
+                    del self._outstanding[set_seq]
+                    self.counters.sets_dropped += 1
+
+    def outstanding(self) -> int:
+        with self._lock:
+            return len(self._outstanding)
+
+    def _drop_outstanding(self) -> None:
+        self.counters.sets_dropped += len(self._outstanding)
+        self._outstanding.clear()
+
+    # ----- receiving -----
+    def _lost_port(self) -> None:
+        self._close_port()
+        with self._lock:
+            self._drop_outstanding()
+
+    def _read_loop(self) -> None:
+        while not self._stop.is_set():
+            port = self._port
+            if port is None:
+                try:
+                    self._port = self._open_port()
+                    self._deframer = Deframer(self._on_frame)
+                    self.counters.reconnects += 1
+                except (serial.SerialException, OSError, ValueError):
+                    self._stop.wait(self.reconnect_s)
+                continue
+            try:
+                data = port.read(max(1, port.in_waiting))
+            except (serial.SerialException, OSError, TypeError, AttributeError):
+                self._lost_port()
+                continue
+            if data:
+                self._deframer.feed(data)
+                self.counters.bad_frames = self._deframer.bad_frames
+            self.expire()
+
+    def _on_frame(self, buf: bytearray, n: int) -> None:
+        try:
+            kind = check_message(buf, n)
+        except ProtocolError:
+            self.counters.bad_messages += 1
+            return
+        body = bytes(buf[1:n])
+        if kind == MSG_SENT:
+            self.listener.on_sent(body[0], body[1], int.from_bytes(body[2:6], "little"))
+        elif kind == MSG_REPLY:
+            try:
+                feedback = decode(body[6:18])
+            except ProtocolError:
+                self.counters.bad_messages += 1
+                return
+            self.listener.on_reply(body[0], body[1], int.from_bytes(body[2:6], "little"), feedback)
+        elif kind == MSG_LOST:
+            if not 1 <= body[2] <= len(CAUSES):
+                self.counters.bad_messages += 1
+                return
+            self.listener.on_lost(body[0], body[1], CAUSES[body[2] - 1])
+        elif kind == MSG_CYCLE:
+            self.listener.on_cycle(int.from_bytes(body[0:4], "little"), body[4])
+        elif kind == MSG_SET_ACK:
+            self._acknowledged(int.from_bytes(body[0:2], "little"))
+        elif kind == MSG_BOARD:
+            self.counters.board_bad_frames = int.from_bytes(body[0:4], "little")
+            self.counters.board_commands = int.from_bytes(body[4:8], "little")
+        else:
+            self.counters.bad_messages += 1
+
+    def _acknowledged(self, set_seq: int) -> None:
+        with self._lock:
+            if self._outstanding.pop(set_seq, None) is None:
+                return
+            self.counters.sets_delivered += 1
+            for older in [s for s in self._outstanding if (set_seq - s) & 0xFFFF < 0x8000]:
+                del self._outstanding[older]
+                self.counters.sets_dropped += 1
