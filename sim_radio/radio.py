@@ -37,7 +37,6 @@ if TYPE_CHECKING:
 
 # Radio modes. TX covers TX settling, the packet on air, waiting for the ACK and the ARD wait.
 OFF, STANDBY, RX, TX = 0, 1, 2, 3
-MODE_NAMES = ("power-down", "standby", "rx", "tx")
 PLOS_MAX = 15
 
 
@@ -77,6 +76,7 @@ class SimRadio:
         self._payload = b""
         self._no_ack = False
         self._attempt = 0  # identifies the current TX attempt; stale events compare against it
+        self._tx_begin_us = 0  # the current attempt goes on air then
         self._tx_end_us = 0
         self._ack_inflight: Transmission | None = None
         self._on_air: Transmission | None = None
@@ -171,6 +171,7 @@ class SimRadio:
         self._result = None
         self._attempt += 1
         start = ceil(max(t, self._busy_until_us, self._ready_us)) + self._settling_us
+        self._tx_begin_us = start
         self._sim._push(start, self._tx_start, self._attempt)
 
     def send_done(self) -> int | None:
@@ -231,8 +232,26 @@ class SimRadio:
 
     @property
     def mode(self) -> str:
-        """'power-down', 'standby', 'rx' or 'tx' (a node switched off reads 'power-down')."""
-        return MODE_NAMES[self._mode] if self._node._powered else MODE_NAMES[OFF]
+        """The chip's state now: 'power-down', 'standby', 'tx_settling', 'tx', 'rx_settling' or
+        'rx'. During a send: TX settling, on air, RX settling and listening for the ACK, standby
+        while waiting out ARD. A node switched off reads 'power-down'."""
+        if not self._node._powered or self._mode == OFF:
+            return "power-down"
+        now = self._sim._now
+        if self._mode == RX:
+            return "rx_settling" if now < self._rx_since_us else "rx"
+        if self._mode == STANDBY:
+            return "standby"
+        if self._on_air is not None:
+            return "tx"
+        if self._tx_begin_us - self._settling_us <= now < self._tx_begin_us:
+            return "tx_settling"
+        if self._tx_end_us >= self._tx_begin_us:  # this attempt has been on air
+            if now < self._tx_end_us + self._settling_us:
+                return "rx_settling"
+            if now <= self._tx_end_us + self._ack_timeout_us or self._ack_inflight is not None:
+                return "rx"
+        return "standby"
 
     @property
     def channel(self) -> int:
@@ -338,7 +357,8 @@ class SimRadio:
             if restart < now:
                 restart = now
             self._sim._note("retransmit", self)
-            self._sim._push(restart + self._settling_us, self._tx_start, self._attempt)
+            self._tx_begin_us = restart + self._settling_us
+            self._sim._push(self._tx_begin_us, self._tx_start, self._attempt)
         else:
             if self._plos_cnt < PLOS_MAX:
                 self._plos_cnt += 1

@@ -464,3 +464,31 @@ def test_flush_tx_stops_retransmissions_and_frees_the_radio():
     ptx.radio.send_start(b"next")
     sim.run_for(2000)
     assert ptx.radio.send_done() == SEND_OK and prx.radio.recv() == b"next"
+
+
+def test_mode_follows_the_chip_through_an_acknowledged_send():
+    sim, ptx, prx = make_pair()
+    prx.radio.stop_listening()  # no ACK: the PTX goes through the whole retransmit cycle
+    ptx.radio.set_retries(1000, 1)
+    t0 = sim.now_us
+    # CE at +20, on air +150..+235, ACK wait to +485; retransmit settles from +1235, on air
+    # +1365..+1450, ACK wait to +1700, then MAX_RT
+    ptx.radio.send_start(bytes(12))
+    timeline = []
+    for offset in (10, 100, 200, 300, 400, 600, 1300, 1400, 1500, 1600, 1900):
+        sim.run_until(t0 + offset)
+        timeline.append(ptx.radio.mode)
+    assert timeline == ["standby", "tx_settling", "tx", "rx_settling", "rx", "standby",
+                        "tx_settling", "tx", "rx_settling", "rx", "standby"]
+    assert ptx.radio.send_done() == SEND_FAILED
+
+
+def test_mode_of_a_listener_settles_then_listens():
+    sim = Simulator()
+    node = sim.add_node("n")
+    node.radio.start_listening()
+    assert node.radio.mode == "rx_settling"
+    sim.run_for(200)
+    assert node.radio.mode == "rx"
+    node.powered = False
+    assert node.radio.mode == "power-down"
