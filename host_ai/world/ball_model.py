@@ -7,6 +7,7 @@ simulator. It knows nothing of walls, robots or spin; it predicts a free ball on
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,6 +57,16 @@ class BallModel:
         u = max(0.0, float(speed_m_s))
         w = min(u, max(0.0, float(switch_speed_m_s)))
         return (u - w) / self.slide_decel_m_s2 + w / self.roll_decel_m_s2
+
+    def kick_speed_m_s(self, distance_m: float, arrival_speed_m_s: float) -> float:
+        """The kick speed (from rest, so sliding first) that arrives distance_m away at
+        arrival_speed_m_s; closed form in each phase."""
+        d, v = max(0.0, distance_m), max(0.0, arrival_speed_m_s)
+        a_s, a_r, k = self.slide_decel_m_s2, self.roll_decel_m_s2, self.switch_ratio
+        sliding = math.sqrt(v * v + 2.0 * a_s * d)
+        if d <= sliding * sliding * (1.0 - k * k) / (2.0 * a_s):
+            return sliding
+        return math.sqrt((v * v + 2.0 * a_r * d) / (k * k + (1.0 - k * k) * a_r / a_s))
 
     def predict(
         self,

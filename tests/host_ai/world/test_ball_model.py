@@ -47,3 +47,14 @@ def test_distance_grows_and_speed_falls(speed, ratio, times):
     assert np.all(np.diff(distance) >= -1e-9)
     assert np.all(np.diff(new_speed) <= 1e-9)
     assert np.all(new_speed >= 0.0) and np.all(new_speed <= speed + 1e-9)
+
+
+@settings(max_examples=50)
+@given(st.floats(0.1, 12.0), st.floats(0.0, 3.0))
+def test_the_kick_speed_arrives_at_the_asked_speed(distance, arrival):
+    kick = MODEL.kick_speed_m_s(distance, arrival)
+    switch = MODEL.switch_speed_m_s(kick)
+    t = np.linspace(0.0, MODEL.stop_time_s(kick, switch), 20001)
+    travelled, speed = MODEL.travel(kick, switch, t)
+    i = int(np.searchsorted(travelled, distance))
+    assert abs(float(speed[min(i, len(speed) - 1)]) - arrival) < 0.02

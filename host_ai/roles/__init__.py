@@ -1,0 +1,16 @@
+"""Roles: role assignment (defenders by threat first, the rest by minimum total cost) and the
+Active role with its action layer (shoot / pass / dribble by offense intensity).
+"""
+
+from host_ai.roles.active import Action, ActiveConfig, ActiveRole
+from host_ai.roles.assignment import AssignmentConfig, Role, assign_roles, min_cost_assignment
+
+__all__ = [
+    "Action",
+    "ActiveConfig",
+    "ActiveRole",
+    "AssignmentConfig",
+    "Role",
+    "assign_roles",
+    "min_cost_assignment",
+]

@@ -1,0 +1,143 @@
+"""The Active role with its action layer (MRL 2020, 2.2.1): each frame pick the action (shoot,
+pass to an attacker, dribble to a spot) that maximises the offense intensity score, then run
+Get Ball towards the angle that action needs; once the ball is held facing the action's target,
+kick (shot, pass) or carry it there (dribble).
+
+Picking opponents' robots and chip kicks are not among the actions; the receiver's own
+behaviour is the attacker role's business.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from host_ai.geometry import Vec, angle_of, from_angle, norm, unit, wrap_angle
+from host_ai.roles.evaluation import (
+    OffenseConfig,
+    lane_is_free,
+    offense_intensity,
+    offense_view,
+    open_shot,
+)
+from host_ai.skills.command import KICK_SPEED_MAX_M_S, RobotCommand
+from host_ai.skills.get_ball import GetBall
+from host_ai.world.ball_model import BallModel
+from host_ai.world.state import WorldState
+
+
+@dataclass(frozen=True)
+class Action:
+    kind: str
+    """'shoot', 'pass' or 'dribble'."""
+    target_m: Vec
+    score: float
+    kick_m_s: float = 0.0
+    receiver_id: int | None = None
+
+
+@dataclass(frozen=True)
+class ActiveConfig:
+    offense: OffenseConfig = field(default_factory=OffenseConfig)
+    ball_model: BallModel = field(default_factory=BallModel)
+    shoot_speed_m_s: float = 6.0
+    min_shot_angle_rad: float = math.radians(2.0)
+    shot_range_m: float = 6.0
+    """Beyond this distance from the goal a shot's score fades linearly to nothing at twice it."""
+    shot_bonus: float = 1.0
+    pass_arrival_m_s: float = 2.0
+    pass_min_m: float = 1.0
+    pass_discount: float = 0.8
+    dribble_step_m: float = 1.0
+    dribble_directions: int = 8
+    dribble_discount: float = 0.6
+    dribble_speed_m_s: float = 1.0
+    switch_margin: float = 0.15
+    """A new action must beat the current one by this fraction to replace it."""
+    kick_facing_tolerance_rad: float = math.radians(4.0)
+
+
+class ActiveRole:
+    def __init__(self, config: ActiveConfig | None = None, get_ball: GetBall | None = None) -> None:
+        self.config = config or ActiveConfig()
+        self.get_ball = get_ball or GetBall()
+        self.action: Action | None = None
+
+    def candidate_actions(self, world: WorldState, robot_id: int) -> list[Action]:
+        """Every action the layer weighs, each scored from where the ball is now."""
+        c = self.config
+        if world.ball is None:
+            return []
+        ball = world.ball.pos_m
+        field = world.field
+        opponents = [r.pos_m for r in world.theirs.values()]
+        attackers = [i for i in world.ours if i != robot_id]
+        view = offense_view(world, c.offense)
+        actions = []
+        shot = open_shot(ball, opponents, field)
+        if shot.open_angle_rad >= c.min_shot_angle_rad:
+            distance = norm(field.their_goal_m - ball)
+            reach = max(0.0, min(1.0, 2.0 - distance / c.shot_range_m))
+            score = (shot.open_angle_rad / c.offense.angle_scale_rad + c.shot_bonus) * reach
+            actions.append(Action("shoot", shot.target_m, score, c.shoot_speed_m_s))
+        for receiver_id in attackers:
+            receiver = world.ours[receiver_id].pos_m
+            distance = norm(receiver - ball)
+            if distance < c.pass_min_m or not lane_is_free(ball, receiver, opponents, field):
+                continue
+            others = [i for i in world.ours if i != receiver_id]  # the passer becomes an attacker
+            score = c.pass_discount * offense_intensity(world, receiver, others, view, c.offense)
+            kick = min(KICK_SPEED_MAX_M_S, c.ball_model.kick_speed_m_s(distance, c.pass_arrival_m_s))
+            actions.append(Action("pass", receiver.copy(), score, kick, receiver_id))
+        for k in range(c.dribble_directions):
+            spot = ball + from_angle(2.0 * math.pi * k / c.dribble_directions, c.dribble_step_m)
+            if not field.contains(spot, field.robot_radius_m) or field.in_defense_area(spot, ours=False):
+                continue
+            if field.in_defense_area(spot, ours=True):
+                continue
+            score = c.dribble_discount * offense_intensity(world, spot, attackers, view, c.offense)
+            actions.append(Action("dribble", spot, score))
+        return actions
+
+    def choose_action(self, world: WorldState, robot_id: int) -> Action | None:
+        """The best candidate, keeping the current action unless a new one is clearly better."""
+        actions = self.candidate_actions(world, robot_id)
+        if not actions:
+            self.action = None
+            return None
+        best = max(actions, key=lambda a: a.score)
+        current = self._refreshed_current(actions)
+        if current is not None and best.score <= current.score * (1.0 + self.config.switch_margin):
+            best = current
+        self.action = best
+        return best
+
+    def _refreshed_current(self, actions: list[Action]) -> Action | None:
+        if self.action is None:
+            return None
+        same = [a for a in actions if a.kind == self.action.kind and a.receiver_id == self.action.receiver_id]
+        if not same:
+            return None
+        return min(same, key=lambda a: norm(a.target_m - self.action.target_m))
+
+    def step(self, world: WorldState, robot_id: int) -> RobotCommand:
+        """This frame's command for the Active robot robot_id."""
+        action = self.choose_action(world, robot_id)
+        if action is None:
+            return RobotCommand(vel_m_s=np.zeros(2))
+        command = self.get_ball.step(world, robot_id, action.target_m)
+        if self.get_ball.last_mode.get(robot_id) != "hold":
+            return command
+        robot = world.robot(robot_id)
+        facing_error = abs(wrap_angle(angle_of(action.target_m - robot.pos_m) - robot.heading_rad))
+        if facing_error > self.config.kick_facing_tolerance_rad:
+            return command
+        if action.kind == "dribble":
+            heading = angle_of(action.target_m - robot.pos_m)
+            speed = min(self.config.dribble_speed_m_s, 2.0 * norm(action.target_m - robot.pos_m))
+            return RobotCommand(
+                vel_m_s=unit(action.target_m - robot.pos_m) * speed, target_heading_rad=heading, dribbler=True
+            )
+        return RobotCommand(vel_m_s=np.zeros(2), target_heading_rad=robot.heading_rad, kick_m_s=action.kick_m_s)

@@ -1,0 +1,87 @@
+"""The Active role's action layer and its commands, and one full play on the simulator."""
+
+import math
+
+import numpy as np
+
+from host_ai.geometry import angle_of, vec
+from host_ai.roles.active import Action, ActiveRole
+from host_ai.skills.command import RobotCommand
+from host_ai.skills.sim import SkillSim
+from host_ai.world.state import BallState, RobotState, WorldState
+
+
+def _world(ball_pos, ours, theirs=(), has_ball=False, heading=0.0):
+    our_robots = {i: RobotState(i, vec(*p), heading if i == 0 else 0.0, has_ball=has_ball and i == 0)
+                  for i, p in enumerate(ours)}
+    their_robots = {10 + i: RobotState(10 + i, vec(*p), 0.0) for i, p in enumerate(theirs)}
+    return WorldState(0.0, BallState(vec(*ball_pos), vec(0.0, 0.0)), our_robots, their_robots)
+
+
+def test_an_open_goal_close_by_is_shot_at():
+    action = ActiveRole().choose_action(_world((3.0, 0.0), [(2.8, 0.0)]), 0)
+    assert action.kind == "shoot"
+    assert action.target_m[0] == 6.0 and abs(action.target_m[1]) < 0.9
+    assert action.kick_m_s == 6.0
+
+
+def test_a_walled_goal_and_a_free_attacker_make_a_pass():
+    wall = [(5.0, y) for y in np.arange(-1.2, 1.3, 0.2)]
+    world = _world((0.0, 0.0), [(-0.2, 0.0), (3.5, 3.0)], theirs=wall)
+    action = ActiveRole().choose_action(world, 0)
+    assert action.kind == "pass" and action.receiver_id == 1
+    assert 2.0 < action.kick_m_s <= 6.5
+
+
+def test_with_nothing_open_the_active_robot_dribbles():
+    wall = [(5.0, y) for y in np.arange(-1.2, 1.3, 0.2)]
+    action = ActiveRole().choose_action(_world((0.0, 0.0), [(-0.2, 0.0)], theirs=wall), 0)
+    assert action.kind == "dribble"
+    assert math.isclose(float(np.hypot(*action.target_m)), 1.0)
+
+
+def test_the_current_action_stays_unless_clearly_beaten():
+    role = ActiveRole()
+    world = _world((3.0, 0.0), [(2.8, 0.0)])
+    best = role.choose_action(world, 0)
+    role.action = Action(best.kind, best.target_m, best.score * 0.95, best.kick_m_s)
+    kept = role.choose_action(world, 0)
+    assert kept.kind == best.kind
+    role.action = Action("dribble", vec(4.0, 0.0), 0.1)
+    assert role.choose_action(world, 0).kind == "shoot"
+
+
+def test_holding_the_ball_facing_the_goal_kicks():
+    world = _world((3.0965, 0.0), [(3.0, 0.0)], has_ball=True, heading=0.0)
+    command = ActiveRole().step(world, 0)
+    assert command.kick_m_s == 6.0
+
+
+def test_holding_the_ball_facing_away_turns_first():
+    world = _world((2.9035, 0.0), [(3.0, 0.0)], has_ball=True, heading=math.pi)
+    command = ActiveRole().step(world, 0)
+    assert command.kick_m_s == 0.0 and abs(command.omega_rad_s) > 0.0
+
+
+def test_without_the_ball_it_runs_get_ball_towards_the_action():
+    world = _world((3.0, 0.0), [(1.0, 1.0)])
+    role = ActiveRole()
+    command = role.step(world, 0)
+    assert command.kick_m_s == 0.0
+    assert role.get_ball.last_mode[0] in ("open", "closed_side", "closed_back")
+
+
+def test_the_active_robot_collects_a_moving_ball_and_scores():
+    sim = SkillSim()
+    sim.add_robot(0, vec(-3.0, -2.0), 0.0)
+    sim.add_robot(5, vec(4.0, 2.5), math.pi, ours=False)
+    sim.command(5, RobotCommand(vel_m_s=vec(0.0, 0.0)), ours=False)
+    sim.set_ball(vec(0.0, 1.0), vec(-1.0, 1.5))
+    role = ActiveRole()
+    scored = False
+    while sim.t_s < 10.0 and not scored:
+        sim.command(0, role.step(sim.world(), 0))
+        sim.step()
+        scored = sim.ball.pos_m[0] > 6.0 and abs(sim.ball.pos_m[1]) < 0.9
+    assert scored
+    assert angle_of(vec(1.0, 0.0)) == 0.0

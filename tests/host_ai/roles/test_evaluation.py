@@ -1,0 +1,66 @@
+"""Offense geometry: the open goal angle, pass lanes, attackers reaching open regions."""
+
+import itertools
+import math
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from host_ai.geometry import Field, vec
+from host_ai.roles.evaluation import (
+    OffenseView,
+    available_attackers,
+    lane_is_free,
+    offense_intensity,
+    open_shot,
+)
+from host_ai.world.state import BallState, RobotState, WorldState
+
+FIELD = Field()
+
+
+def test_an_empty_goal_is_open_over_its_whole_width():
+    shot = open_shot(vec(0.0, 0.0), [], FIELD)
+    assert math.isclose(shot.open_angle_rad, 2.0 * math.atan(0.9 / 6.0), rel_tol=1e-9)
+    assert abs(shot.target_m[1]) < 1e-9 and shot.target_m[0] == 6.0
+
+
+def test_a_blocker_in_the_middle_moves_the_target_to_a_side():
+    shot = open_shot(vec(3.0, 0.0), [vec(5.0, 0.0)], FIELD)
+    assert abs(shot.target_m[1]) > 0.3
+    assert shot.open_angle_rad < math.atan(0.9 / 3.0)
+
+
+def test_a_robot_right_in_front_closes_the_goal():
+    assert open_shot(vec(3.0, 0.0), [vec(3.15, 0.0)], FIELD).open_angle_rad == 0.0
+
+
+def test_our_own_goal_can_be_measured_too():
+    shot = open_shot(vec(0.0, 0.0), [], FIELD, ours=True)
+    assert shot.target_m[0] == -6.0 and shot.open_angle_rad > 0.2
+
+
+def test_a_robot_on_the_lane_blocks_a_pass():
+    assert not lane_is_free(vec(0, 0), vec(3, 0), [vec(1.5, 0.1)], FIELD)
+    assert lane_is_free(vec(0, 0), vec(3, 0), [vec(1.5, 0.6)], FIELD)
+
+
+@settings(max_examples=60)
+@given(st.lists(st.lists(st.integers(0, 3), max_size=4, unique=True), min_size=1, max_size=4))
+def test_available_attackers_is_a_maximum_matching(reach):
+    view = OffenseView([vec(0, 0)] * 4, dict(enumerate(reach)))
+    best = 0
+    ids = list(range(len(reach)))
+    for k in range(len(ids), 0, -1):
+        for subset in itertools.combinations(ids, k):
+            for regions in itertools.permutations(range(4), k):
+                if all(regions[i] in reach[r] for i, r in enumerate(subset)):
+                    best = max(best, k)
+    assert available_attackers(view, ids) == best
+
+
+def test_an_opponent_in_the_shot_lowers_the_intensity():
+    ours = {1: RobotState(1, vec(3.0, 2.0), 0.0)}
+    empty = WorldState(0.0, BallState(vec(2.0, 0.0), vec(0, 0)), ours, {})
+    blocked = WorldState(0.0, empty.ball, ours, {7: RobotState(7, vec(3.0, 0.0), 0.0)})
+    assert offense_intensity(blocked, vec(2.0, 0.0), [1]) < offense_intensity(empty, vec(2.0, 0.0), [1])
