@@ -14,7 +14,8 @@ page is 8 bytes: [page_seq, 6 record bytes, CRC-8 of the first 7]. One record is
 
 The pager sends every page `repeats` times (a lost feedback costs a copy, not the record); the
 assembler at the base rebuilds pages from in-order bytes, drops duplicates by `page_seq`, checks
-the CRC and counts what it lost. The log does not timestamp with wall time and never blocks:
+the CRC and counts what it lost. Page seq runs 1..255; seq 0 is the idle page sent before
+anything has been logged. The log does not timestamp with wall time and never blocks:
 when the ring is full the oldest unsent record is overwritten (counted in `overwritten`).
 """
 
@@ -94,7 +95,7 @@ class LogPager:
         self._has_page = False
 
     def next_byte(self):
-        """The next telemetry (index, byte); idle pages (no record) repeat the last page seq."""
+        """The next telemetry (index, byte); with nothing new to send the last page repeats."""
         if self.index >= PAGE_LEN:
             self.index = 0
             self._sent += 1
@@ -107,15 +108,15 @@ class LogPager:
     def _load_page(self):
         page = self.page
         if self.log.pop_into(page, 1):
-            self.page_seq = (self.page_seq + 1) & 0xFF
+            self.page_seq = self.page_seq % 255 + 1  # 1..255; 0 marks the idle page
             page[0] = self.page_seq
             page[7] = crc8(page, 7)
             self._has_page = True
             self._sent = 0
             self.pages_sent += 1
         elif not self._has_page:
-            # Nothing logged yet: an all-zero page with a wrong CRC is never accepted.
-            page[7] = crc8(page, 7) ^ 0xFF
+            # Nothing logged yet: the idle page (seq 0, zeros, valid CRC) carries no record.
+            page[7] = crc8(page, 7)
 
 
 class LogRecord:
@@ -156,6 +157,7 @@ class LogAssembler:
         self.bad_crc = 0
         self.broken = 0  # pages abandoned because a byte was missing
         self.lost = 0  # records skipped (page_seq gaps)
+        self.idle = 0  # idle pages (nothing logged yet)
 
     def feed(self, index, value):
         """Returns a LogRecord when this byte completes a new, intact page, else None."""
@@ -175,11 +177,14 @@ class LogAssembler:
             self.bad_crc += 1
             return None
         seq = page[0]
+        if seq == 0:
+            self.idle += 1
+            return None
         if seq == self.last_seq:
             self.duplicates += 1
             return None
         if self.last_seq >= 0:
-            self.lost += (seq - self.last_seq - 1) & 0xFF
+            self.lost += (seq - self.last_seq - 1) % 255
         self.last_seq = seq
         self.records += 1
         return decode_record(page, 1)

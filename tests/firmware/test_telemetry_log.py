@@ -39,7 +39,7 @@ def test_records_cross_the_air_intact():
 def test_nothing_logged_sends_nothing_acceptable():
     assembler = LogAssembler()
     assert send_all(LogPager(LocalLog(4)), assembler, 64) == []
-    assert assembler.records == 0
+    assert assembler.records == 0 and assembler.idle == 8 and assembler.bad_crc == 0
 
 
 def test_repeats_survive_a_lost_feedback():

@@ -1,0 +1,99 @@
+"""SimRobot: what the end-to-end demo relies on (placing, stepping, reading, ball in and out)."""
+
+import math
+
+from firmware import closed_loop
+from firmware.sim import SimRobot
+from firmware.telemetry_log import LogAssembler
+from protocol.messages import Feedback
+from protocol.portable import decode_feedback_into
+
+
+def test_set_pose_places_the_robot_and_it_stays_put_without_commands():
+    sim = SimRobot(2)
+    sim.set_pose(1.5, -0.75, math.pi / 2)
+    sim.start()
+    sim.run(0.2)
+    x, y, heading = sim.pose
+    assert abs(x - 1.5) < 1e-6 and abs(y + 0.75) < 1e-6 and abs(heading - math.pi / 2) < 1e-6
+
+
+def test_a_body_frame_command_moves_the_robot_in_the_world_by_its_heading():
+    sim = SimRobot(2)
+    sim.set_pose(0.0, 0.0, math.pi / 2)  # facing +y
+    sim.start()
+    closed_loop.drive(sim, 1.0, vx_m_s=1.0)  # forward in the robot frame
+    vx, vy, _ = sim.velocity
+    assert abs(vx) < 0.05 and abs(vy - 1.0) < 0.05
+    assert sim.pose[1] > 0.5
+
+
+def test_rotation_command_turns_the_heading():
+    sim = SimRobot(2)
+    sim.start()
+    closed_loop.drive(sim, 1.0, omega_rad_s=2.0)
+    assert abs(sim.velocity[2] - 2.0) < 0.1
+    fused = sim.robot.fusion.omega_mrad_s / 1000
+    assert abs(fused - sim.velocity[2]) < 0.05
+
+
+def test_fused_velocity_tracks_the_true_body_velocity():
+    sim = SimRobot(2)
+    sim.start()
+    closed_loop.drive(sim, 1.0, vx_m_s=1.2, vy_m_s=-0.6, omega_rad_s=1.0)
+    bvx, bvy, _ = sim.body_velocity
+    assert abs(sim.robot.fusion.vx_mm_s / 1000 - bvx) < 0.03
+    assert abs(sim.robot.fusion.vy_mm_s / 1000 - bvy) < 0.03
+
+
+def test_ball_in_and_out_of_the_dribbler_is_detected_from_current():
+    sim = SimRobot(2)
+    sim.start()
+    closed_loop.drive(sim, 0.6, dribbler=0.5)
+    assert not sim.robot.dribbler.ball
+    sim.put_ball()
+    closed_loop.drive(sim, 0.2, dribbler=0.5)
+    assert sim.has_ball and sim.robot.dribbler.ball
+    sim.take_ball()
+    closed_loop.drive(sim, 0.3, dribbler=0.5)
+    assert not sim.robot.dribbler.ball
+
+
+def test_battery_sags_under_acceleration_and_the_firmware_sees_it():
+    sim = SimRobot(2)
+    sim.start()
+    rest_v = sim.plant.battery_v
+    lowest = []
+    closed_loop.drive(sim, 0.5, lambda s: lowest.append(s.plant.battery_v), vx_m_s=3.0, vy_m_s=1.5)
+    assert min(lowest) < rest_v - 0.02
+    assert abs(sim.robot.vbus_mv / 1000 - sim.plant.battery_v) < 0.2
+
+
+def test_driver_fault_on_one_wheel_is_reported_in_feedback():
+    sim = SimRobot(2)
+    sim.start()
+    closed_loop.drive(sim, 0.1, vx_m_s=0.5)
+    sim.set_driver_fault(1, 1, 0)
+    closed_loop.drive(sim, 0.05, vx_m_s=0.5)
+    fb = decode_feedback_into(Feedback(), sim.radio.sent[-1][1])
+    assert fb.wheel_fault
+    assert sim.robot.wheels[1].hal.coast.level == 0
+
+
+def test_log_pages_reassemble_at_the_base():
+    sim = SimRobot(2)
+    sim.start()
+    assembler = LogAssembler()
+    fb = Feedback()
+    records = []
+
+    def collect(s):
+        if s.radio.sent:
+            decode_feedback_into(fb, s.radio.sent.pop()[1])
+            record = assembler.feed(fb.telemetry_index, fb.telemetry_byte)
+            if record is not None:
+                records.append(record)
+
+    closed_loop.drive(sim, 2.0, collect, vx_m_s=1.0)
+    assert len(records) >= 5 and assembler.bad_crc == 0
+    assert max(r.peak_current_a for r in records) > 0.2
