@@ -1,0 +1,192 @@
+# portable: the wireless board's scheduler is tested under MicroPython too
+"""The schedulers' state machines, driven by hand through fake hardware."""
+
+from basestation.scheduler import (
+    MAX_RT,
+    RX_DR,
+    TX_DS,
+    CommandTable,
+    PollPlan,
+    make_scheduler,
+)
+from protocol import portable as pp
+from protocol.addresses import BROADCAST_ADDRESS, robot_address
+from protocol.messages import Command, Feedback
+from tests.basestation.fakes import Events, FakeClock, FakeRadio, FakeTimer
+
+
+def _setup(scheme, robots=3, **config):
+    radio, clock, timer, events = FakeRadio(), FakeClock(), FakeTimer(), Events()
+    config.setdefault("reply_window_us", 600)
+    config.setdefault("ack_window_us", 700)
+    table = CommandTable(range(robots))
+    scheduler = make_scheduler(scheme, radio, clock, timer, table, events, config)
+    return scheduler, radio, clock, timer, events, table
+
+
+def _feedback(robot_id, seq, battery_v=16.0):
+    buf = bytearray(pp.FEEDBACK_LEN)
+    pp.encode_feedback_into(buf, Feedback(robot_id=robot_id, seq=seq, battery_v=battery_v))
+    return bytes(buf)
+
+
+def _sent_command(radio, index=-1):
+    return pp.decode_command_into(Command(), radio.sent[index][1])
+
+
+def test_one_by_one_sends_to_the_robot_address_and_records_its_reply():
+    scheduler, radio, clock, timer, events, table = _setup("one-by-one")
+    table.set(Command(robot_id=0, vx_m_s=1.25))
+    scheduler.start()
+    address, payload, no_ack = radio.sent[0]
+    assert address == robot_address(0) and no_ack
+    cmd = _sent_command(radio)
+    assert cmd.vx_m_s == 1.25 and cmd.seq == 1
+    clock.now += 250
+    radio.fire(TX_DS)
+    assert radio.listening
+    clock.now += 300
+    radio.rx.append(_feedback(0, 1, 15.5))
+    radio.fire(RX_DR)
+    assert events.calls[-1] == ("reply", 0, 1, 550, 15.5)
+    assert len(radio.sent) == 1  # the slot lasts until the window ends
+    timer.fire(clock)
+    assert _sent_command(radio).robot_id == 1
+
+
+def test_one_by_one_window_end_without_reply_is_a_timeout():
+    scheduler, radio, clock, timer, events, _ = _setup("one-by-one")
+    scheduler.start()
+    radio.fire(TX_DS)
+    timer.fire(clock)
+    assert events.calls[1] == ("lost", 0, 1, "timeout")
+
+
+def test_one_by_one_corrupted_reply_is_a_crc_loss_and_a_stale_one_a_gap():
+    scheduler, radio, clock, timer, events, _ = _setup("one-by-one")
+    scheduler.start()
+    radio.fire(TX_DS)
+    bad = bytearray(_feedback(0, 1))
+    bad[3] ^= 0x10
+    radio.rx.append(bytes(bad))
+    radio.fire(RX_DR)
+    timer.fire(clock)
+    radio.fire(TX_DS)
+    radio.rx.append(_feedback(1, 99))
+    radio.fire(RX_DR)
+    timer.fire(clock)
+    losses = [call for call in events.calls if call[0] == "lost"]
+    assert losses == [("lost", 0, 1, "crc"), ("lost", 1, 1, "gap")]
+
+
+def test_every_cycle_polls_each_robot_once_with_its_own_sequence():
+    scheduler, radio, clock, timer, events, _ = _setup("one-by-one", robots=3)
+    scheduler.start()
+    for _ in range(6):
+        radio.fire(TX_DS)
+        timer.fire(clock)
+    ids = [_sent_command(radio, i).robot_id for i in range(7)]
+    seqs = [_sent_command(radio, i).seq for i in range(7)]
+    assert ids == [0, 1, 2, 0, 1, 2, 0]
+    assert seqs == [1, 1, 1, 2, 2, 2, 3]
+    assert events.kinds().count("cycle") == 2
+
+
+def test_fast_takes_feedback_from_the_ack_payload_after_sending_the_next_command():
+    scheduler, radio, clock, timer, events, _ = _setup("fast")
+    scheduler.start()
+    assert radio.retries == (250, 0)
+    address, _, no_ack = radio.sent[0]
+    assert address == robot_address(0) and not no_ack
+    clock.now += 470
+    radio.rx.append(_feedback(0, 0, 16.1))
+    radio.fire(TX_DS | RX_DR)
+    assert len(radio.sent) == 2  # robot 1's command went out first
+    assert events.calls[-1] == ("reply", 0, 1, 470, 16.1)
+
+
+def test_fast_max_rt_is_a_timeout_and_flushes_the_tx_fifo():
+    scheduler, radio, clock, timer, events, _ = _setup("fast")
+    scheduler.start()
+    radio.fire(MAX_RT)
+    assert radio.flushes == 1
+    assert ("lost", 0, 1, "timeout") in events.calls
+    assert _sent_command(radio).robot_id == 1
+
+
+def test_fast_ack_without_payload_is_a_gap():
+    scheduler, radio, clock, timer, events, _ = _setup("fast")
+    scheduler.start()
+    radio.fire(TX_DS)
+    assert ("lost", 0, 1, "gap") in events.calls
+
+
+def test_fast_missing_irq_ends_at_the_safety_deadline():
+    scheduler, radio, clock, timer, events, _ = _setup("fast")
+    scheduler.start()
+    timer.fire(clock)
+    assert ("lost", 0, 1, "timeout") in events.calls
+    assert radio.flushes == 1
+
+
+def test_broadcast_sends_four_chunks_per_robot_that_reassemble_into_the_frame():
+    scheduler, radio, clock, timer, events, table = _setup("broadcast", robots=2, period_us=0)
+    table.set(Command(robot_id=1, vy_m_s=-0.5))
+    scheduler.start()
+    for _ in range(7):
+        radio.fire(TX_DS)
+    assert len(radio.sent) == 8
+    assembler = pp.BroadcastAssembler()
+    done = [assembler.feed(payload) for _, payload, _ in radio.sent[:4]]
+    assert done == [False, False, False, True]
+    assert all(address == BROADCAST_ADDRESS and no_ack for address, _, no_ack in radio.sent)
+    from protocol.messages import Broadcast
+
+    frame = pp.decode_broadcast_into(Broadcast(), assembler.frame, Command)
+    assert frame.records[1].vy_m_s == -0.5
+
+
+def test_broadcast_waits_for_its_period_between_cycles():
+    scheduler, radio, clock, timer, events, _ = _setup("broadcast", robots=1, period_us=15000)
+    scheduler.start()
+    for _ in range(4):
+        radio.fire(TX_DS)
+    assert events.kinds()[-1] == "cycle"
+    assert timer.deadline == 1000 + 15000
+    timer.fire(clock)
+    assert len(radio.sent) == 5
+
+
+def test_a_robot_that_keeps_missing_moves_to_the_probe_slot_and_returns():
+    plan = PollPlan([0, 1, 2], offline_after=2, probe_every=3)
+    plan.next_cycle()
+    plan.missed(1)
+    plan.missed(1)
+    cycles = [list(plan.next_cycle()) for _ in range(4)]
+    assert cycles == [[0, 2], [0, 2], [0, 1, 2], [0, 2]]
+    plan.answered(1)
+    assert list(plan.next_cycle()) == [0, 1, 2]
+
+
+def test_when_every_robot_is_offline_the_next_cycle_is_a_probe():
+    plan = PollPlan([0, 1], offline_after=1, probe_every=4)
+    plan.next_cycle()
+    plan.missed(0)
+    plan.missed(1)
+    assert list(plan.next_cycle()) == [0, 1]
+
+
+def test_the_command_table_keeps_only_the_newest_command():
+    table = CommandTable([0, 5])
+    table.set(Command(robot_id=5, vx_m_s=1.0))
+    table.set(Command(robot_id=5, vx_m_s=2.0))
+    assert table.commands[5].vx_m_s == 2.0
+    assert not table.set(Command(robot_id=7))
+
+
+def test_unknown_scheme_is_rejected():
+    try:
+        _setup("smoke-signals")
+    except ValueError:
+        return
+    raise AssertionError("expected ValueError")
