@@ -4,6 +4,8 @@ import math
 import random
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sim_radio.loss import Bernoulli, GilbertElliott, NoLoss, parse_loss_spec
 
@@ -86,3 +88,23 @@ def test_spec_parsing_gives_the_right_types():
     assert isinstance(parse_loss_spec("ge:0.1"), GilbertElliott)
     model = Bernoulli(0.2)
     assert parse_loss_spec(model) is model
+
+
+@settings(max_examples=50)
+@given(
+    p_gb=st.floats(0.001, 1.0),
+    p_bg=st.floats(0.001, 1.0),
+    loss_good=st.floats(0.0, 1.0),
+    loss_bad=st.floats(0.0, 1.0),
+)
+def test_gilbert_elliott_spec_round_trips(p_gb, p_bg, loss_good, loss_bad):
+    model = GilbertElliott(p_gb, p_bg, loss_good, loss_bad)
+    again = parse_loss_spec(model.spec)
+    assert again.mean_loss == pytest.approx(model.mean_loss, rel=1e-4, abs=1e-6)
+    assert 0.0 <= again.mean_loss <= 1.0
+
+
+@settings(max_examples=50)
+@given(mean=st.floats(0.0, 0.79))
+def test_ge_mean_spec_keeps_its_mean(mean):
+    assert parse_loss_spec(f"ge:{mean!r}").mean_loss == pytest.approx(mean, abs=1e-12)
