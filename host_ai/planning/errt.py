@@ -1,9 +1,9 @@
 """ERRT (Bruce & Veloso 2002): an RRT with goal bias and a per-robot waypoint cache, then
 shortcut smoothing. The planner's fallback when no straight line or parabola is clear.
 
-Each extension is checked exactly as a segment (`Scene.segments_free`) and, in the same batch,
-the segment from the new node straight to the target, so the tree stops as soon as the target
-is in sight. `WaypointCache` keeps the nodes of a robot's recent paths across frames; sampling
+Each extension is checked exactly as a segment (`Scene.segment_free`); a new node that is nearer
+the target than any before (and every fourth node) also tries the straight segment to the target, so the tree usually
+stops soon after the target comes in sight. `WaypointCache` keeps the nodes of a robot's recent paths across frames; sampling
 one of them (probability `waypoint_bias`) is what makes the next frame's tree grow along the last
 path. With `goal_bias` = `waypoint_bias` = 0 of the cache, no goal connection and no smoothing the
 same code is the plain RRT the benchmark compares against.
@@ -83,6 +83,7 @@ def grow_tree(
     cached = waypoints.tolist()
     tx, ty = float(target[0]), float(target[1])
     step = settings.step_m
+    nearest_goal_gap = math.inf
     found = -1
     for r, p, q in draws:
         if r < settings.goal_bias:
@@ -105,11 +106,15 @@ def grow_tree(
         nodes[count] = nx, ny
         parent[count] = near
         count += 1
-        if (settings.connect_goal or math.hypot(tx - nx, ty - ny) <= step) and scene.segment_free(
-            nx, ny, tx, ty
-        ):
-            found = count - 1
-            break
+        goal_gap = math.hypot(tx - nx, ty - ny)
+        # Try the straight run to the target from nodes that come nearer to it than any before,
+        # and from every fourth node.
+        tries = settings.connect_goal and (goal_gap < nearest_goal_gap or count % 4 == 0)
+        if goal_gap <= step or tries:
+            nearest_goal_gap = min(nearest_goal_gap, goal_gap)
+            if scene.segment_free(nx, ny, tx, ty):
+                found = count - 1
+                break
         if count > limit:
             break
     if found < 0:

@@ -142,6 +142,16 @@ class Scene:
         discs = tuple(zip(*self.centres.T.tolist(), (self.radii**2).tolist(), strict=True))
         return tuple(self.bounds.tolist()), discs, tuple(map(tuple, self.rects.tolist()))
 
+    def point_free(self, x: float, y: float) -> bool:
+        """`points_free` for one point in plain Python."""
+        (xmin, ymin, xmax, ymax), discs, rects = self._plain
+        if not (xmin <= x <= xmax and ymin <= y <= ymax):
+            return False
+        for cx, cy, r2 in discs:
+            if (x - cx) ** 2 + (y - cy) ** 2 < r2:
+                return False
+        return not any(x0 < x < x1 and y0 < y < y1 for x0, y0, x1, y1 in rects)
+
     def segment_free(self, ax: float, ay: float, bx: float, by: float) -> bool:
         """`segments_free` for one segment in plain Python (the tree's inner loop)."""
         (xmin, ymin, xmax, ymax), discs, rects = self._plain

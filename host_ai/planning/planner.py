@@ -104,6 +104,8 @@ class HybridPlanner:
         self.settings = settings or PlannerSettings()
         self.rng = np.random.default_rng(self.settings.seed)
         self.cache = WaypointCache(self.settings.errt.cache_size)
+        # Sample a hair finer than promised so rounding the reply to 1e-6 m keeps the bound.
+        self._sample_spacing_m = self.settings.spacing_m - 1e-5
 
     def scene_for(self, field_: Field, obstacles: np.ndarray, robot: RobotState) -> Scene:
         rects = (
@@ -123,12 +125,12 @@ class HybridPlanner:
         target = np.asarray(robot.target, dtype=float)
         vel = np.asarray(robot.vel, dtype=float)
         start, escaped = pos, False
-        if not scene.points_free(pos)[0]:
+        if not scene.point_free(*pos):
             exit_point = escape_point(scene, pos)
             if exit_point is None:
                 return self._stay(robot, limits, dt_s, escaped=True)
             start, escaped = exit_point, True
-        target_blocked = not scene.points_free(target)[0]
+        target_blocked = not scene.point_free(*target)
         if target_blocked:
             target = escape_point(scene, target)
             if target is None:
@@ -139,7 +141,7 @@ class HybridPlanner:
         if escaped:
             path = np.vstack([pos, path])
             arc_tangent = None
-        dense = resample_polyline(path, self.settings.spacing_m)
+        dense = resample_polyline(path, self._sample_spacing_m)
         plan = self._finish(robot, method, dense, arc_tangent, escaped, limits, dt_s)
         plan.target_blocked = target_blocked
         return plan
@@ -156,10 +158,10 @@ class HybridPlanner:
         """(method, sparse path, start tangent for an arc) by the first method that is clear."""
         if np.hypot(*(target - start)) < 1e-9:
             return "straight", np.stack([start, target]), None
-        if self.settings.use_straight and scene.segments_free(start, target)[0]:
+        if self.settings.use_straight and scene.segment_free(*start, *target):
             return "straight", np.stack([start, target]), None
         if self.settings.use_parabola:
-            spacing = self.settings.spacing_m
+            spacing = self._sample_spacing_m
             arc = best_parabola(
                 start, target, vel, limits.v_max_m_s, scene, self.settings.parabola, spacing
             )
@@ -194,13 +196,18 @@ class HybridPlanner:
         chord = path[1] - path[0]
         tangent = arc_tangent if arc_tangent is not None else chord / np.hypot(*chord)
         v_t = float(tangent @ vel)
-        s, kappa = path_curvature(path)
-        with np.errstate(divide="ignore"):
-            cap = np.minimum(v_max, np.sqrt(a_max / kappa))
-        cap[-1] = 0.0
-        desired = float(stoppable_speed_m_s(s[1:], cap[1:], a_max * dt_s, a_max).min())
+        straight = method == "straight" and not escaped
+        if straight:
+            # One segment: the 1-D bang-bang decision (brake once the stopping curve is reached).
+            desired = float(stoppable_speed_m_s(length, 0.0, a_max * dt_s, a_max))
+        else:
+            s, kappa = path_curvature(path)
+            with np.errstate(divide="ignore"):
+                cap = np.minimum(v_max, np.sqrt(a_max / kappa))
+            cap[-1] = 0.0
+            desired = float(stoppable_speed_m_s(s[1:], cap[1:], a_max * dt_s, a_max).min())
         command = tangent_command(tangent, min(desired, v_max), vel, v_max, a_max, dt_s)
-        if method == "straight" and not escaped:
+        if straight:
             eta = bang_bang_time_s(length, v_t, v_max, a_max)
         else:
             s, _, speed = speed_profile(path, v_t, v_max, a_max)

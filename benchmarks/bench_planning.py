@@ -1,0 +1,205 @@
+"""Planner benchmark: 200 seeded SSL scenes (12 x 9 m, 21 obstacles of r = 0.18 m, 11 robots,
+3 m/s and 3 m/s^2), planned by the hybrid planner and, on fewer scenes, by a plain RRT.
+
+Prints per-robot plan time (median, p99), the share solved straight / parabola / ERRT, failures,
+paths that collide under an exact check, path length over the visibility-graph shortest length,
+eta over the bang-bang time of the straight distance, and the 11-robot `plan_batch` round trip
+through the socket (a `python -m host_ai.planning` subprocess). `--figure PATH` instead draws the
+Fig. 3 comparison (plain RRT and parabola on one scene).
+
+Run: `.venv/bin/python -m benchmarks planning` (part of `make bench`).
+"""
+
+import argparse
+import time
+
+import numpy as np
+
+from host_ai.planning.client import PlannerClient, spawn_subprocess
+from host_ai.planning.errt import PLAIN_RRT
+from host_ai.planning.evaluation import VisibilityGraph, random_scene
+from host_ai.planning.geometry import ROBOT_RADIUS_M, Field, Scene
+from host_ai.planning.planner import HybridPlanner, Limits, PlannerSettings, RobotState
+from host_ai.planning.trajectory import rest_to_rest_time_s
+
+SCENES = 200
+RRT_SCENES = 40
+SEED_BASE = 2020_000
+LIMITS = Limits(3.0, 3.0)
+DT_S = 0.016
+FIELD = Field()
+
+
+def _exact_scene(obstacles: np.ndarray) -> Scene:
+    return Scene.build(
+        FIELD, obstacles[:, :2], obstacles[:, 2], FIELD.defense_areas(ROBOT_RADIUS_M)
+    )
+
+
+def run_planner(planner: HybridPlanner, scene_count: int) -> dict:
+    times_ms, methods, ratios, eta_ratios = [], [], [], []
+    colliding = 0
+    for index in range(scene_count):
+        scene = random_scene(SEED_BASE + index)
+        exact = _exact_scene(scene.obstacles)
+        graph = None
+        for robot_id, (start, target) in enumerate(zip(scene.starts, scene.targets, strict=True)):
+            robot = RobotState(robot_id, start, np.zeros(2), target)
+            began = time.perf_counter()
+            plan = planner.plan(FIELD, scene.obstacles, robot, LIMITS, DT_S)
+            times_ms.append((time.perf_counter() - began) * 1e3)
+            methods.append(plan.method)
+            if plan.method == "none":
+                continue
+            if not exact.polyline_free(plan.path):
+                colliding += 1
+            if plan.method == "straight":
+                shortest = float(np.hypot(*(target - start)))
+            else:
+                graph = graph or VisibilityGraph(exact)
+                shortest = graph.shortest_length(start, target)
+            ratios.append(plan.length_m / shortest)
+            bound = rest_to_rest_time_s(float(np.hypot(*(target - start))), 3.0, 3.0)
+            eta_ratios.append(plan.eta_s / bound)
+    times = np.array(times_ms)
+    methods = np.array(methods)
+    return {
+        "plans": len(methods),
+        "share": {m: float((methods == m).mean()) for m in ("straight", "parabola", "errt")},
+        "failures": int((methods == "none").sum()),
+        "colliding": colliding,
+        "median_ms": float(np.median(times)),
+        "p99_ms": float(np.percentile(times, 99)),
+        "by_method_ms": {
+            m: float(np.median(times[methods == m]))
+            for m in ("straight", "parabola", "errt")
+            if (methods == m).any()
+        },
+        "length_ratio": float(np.mean(ratios)),
+        "length_ratio_p95": float(np.percentile(ratios, 95)),
+        "eta_ratio": float(np.mean(eta_ratios)),
+    }
+
+
+def socket_round_trips(scene_count: int) -> np.ndarray:
+    """Milliseconds per 11-robot plan_batch, client to subprocess server and back."""
+    server = spawn_subprocess()
+    field = {"length": FIELD.length_m, "width": FIELD.width_m}
+    limits = {"v_max": LIMITS.v_max_m_s, "a_max": LIMITS.a_max_m_s2}
+    trips = []
+    try:
+        with PlannerClient(server.host, server.port) as client:
+            for index in range(scene_count):
+                scene = random_scene(SEED_BASE + index)
+                obstacles = [{"x": x, "y": y, "r": r} for x, y, r in scene.obstacles.tolist()]
+                robots = [
+                    {"id": k, "pos": s.tolist(), "vel": [0.0, 0.0], "target": t.tolist()}
+                    for k, (s, t) in enumerate(zip(scene.starts, scene.targets, strict=True))
+                ]
+                began = time.perf_counter()
+                client.plan_batch(field, obstacles, robots, limits, DT_S)
+                trips.append((time.perf_counter() - began) * 1e3)
+    finally:
+        server.stop()
+    return np.array(trips)
+
+
+def _row(name: str, scenes: int, r: dict) -> str:
+    share = r["share"]
+    return (
+        f"| {name} | {scenes} | {r['plans']} | {share['straight']:.1%} | {share['parabola']:.1%} | "
+        f"{share['errt']:.1%} | {r['failures']} | {r['colliding']} | {r['median_ms']:.3f} | "
+        f"{r['p99_ms']:.2f} | {r['length_ratio']:.3f} | {r['length_ratio_p95']:.3f} | "
+        f"{r['eta_ratio']:.3f} |"
+    )
+
+
+def main() -> None:
+    hybrid = run_planner(HybridPlanner(), SCENES)
+    plain = run_planner(
+        HybridPlanner(PlannerSettings(use_straight=False, use_parabola=False, errt=PLAIN_RRT)),
+        RRT_SCENES,
+    )
+    trips = socket_round_trips(SCENES)
+    print(
+        "| planner | scenes | plans | straight | parabola | ERRT | failures | colliding | "
+        "median ms/robot | p99 ms/robot | length / shortest (mean) | length / shortest (p95) | "
+        "eta / bang-bang (mean) |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print(_row("hybrid (straight, parabola, ERRT)", SCENES, hybrid))
+    print(_row("plain RRT (first scenes only)", RRT_SCENES, plain))
+    by_method = ", ".join(f"{m} {ms:.3f} ms" for m, ms in hybrid["by_method_ms"].items())
+    print(f"\nhybrid median plan time by method: {by_method}")
+    print(
+        f"\n| plan_batch round trip (11 robots, socket) | median ms | p99 ms | max ms |\n"
+        f"|---|---|---|---|\n| {len(trips)} requests | {np.median(trips):.2f} | "
+        f"{np.percentile(trips, 99):.2f} | {trips.max():.2f} |"
+    )
+    print(
+        "\ntargets: median <= 0.5 ms, p99 <= 5 ms per robot; round trip p99 <= 10 ms; "
+        "0 colliding; mean length <= 1.10 x shortest"
+    )
+
+
+def figure(path: str, seed: int = SEED_BASE + 3) -> None:
+    """Fig. 3 after the paper: one robot's plain-RRT path and parabola path on one scene."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle, Rectangle
+
+    scene = random_scene(seed)
+    hybrid = HybridPlanner()
+    plain = HybridPlanner(PlannerSettings(use_straight=False, use_parabola=False, errt=PLAIN_RRT))
+    chosen = None
+    for robot_id, (start, target) in enumerate(zip(scene.starts, scene.targets, strict=True)):
+        robot = RobotState(robot_id, start, np.zeros(2), target)
+        plan = hybrid.plan(FIELD, scene.obstacles, robot, LIMITS, DT_S)
+        if plan.method == "parabola" and np.hypot(*(target - start)) > 6.0:
+            chosen = robot, plan
+            break
+    if chosen is None:
+        raise SystemExit(f"scene {seed} has no long parabola; pick another seed")
+    robot, parabola = chosen
+    rrt = plain.plan(FIELD, scene.obstacles, robot, LIMITS, DT_S)
+    fig, ax = plt.subplots(figsize=(9, 6.9))
+    b = FIELD.bounds
+    ax.add_patch(Rectangle(b[:2], *(b[2:] - b[:2]), fill=False, color="0.3"))
+    for rect in FIELD.defense_areas(ROBOT_RADIUS_M):
+        ax.add_patch(Rectangle(rect[:2], *(rect[2:] - rect[:2]), color="0.85"))
+    for x, y, r in scene.obstacles:
+        ax.add_patch(Circle((x, y), r, color="tab:red", alpha=0.35))
+        ax.add_patch(Circle((x, y), ROBOT_RADIUS_M, color="tab:red"))
+    ax.plot(
+        *rrt.path.T,
+        color="tab:blue",
+        lw=1.4,
+        label=f"plain RRT: {rrt.length_m:.2f} m, eta {rrt.eta_s:.2f} s",
+    )
+    ax.plot(
+        *parabola.path.T,
+        color="tab:green",
+        lw=2.2,
+        label=f"parabola: {parabola.length_m:.2f} m, eta {parabola.eta_s:.2f} s",
+    )
+    ax.plot(*robot.pos, "ko")
+    ax.plot(*robot.target, "k*", ms=12)
+    ax.set_xlim(b[0] - 0.3, b[2] + 0.3)
+    ax.set_ylim(b[1] - 0.3, b[3] + 0.3)
+    ax.set_aspect("equal")
+    ax.set_title(f"RRT and parabola path planners on one scene (seed {seed})")
+    ax.legend(loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--figure", help="write the Fig. 3 comparison PNG here instead")
+    args = parser.parse_args()
+    if args.figure:
+        figure(args.figure)
+    else:
+        main()
