@@ -190,7 +190,7 @@ def figure(path: str, seed: int = SEED_BASE + 3) -> None:
     ax.set_ylim(b[1] - 0.3, b[3] + 0.3)
     ax.set_aspect("equal")
     ax.set_title(f"RRT and parabola path planners on one scene (seed {seed})")
-    ax.legend(loc="upper right")
+    ax.legend(loc="lower left")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
