@@ -6,6 +6,8 @@ control tick never touches this object. It deliberately holds no hardware object
 in through the HAL) and does no validation beyond what a constructor needs to run.
 """
 
+from protocol.addresses import DEFAULT_CHANNEL
+
 # Reply modes (what the robot does after a frame reaches it); see firmware.radio_link.
 REPLY_AUTO = 0
 REPLY_ONE_BY_ONE = 1
@@ -80,7 +82,7 @@ class RobotConfig:
         self.battery_cutoff_v = 13.2
         self.battery_cutoff_ticks = 200  # below cutoff this many ticks in a row -> motors off
         # Radio link.
-        self.channel = 76
+        self.channel = DEFAULT_CHANNEL
         self.reply_mode = REPLY_AUTO
         self.failsafe_timeout_us = 100000
         self.failsafe_decel_m_s2 = 6.0  # controlled stop after the failsafe trips, then BRAKE

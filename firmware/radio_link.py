@@ -50,7 +50,8 @@ class LinkStats:
         self.broadcasts = 0
         self.replies = 0
         self.reply_failures = 0
-        self.ack_payloads = 0
+        self.ack_payloads = 0  # ACK payloads confirmed sent (TX_DS while listening)
+        self.ack_payload_refused = 0  # write_ack_payload found the FIFO full
         self.bad_crc = 0
         self.bad_length = 0
         self.bad_type = 0
@@ -87,6 +88,9 @@ class RadioLink:
         self._broadcast = Broadcast(records=[None] * BROADCAST_SLOTS)
         self._sending = False
         self.last_valid_us = None
+        # FLUSH_TX where the driver has it: the ACK payload must be the newest feedback, not one
+        # left queued from before (the radio interface itself does not promise flush_tx).
+        self._flush_tx = getattr(radio, "flush_tx", None)
 
     def start(self):
         radio = self.radio
@@ -215,4 +219,8 @@ class RadioLink:
             self._load_ack_payload()
 
     def _load_ack_payload(self):
-        self.radio.write_ack_payload(ROBOT_PIPE, self._build_feedback())
+        buf = self._build_feedback()
+        if self._flush_tx is not None:
+            self._flush_tx()
+        if self.radio.write_ack_payload(ROBOT_PIPE, buf) is False:
+            self.stats.ack_payload_refused += 1

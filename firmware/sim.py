@@ -127,6 +127,21 @@ class SimRobot:
             self.clock.advance(self.period_us)
             self.timer.poll()
 
+    def schedule_on(self, simulator: object, start_us: int | None = None) -> None:
+        """Tick every control period on a discrete-event simulator (anything with `now_us` and
+        `schedule_at(t_us, callback)`, such as sim_radio.Simulator), from `start_us` (default:
+        the next period boundary). The radio, clock and timer should be that simulator's node's.
+        """
+        period = self.period_us
+        now = simulator.now_us  # type: ignore[attr-defined]
+        first = start_us if start_us is not None else (now // period + 1) * period
+
+        def tick_and_reschedule(t_us: int = first) -> None:
+            self.tick()
+            simulator.schedule_at(t_us + period, lambda: tick_and_reschedule(t_us + period))  # type: ignore[attr-defined]
+
+        simulator.schedule_at(first, tick_and_reschedule)  # type: ignore[attr-defined]
+
     def run(self, duration_s: float, each_tick: object | None = None) -> None:
         """Tick for `duration_s`; `each_tick(self)` is called after every tick if given."""
         for _ in range(round(duration_s * 1e6 / self.period_us)):

@@ -231,6 +231,7 @@ class LoopbackRadio:
         if len(buf) > 32:
             raise ValueError("ACK payload over 32 bytes")
         self.ack_payloads.append((pipe, bytes(buf)))
+        return True
 
     def observe_tx(self):
         return (0, 0)

@@ -1,7 +1,6 @@
 # portable: the radio handler: addresses, reply modes, bad frames counted and harmless
 from firmware.config import REPLY_AUTO, REPLY_BROADCAST, REPLY_FAST, REPLY_ONE_BY_ONE, RobotConfig
-from firmware.radio_link import BASE_ADDRESS, BROADCAST_ADDRESS, robot_address
-from protocol.errors import BadIdError
+from protocol.addresses import BASE_ADDRESS, BROADCAST_ADDRESS, robot_address
 from protocol.messages import Broadcast, Command, Feedback
 from protocol.portable import (
     BROADCAST_CHUNK_LEN,
@@ -13,24 +12,12 @@ from protocol.portable import (
 from tests.firmware.helpers import ROBOT_ID, command_frame, make_robot, outputs, tick
 
 
-def test_addresses_share_the_pipe_suffix_and_differ_per_robot():
-    a = robot_address(3)
-    b = robot_address(4)
-    assert len(a) == 5 and a != b
-    assert a[1:] == b[1:] == BROADCAST_ADDRESS[1:]  # nRF24 pipes 2..5 only differ in byte 0
-    assert BASE_ADDRESS not in (a, b, BROADCAST_ADDRESS)
-    try:
-        robot_address(16)
-    except BadIdError:
-        return
-    raise AssertionError("robot id 16 accepted")
-
-
 def test_start_listens_on_its_own_and_the_broadcast_address():
     robot, hal, clock, radio = make_robot()
     assert radio.rx_addresses[1] == robot_address(ROBOT_ID)
     assert radio.rx_addresses[2] == BROADCAST_ADDRESS
     assert radio.tx_address == BASE_ADDRESS and radio.listening
+    assert radio.channel == RobotConfig().channel
 
 
 def test_one_by_one_answers_with_a_feedback_echoing_seq():
