@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from host_ai.planning.geometry import Scene, resample_polyline
+from host_ai.planning.geometry import Scene, polyline_length, resample_polyline
 
 
 @dataclass(frozen=True)
@@ -142,7 +142,9 @@ def smooth_path(path: np.ndarray, scene: Scene, spacing_m: float) -> np.ndarray:
     """Shortcut the tree path, then subdivide it and shortcut again to pull corners taut."""
     path = shortcut(path, scene)
     if len(path) > 2:
-        path = shortcut(resample_polyline(path, spacing_m), scene)
+        # At most ~32 subdivision points, so the second pass stays cheap on long paths.
+        spacing = max(spacing_m, polyline_length(path) / 32)
+        path = shortcut(resample_polyline(path, spacing), scene)
     return path
 
 

@@ -390,7 +390,8 @@ class ParabolaSettings:
     weight_length: float = 1.0  # penalty per metre of arc
     weight_curvature_m: float = 0.05  # penalty per 1/m of the largest curvature
     weight_angle_m: float = 0.5  # penalty per radian between velocity and start tangent, at v_max
-    check_chunk: int = 16  # arcs collision-checked per batch, cheapest penalty first
+    check_chunk: int = 16  # arcs collision-checked in the first batch, cheapest penalty first
+    max_checked: int = 80  # arcs checked at most (the rest in one second batch), then ERRT
 
 
 def best_parabola(
@@ -440,9 +441,10 @@ def best_parabola(
         cos_angle = arcs.tangent_start() @ (velocity_m_s / speed)
         angle = np.arccos(np.clip(cos_angle, -1.0, 1.0))
         penalty += settings.weight_angle_m * min(speed / v_max_m_s, 1.0) * angle
-    order = np.argsort(penalty, kind="stable")
-    for first in range(0, len(order), settings.check_chunk):
-        chunk = order[first : first + settings.check_chunk]
+    order = np.argsort(penalty, kind="stable")[: settings.max_checked]
+    for chunk in (order[: settings.check_chunk], order[settings.check_chunk :]):
+        if not len(chunk):
+            break
         free = arcs_free(arcs.take(chunk), scene, chord_m)
         if free.any():
             return arcs.take(chunk[np.argmax(free) : np.argmax(free) + 1])
