@@ -150,7 +150,8 @@ class GetBall:
             return self._set_mode(memory, robot_id, "hold", world.t_s, self.hold_command(robot, target, ball))
         target = self.approach_target(world, robot, ball, target)
         if not is_outgoing(robot.pos_m, ball.pos_m, ball.vel_m_s, self.config.still_speed_m_s):
-            return self._set_mode(memory, robot_id, "incoming", world.t_s, self.incoming_command(world, robot, ball))
+            mode, command = self.incoming_command(world, robot, ball, memory.mode == "receive")
+            return self._set_mode(memory, robot_id, mode, world.t_s, command)
         if self._near_and_behind(memory, robot, ball, target):
             variant = self.closed_loop_variant(robot, ball, target)
             mode = "closed_" + variant
@@ -320,7 +321,12 @@ class GetBall:
         i = int(candidates[np.argmin(np.hypot(*(stands[candidates] - robot.pos_m).T))])
         return Intercept(points[i], stands[i], float(times[i]), True)
 
-    def incoming_command(self, world: WorldState, robot: RobotState, ball: BallState) -> RobotCommand:
+    def incoming_command(
+        self, world: WorldState, robot: RobotState, ball: BallState, receiving: bool = False
+    ) -> tuple[str, RobotCommand]:
+        """('incoming', go to the intercept point) or, once on the ball line shortly before
+        contact, ('receive', velocity that holds the line and gives way along it). While
+        already receiving the robot keeps at it until the ball is clearly off its front."""
         c = self.config
         direction = unit(ball.vel_m_s)
         facing = angle_of(-direction)
@@ -328,12 +334,18 @@ class GetBall:
         along = float(to_robot @ direction)
         lateral = float(to_robot @ perp(direction))
         time_to_contact = (along - self._offset_m) / max(ball.speed_m_s, 1e-6)
-        if abs(lateral) < c.shape.dribbler_half_width_m * 2.0 and 0.0 <= time_to_contact <= c.receive_range_s:
+        if receiving:
+            on_line = abs(lateral) < c.shape.radius_m + Field().ball_radius_m
+            in_time = -0.1 <= time_to_contact <= 1.5 * c.receive_range_s
+        else:
+            on_line = abs(lateral) < c.shape.dribbler_half_width_m * 2.0
+            in_time = 0.0 <= time_to_contact <= c.receive_range_s
+        if on_line and in_time:
             give_way = max(0.0, ball.speed_m_s - c.receive_speed_m_s)
             velocity = direction * give_way - perp(direction) * (c.receive_kp_1_s * lateral)
-            return RobotCommand(vel_m_s=velocity, target_heading_rad=facing, dribbler=True)
+            return "receive", RobotCommand(vel_m_s=velocity, target_heading_rad=facing, dribbler=True)
         meet = self.intercept(world, robot, ball)
-        return RobotCommand(target_pos_m=meet.robot_point_m, target_heading_rad=facing, dribbler=True)
+        return "incoming", RobotCommand(target_pos_m=meet.robot_point_m, target_heading_rad=facing, dribbler=True)
 
 
 class DriveToBall:

@@ -3,7 +3,7 @@
 loop that runs one skill until it succeeds or times out.
 
 Used by tests/host_ai/skills and benchmarks/bench_skills.py. The skill sees the simulator's ground
-truth unless a tracker path (noise, dropouts, latency) is asked for.
+truth unless a tracker path (vision noise, dropouts, latency, radio feedback) is asked for.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from host_ai.skills.sim import SkillSim
 from host_ai.world.state import WorldState
 from host_ai.world.synthetic import SyntheticVision
 from host_ai.world.tracker import Tracker, TrackerConfig
+from protocol.messages import Feedback
 
 CONTROL_DISTANCE_M = 0.12
 FACING_TOLERANCE_RAD = math.radians(10.0)
@@ -70,6 +71,19 @@ def controlled(sim: SkillSim, robot_id: int, target_m: Vec) -> bool:
     )
 
 
+def _feedback(sim: SkillSim, rng: np.random.Generator, velocity_sigma_m_s: float = 0.03) -> Feedback:
+    """What the robot would radio back: its body velocity (with encoder noise) and the
+    ball-in-dribbler flag."""
+    robot = sim.robots[(True, ROBOT_ID)]
+    c, s = math.cos(robot.heading_rad), math.sin(robot.heading_rad)
+    vx, vy = float(robot.vel_m_s[0]), float(robot.vel_m_s[1])
+    noise = rng.normal(0.0, velocity_sigma_m_s, 2)
+    return Feedback(
+        robot_id=ROBOT_ID, vx_m_s=c * vx + s * vy + noise[0], vy_m_s=-s * vx + c * vy + noise[1],
+        omega_rad_s=robot.omega_rad_s, ball_in_dribbler=sim.holds_ball(ROBOT_ID),
+    )
+
+
 def run_trial(
     scenario: Scenario,
     skill: BallSkill,
@@ -78,7 +92,8 @@ def run_trial(
     command_latency_s: float = 0.0,
 ) -> Outcome:
     """Run skill on one scenario at 60 Hz. With `vision`, the skill sees a Tracker fed by noisy
-    delayed frames and its commands act command_latency_s late (a queue of frames)."""
+    delayed frames and by radio feedback (body velocity, ball-in-dribbler) every frame, and its
+    commands act command_latency_s late (a queue of frames)."""
     sim = SkillSim()
     sim.add_robot(ROBOT_ID, scenario.robot_pos_m, scenario.robot_heading_rad)
     sim.set_ball(scenario.ball_pos_m, scenario.ball_vel_m_s)
@@ -98,11 +113,11 @@ def run_trial(
             while frames and frames[0][0] <= sim.t_s + 1e-9:
                 t_rx, ready = frames.pop(0)
                 tracker.update(ready, t_rx)
+            tracker.update_feedback(_feedback(sim, vision.rng), sim.t_s)
             world = tracker.state()
             if ROBOT_ID not in world.ours or world.ball is None:
                 sim.step()
                 continue
-            world.ours[ROBOT_ID].has_ball = sim.holds_ball(ROBOT_ID)
         command = skill.step(world, ROBOT_ID, scenario.target_m)
         pending.append((sim.t_s + command_latency_s, command))
         while pending and pending[0][0] <= sim.t_s + 1e-9:

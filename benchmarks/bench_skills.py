@@ -1,0 +1,195 @@
+"""World model, Get Ball and roles: tracker accuracy and delay compensation on synthetic vision,
+Get Ball success and time over 100 seeded scenarios against a naive drive-to-the-ball baseline
+(on ground truth, and through the tracker with noise, dropouts and latency), and per-frame cost.
+
+`python -m benchmarks skills`. Every figure is measured here on each run; nothing is stored.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from host_ai.geometry import vec
+from host_ai.roles.active import ActiveRole
+from host_ai.roles.assignment import assign_roles
+from host_ai.skills.get_ball import DriveToBall, GetBall, is_outgoing
+from host_ai.skills.trial import random_scenario, run_trial
+from host_ai.world.state import BallState, RobotState, WorldState
+from host_ai.world.synthetic import KickedBallPath, SyntheticVision
+from host_ai.world.tracker import Tracker, TrackerConfig
+
+RATE_HZ = 60.0
+NOISE_M = 0.003
+DROPOUT = 0.1
+VISION_LATENCY_S = 0.02
+COMMAND_LATENCY_S = 0.03
+SCENARIOS = 100
+TRACKER_SEEDS = 10
+
+
+def _rms(values) -> float:
+    return float(np.sqrt(np.mean(np.square(values)))) if len(values) else math.nan
+
+
+def tracker_figures() -> dict[str, float]:
+    """Errors over TRACKER_SEEDS runs of 8 s, a ball kicked four times in random directions."""
+    raw, pos_all, vel_all, pos_steady, vel_steady, comp, uncomp = [], [], [], [], [], [], []
+    for seed in range(TRACKER_SEEDS):
+        rng = np.random.default_rng(seed)
+        kicks = [(0.5 + 2.0 * k, vec(*(rng.uniform(1.0, 4.0) * np.array([math.cos(a), math.sin(a)]))))
+                 for k, a in enumerate(rng.uniform(-math.pi, math.pi, 4))]
+        path = KickedBallPath(vec(0.0, 0.0), kicks)
+        vision = SyntheticVision(rng, noise_sigma_m=NOISE_M, dropout=DROPOUT, latency_s=VISION_LATENCY_S)
+        tracker = Tracker(TrackerConfig(command_latency_s=COMMAND_LATENCY_S))
+        kick_times = [k[0] for k in kicks]
+        for k in range(int(8.0 * RATE_HZ)):
+            t = k / RATE_HZ
+            truth, truth_vel = path.at(t)
+            frame, t_receive = vision.frame(t, truth)
+            tracker.update(frame, t_receive)
+            if tracker.ball is None or t < 0.2:
+                continue
+            now = tracker.state_at(t).ball
+            ahead = tracker.state()
+            e_pos = float(np.hypot(*(now.pos_m - truth)))
+            e_vel = float(np.hypot(*(now.vel_m_s - truth_vel)))
+            pos_all.append(e_pos)
+            vel_all.append(e_vel)
+            if frame.balls:
+                raw.append(math.hypot(frame.balls[0].x_mm / 1e3 - truth[0], frame.balls[0].y_mm / 1e3 - truth[1]))
+            if any(-0.1 <= t - kick < 0.15 for kick in kick_times):
+                continue
+            pos_steady.append(e_pos)
+            vel_steady.append(e_vel)
+            truth_ahead, _ = path.at(ahead.t_s)
+            comp.append(float(np.hypot(*(ahead.ball.pos_m - truth_ahead))))
+            uncomp.append(float(np.hypot(*(now.pos_m - truth_ahead))))
+    return {
+        "raw": _rms(raw), "pos_all": _rms(pos_all), "vel_all": _rms(vel_all),
+        "pos_steady": _rms(pos_steady), "vel_steady": _rms(vel_steady),
+        "comp": _rms(comp), "uncomp": _rms(uncomp),
+    }
+
+
+def get_ball_figures(skill_factory, with_tracker: bool) -> dict[str, float]:
+    times, incoming_ok, incoming_n, outgoing_ok, outgoing_n = [], 0, 0, 0, 0
+    for seed in range(SCENARIOS):
+        scenario = random_scenario(np.random.default_rng(seed))
+        vision = None
+        latency = 0.0
+        if with_tracker:
+            vision = SyntheticVision(np.random.default_rng(10_000 + seed), NOISE_M, dropout=DROPOUT, latency_s=VISION_LATENCY_S)
+            latency = COMMAND_LATENCY_S
+        outcome = run_trial(scenario, skill_factory(), vision=vision, command_latency_s=latency)
+        outgoing = is_outgoing(scenario.robot_pos_m, scenario.ball_pos_m, scenario.ball_vel_m_s, 0.1)
+        if outgoing:
+            outgoing_n += 1
+            outgoing_ok += outcome.success
+        else:
+            incoming_n += 1
+            incoming_ok += outcome.success
+        times.append(outcome.time_s if outcome.success else math.inf)
+    t = np.array(times)
+    ok = t[np.isfinite(t)]
+    return {
+        "success": float(np.mean(np.isfinite(t))),
+        "median": float(np.median(ok)) if len(ok) else math.nan,
+        "p90": float(np.percentile(ok, 90)) if len(ok) else math.nan,
+        "incoming": f"{incoming_ok}/{incoming_n}",
+        "outgoing": f"{outgoing_ok}/{outgoing_n}",
+        "times": t,
+    }
+
+
+def _full_world(seed: int) -> WorldState:
+    rng = np.random.default_rng(seed)
+
+    def spot():
+        return vec(rng.uniform(-5.5, 5.5), rng.uniform(-4.0, 4.0))
+
+    return WorldState(
+        0.0, BallState(spot(), vec(1.0, 0.5), 0.64),
+        {i: RobotState(i, spot(), 0.0) for i in range(11)},
+        {i: RobotState(i, spot(), 0.0) for i in range(11)},
+    )
+
+
+def per_frame_costs() -> dict[str, float]:
+    worlds = [_full_world(seed) for seed in range(30)]
+    started = time.perf_counter()
+    for world in worlds:
+        assign_roles(world, goalie_id=0)
+    assign_ms = (time.perf_counter() - started) / len(worlds) * 1e3
+    role = ActiveRole()
+    started = time.perf_counter()
+    for world in worlds:
+        role.step(world, 1)
+    active_ms = (time.perf_counter() - started) / len(worlds) * 1e3
+    skill = GetBall()
+    started = time.perf_counter()
+    for world in worlds:
+        skill.step(world, 1, vec(6.0, 0.0))
+    get_ball_ms = (time.perf_counter() - started) / len(worlds) * 1e3
+    rng = np.random.default_rng(0)
+    vision = SyntheticVision(rng)
+    robots = {i: (vec(rng.uniform(-5, 5), rng.uniform(-4, 4)), 0.0) for i in range(11)}
+    tracker = Tracker()
+    frames = [vision.frame(k / RATE_HZ, vec(0.01 * k, 0.0), robots, robots) for k in range(120)]
+    started = time.perf_counter()
+    for frame, t_receive in frames:
+        tracker.update(frame, t_receive)
+        tracker.state()
+    tracker_ms = (time.perf_counter() - started) / len(frames) * 1e3
+    return {"assign": assign_ms, "active": active_ms, "get_ball": get_ball_ms, "tracker": tracker_ms}
+
+
+def main() -> None:
+    tr = tracker_figures()
+    print(f"### Tracker ({TRACKER_SEEDS} x 8 s, ball kicked 4 times at 1-4 m/s, {RATE_HZ:.0f} Hz, "
+          f"noise {NOISE_M * 1e3:.0f} mm per axis, {DROPOUT:.0%} dropouts)\n")
+    print("| figure | value |")
+    print("|---|---|")
+    print(f"| raw detection error (RMS, radial) | {tr['raw'] * 1e3:.2f} mm |")
+    print(f"| filtered position error, all frames | {tr['pos_all'] * 1e3:.2f} mm |")
+    print(f"| filtered position error, away from kicks | {tr['pos_steady'] * 1e3:.2f} mm |")
+    print(f"| velocity error, all frames | {tr['vel_all']:.3f} m/s |")
+    print(f"| velocity error, away from kicks | {tr['vel_steady']:.3f} m/s |")
+    total = (VISION_LATENCY_S + COMMAND_LATENCY_S) * 1e3
+    print(f"| error when the command acts ({total:.0f} ms later), compensated | {tr['comp'] * 1e3:.2f} mm |")
+    print(f"| same, uncompensated (estimate at capture time) | {tr['uncomp'] * 1e3:.2f} mm |")
+    print(f"\n### Get Ball ({SCENARIOS} seeded scenarios: ball 0-4 m/s any direction, robot anywhere, "
+          "target the goal centre; success = in the dribbler, within 0.12 m, facing within 10 deg; 10 s limit)\n")
+    print("| skill | perception | success | median time | p90 time | incoming ok | outgoing ok |")
+    print("|---|---|---|---|---|---|---|")
+    results = {}
+    for name, factory in (("GetBall", GetBall), ("naive drive-to-ball", DriveToBall)):
+        for with_tracker in (False, True):
+            r = get_ball_figures(factory, with_tracker)
+            results[(name, with_tracker)] = r
+            perception = (f"tracker ({NOISE_M * 1e3:.0f} mm, {DROPOUT:.0%} drop, "
+                          f"{(VISION_LATENCY_S + COMMAND_LATENCY_S) * 1e3:.0f} ms)") if with_tracker else "ground truth"
+            print(f"| {name} | {perception} | {r['success']:.0%} | {r['median']:.2f} s | {r['p90']:.2f} s "
+                  f"| {r['incoming']} | {r['outgoing']} |")
+    for with_tracker in (False, True):
+        a = results[("GetBall", with_tracker)]["times"]
+        b = results[("naive drive-to-ball", with_tracker)]["times"]
+        faster = float(np.mean(a < b))
+        both = np.isfinite(a) & np.isfinite(b)
+        label = "tracker" if with_tracker else "ground truth"
+        print(f"\nPaired, {label}: GetBall faster in {faster:.0%} of scenarios; "
+              f"mean time {np.mean(a[both]):.2f} s vs {np.mean(b[both]):.2f} s where both succeed.")
+    costs = per_frame_costs()
+    print("\n### Per-frame compute (11 v 11)\n")
+    print("| step | mean |")
+    print("|---|---|")
+    print(f"| tracker.update + state (ball + 22 robots) | {costs['tracker']:.2f} ms |")
+    print(f"| GetBall.step | {costs['get_ball']:.2f} ms |")
+    print(f"| ActiveRole.step | {costs['active']:.2f} ms |")
+    print(f"| assign_roles | {costs['assign']:.2f} ms |")
+
+
+if __name__ == "__main__":
+    main()
