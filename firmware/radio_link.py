@@ -8,10 +8,13 @@ Addressing is protocol.addresses (shared with the wireless board): robot N liste
 Reply modes (firmware.config): ONE_BY_ONE answers each Command with a separate Feedback packet
 (NO_ACK) as soon as it is decoded; FAST keeps the newest Feedback loaded as the pipe-1 ACK
 payload, so the auto-ACK of the next Command carries it; BROADCAST takes this robot's record out
-of a 128-byte frame sent as four 32-byte chunks and does not answer. AUTO follows the frame:
-broadcast chunks -> BROADCAST, a unicast Command -> ONE_BY_ONE. FAST cannot be inferred from
-the air as the interface stands (a Command has no flag for it and `recv()` does not expose the
-NO_ACK bit), so it is chosen by configuration or `set_reply_mode`.
+of a 128-byte frame sent as four 32-byte chunks and does not answer. AUTO follows what it hears:
+broadcast chunks -> BROADCAST; for unicast it keeps a Feedback loaded as the ACK payload and
+watches whether it leaves: TX_DS while listening (the chip sent an ACK payload, so the base
+sends with auto-ACK) since the previous Command -> FAST, none -> ONE_BY_ONE (the base sends
+NO_ACK and waits for a separate reply; the queued ACK payload is flushed before that reply
+and loaded again after it). The first Command of a FAST base is therefore answered once as
+ONE_BY_ONE, because no ACK payload can have left before it.
 
 A frame is applied only after it decoded completely and names this robot: bad CRC, wrong
 length or type, out-of-range fields and another robot's id are counted by reason and change
@@ -87,6 +90,7 @@ class RadioLink:
         self._pool_next = 0
         self._broadcast = Broadcast(records=[None] * BROADCAST_SLOTS)
         self._sending = False
+        self._ack_seen = False  # an ACK payload left since the previous unicast Command
         self.last_valid_us = None
         # FLUSH_TX where the driver has it: the ACK payload must be the newest feedback, not one
         # left queued from before (the radio interface itself does not promise flush_tx).
@@ -100,14 +104,17 @@ class RadioLink:
         radio.open_rx_pipe(BROADCAST_PIPE, BROADCAST_ADDRESS)
         radio.irq(self._irq)
         radio.start_listening()
-        if self.mode == REPLY_FAST:
+        if self._preloads():
             self._load_ack_payload()
+
+    def _preloads(self):
+        return self.reply_mode == REPLY_AUTO or self.mode == REPLY_FAST
 
     def set_reply_mode(self, mode):
         """Switch reply mode at run time (REPLY_AUTO re-enables inference)."""
         self.reply_mode = mode
         self.mode = REPLY_ONE_BY_ONE if mode == REPLY_AUTO else mode
-        if self.mode == REPLY_FAST and not self._sending:
+        if self._preloads() and not self._sending:
             self._load_ack_payload()
 
     def us_since_valid(self):
@@ -125,10 +132,14 @@ class RadioLink:
                     self.stats.replies += 1
                 else:
                     self.stats.reply_failures += 1
-                self.radio.start_listening()
+                radio = self.radio
+                radio.start_listening()
+                if self.reply_mode == REPLY_AUTO:
+                    self._write_ack_payload(self._fb_buf)
             elif flags & TX_DS:
                 # On the receiving side TX_DS means an ACK payload went out with an auto-ACK.
                 self.stats.ack_payloads += 1
+                self._ack_seen = True
         if flags & RX_DR:
             answer = False
             radio = self.radio
@@ -166,8 +177,9 @@ class RadioLink:
             stats.other_robot += 1
             return False
         stats.commands += 1
-        if self.reply_mode == REPLY_AUTO and self.mode == REPLY_BROADCAST:
-            self.mode = REPLY_ONE_BY_ONE
+        if self.reply_mode == REPLY_AUTO:
+            self.mode = REPLY_FAST if self._ack_seen else REPLY_ONE_BY_ONE
+            self._ack_seen = False
         self._accept(cmd)
         self._scratch, self.command = self.command, cmd
         return True
@@ -213,13 +225,17 @@ class RadioLink:
             buf = self._build_feedback()
             radio = self.radio
             radio.stop_listening()
+            if self.reply_mode == REPLY_AUTO and self._flush_tx is not None:
+                self._flush_tx()  # the queued ACK payload must not go out instead of the reply
             self._sending = True
             radio.send_start(buf, no_ack=True)
         elif mode == REPLY_FAST:
             self._load_ack_payload()
 
     def _load_ack_payload(self):
-        buf = self._build_feedback()
+        self._write_ack_payload(self._build_feedback())
+
+    def _write_ack_payload(self, buf):
         if self._flush_tx is not None:
             self._flush_tx()
         if self.radio.write_ack_payload(ROBOT_PIPE, buf) is False:

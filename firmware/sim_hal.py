@@ -190,6 +190,7 @@ class LoopbackRadio:
         self.ack_payloads = []
         self.handler = None
         self.calls = []
+        self.flushes = 0
 
     def set_channel(self, channel):
         self.channel = channel
@@ -235,6 +236,9 @@ class LoopbackRadio:
 
     def observe_tx(self):
         return (0, 0)
+
+    def flush_tx(self):
+        self.flushes += 1
 
     def irq(self, handler):
         self.handler = handler

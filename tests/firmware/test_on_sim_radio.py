@@ -1,6 +1,6 @@
 """The robot on the real radio simulator (sim_radio), through the same interface a board uses."""
 
-from firmware.config import REPLY_FAST, RobotConfig
+from firmware.config import REPLY_AUTO, REPLY_FAST, REPLY_ONE_BY_ONE, RobotConfig
 from firmware.sim import SimRobot
 from protocol.addresses import BASE_ADDRESS, DEFAULT_CHANNEL, robot_address
 from protocol.messages import Command, Feedback
@@ -91,3 +91,25 @@ def test_the_robot_drives_on_commands_over_the_air_and_stops_when_they_end():
     sim.run_for(700000)
     assert robot.robot.failsafe
     assert abs(robot.body_velocity[0]) < 0.01
+
+
+def test_auto_mode_answers_a_fast_base_in_the_ack_after_the_first_command():
+    sim, base, robot = setup(RobotConfig(reply_mode=REPLY_AUTO), no_ack=False)
+    for seq in range(1, 6):
+        base.send(sim, seq)
+        sim.run_for(3000)
+    link = robot.robot.link
+    assert link.mode == REPLY_FAST
+    assert link.stats.replies == 1  # only the first command got a separate reply
+    seqs = [decode_feedback_into(Feedback(), p).seq for _, p in base.received]
+    assert seqs[-3:] == [2, 3, 4]
+
+
+def test_auto_mode_answers_a_no_ack_base_one_by_one():
+    sim, base, robot = setup(RobotConfig(reply_mode=REPLY_AUTO), no_ack=True)
+    for seq in range(1, 6):
+        base.send(sim, seq)
+        sim.run_for(3000)
+    assert robot.robot.link.mode == REPLY_ONE_BY_ONE
+    seqs = [decode_feedback_into(Feedback(), p).seq for _, p in base.received]
+    assert seqs == [1, 2, 3, 4, 5]

@@ -43,6 +43,22 @@ def test_fast_mode_preloads_the_ack_payload_instead_of_sending():
     assert pipe == 1 and decode_feedback_into(Feedback(), payload).seq == 6
 
 
+def test_auto_mode_infers_fast_from_ack_payloads_leaving_and_falls_back():
+    robot, hal, clock, radio = make_robot(RobotConfig(reply_mode=REPLY_AUTO))
+    assert len(radio.ack_payloads) == 1  # kept loaded in case the base sends with auto-ACK
+    radio.deliver(command_frame(seq=1))  # NO_ACK base: nothing left, so answer separately
+    assert robot.link.mode == REPLY_ONE_BY_ONE and len(radio.sent) == 1
+    assert len(radio.ack_payloads) == 2  # loaded again after the separate reply
+    radio.handler(0x20)  # TX_DS while listening: the chip sent the ACK payload
+    radio.deliver(command_frame(seq=2))
+    assert robot.link.mode == REPLY_FAST and len(radio.sent) == 1
+    pipe, payload = radio.ack_payloads[-1]
+    assert decode_feedback_into(Feedback(), payload).seq == 2
+    radio.deliver(command_frame(seq=3))  # no ACK payload left since seq 2: NO_ACK again
+    assert robot.link.mode == REPLY_ONE_BY_ONE and len(radio.sent) == 2
+    assert decode_feedback_into(Feedback(), radio.sent[-1][1]).seq == 3
+
+
 def broadcast_chunks(records, seq=9):
     frame = bytearray(BROADCAST_LEN)
     encode_broadcast_into(frame, Broadcast(seq=seq, frame_index=0, frame_count=1, records=records))
