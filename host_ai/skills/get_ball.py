@@ -93,6 +93,11 @@ class GetBallConfig:
     """Turning with the ball in the dribbler no faster than this (the dribbler must keep it)."""
     facing_tolerance_rad: float = math.radians(5.0)
     dribbler_margin_m: float = 0.015
+    head_on_speed_max_m_s: float = 0.5
+    """Only balls slower than this may be taken head-on and turned with."""
+    head_on_gain_s: float = 0.1
+    detour_s_per_rad: float = 0.35
+    closing_time_s: float = 0.3
     push_in_m: float = 0.02
     """Closed loop aims this far into the ball so that contact happens at a finite speed."""
 
@@ -114,6 +119,7 @@ class _RobotMemory:
     mode: str = ""
     t_s: float = -math.inf
     side_sign: float = 1.0
+    head_on: bool = False
     lateral: _Pid | None = None
 
 
@@ -148,7 +154,7 @@ class GetBall:
             return self._set_mode(memory, robot_id, "no_ball", world.t_s, RobotCommand(vel_m_s=np.zeros(2)))
         if robot.has_ball or self.in_dribbler(robot, ball):
             return self._set_mode(memory, robot_id, "hold", world.t_s, self.hold_command(robot, target, ball))
-        target = self.approach_target(world, robot, ball, target)
+        target = self.approach_target(world, robot, ball, target, memory)
         if not is_outgoing(robot.pos_m, ball.pos_m, ball.vel_m_s, self.config.still_speed_m_s):
             mode, command = self.incoming_command(world, robot, ball, memory.mode == "receive")
             return self._set_mode(memory, robot_id, mode, world.t_s, command)
@@ -173,14 +179,46 @@ class GetBall:
         self.last_mode[robot_id] = mode
         return command
 
-    def approach_target(self, world: WorldState, robot: RobotState, ball: BallState, target_m: Vec) -> Vec:
-        """The target that sets the approach line: target_m itself unless the ball's back (seen
-        from it) is beyond the wall; then the robot takes the ball head-on from where it is and
-        turns to target_m once it holds it."""
-        back = ball.pos_m - unit(target_m - ball.pos_m) * (self._offset_m + self.config.shape.radius_m)
-        if world.field.contains(back, -(world.field.boundary_m - self.config.shape.radius_m)):
+    def approach_target(
+        self, world: WorldState, robot: RobotState, ball: BallState, target_m: Vec, memory: _RobotMemory | None = None
+    ) -> Vec:
+        """The target that sets the approach line. Usually target_m itself; the robot takes the
+        ball head-on from where it is (and turns to target_m once it holds it) when the ball's
+        back is beyond the wall, or when the ball is slow and grabbing and turning is estimated
+        faster than going round it (an addition to the paper, which always goes behind)."""
+        c = self.config
+        back = ball.pos_m - unit(target_m - ball.pos_m) * (self._offset_m + c.shape.radius_m)
+        head_on = ball.pos_m + unit(ball.pos_m - robot.pos_m)
+        if not world.field.contains(back, -(world.field.boundary_m - c.shape.radius_m)):
+            return head_on
+        if ball.speed_m_s > c.head_on_speed_max_m_s:
+            if memory is not None:
+                memory.head_on = False
             return target_m
-        return ball.pos_m + unit(ball.pos_m - robot.pos_m)
+        if memory is not None and memory.head_on:
+            return head_on
+        if self.head_on_time_s(robot, ball, target_m) < self.behind_time_s(robot, ball, target_m) - c.head_on_gain_s:
+            if memory is not None:
+                memory.head_on = True
+            return head_on
+        return target_m
+
+    def head_on_time_s(self, robot: RobotState, ball: BallState, target_m: Vec) -> float:
+        """Estimate: drive straight to the ball's near side, then turn with it to the target."""
+        c = self.config
+        u = unit(ball.pos_m - robot.pos_m)
+        reach = float(time_to_reach(robot.pos_m, robot.vel_m_s, ball.pos_m - u * self._offset_m, c.limits))
+        turn = abs(wrap_angle(angle_of(target_m - ball.pos_m) - angle_of(u)))
+        return reach + turn / c.hold_omega_max_rad_s + c.hold_omega_max_rad_s / (c.limits.alpha_max_rad_s2 / 3.0)
+
+    def behind_time_s(self, robot: RobotState, ball: BallState, target_m: Vec) -> float:
+        """Estimate: drive to the ball's back (round it if need be), then close in."""
+        c = self.config
+        shot = unit(target_m - ball.pos_m)
+        back = ball.pos_m - shot * (self._offset_m + c.behind_clearance_m)
+        reach = float(time_to_reach(robot.pos_m, robot.vel_m_s, back, c.limits))
+        off = angle_between(ball.pos_m - robot.pos_m, shot)
+        return reach + off * c.detour_s_per_rad + c.closing_time_s
 
     def in_dribbler(self, robot: RobotState, ball: BallState) -> bool:
         """Geometric test: the ball touches the robot's front within the dribbler's width."""

@@ -200,3 +200,25 @@ def test_an_outgoing_ball_is_caught_up_with():
 def test_the_lateral_axis_is_perpendicular():
     assert abs(float(np.dot(perp(vec(1.0, 2.0)), vec(1.0, 2.0)))) < 1e-12
     assert norm(perp(vec(3.0, 4.0))) == 5.0
+
+
+def test_a_still_ball_just_ahead_but_facing_away_from_the_target_is_grabbed_head_on():
+    skill = GetBall()
+    robot = RobotState(0, vec(0.5, 0.0), math.pi)
+    ball = BallState(vec(0.0, 0.0), vec(0.0, 0.0))
+    target = skill.approach_target(_world(robot, ball), robot, ball, TARGET)
+    assert np.allclose(unit(target - ball.pos_m), vec(-1.0, 0.0))
+
+
+def test_a_still_ball_with_the_robot_already_behind_keeps_the_shot_line():
+    skill = GetBall()
+    robot = RobotState(0, vec(-1.0, 0.0), 0.0)
+    ball = BallState(vec(0.0, 0.0), vec(0.0, 0.0))
+    assert np.allclose(skill.approach_target(_world(robot, ball), robot, ball, TARGET), TARGET)
+
+
+def test_a_moving_ball_is_never_taken_head_on_away_from_walls():
+    skill = GetBall()
+    robot = RobotState(0, vec(0.5, 0.0), math.pi)
+    ball = BallState(vec(0.0, 0.0), vec(0.0, 1.5))
+    assert np.allclose(skill.approach_target(_world(robot, ball), robot, ball, TARGET), TARGET)
