@@ -188,9 +188,9 @@ class OneByOneScheduler(_Scheduler):
         self.crc_seen = False
         self.stale_seen = False
         radio = self.radio
+        self.sent_at = self.clock.ticks_us()  # the slot starts before its first SPI call
         radio.stop_listening()
         radio.open_tx_pipe(robot_address(robot_id))
-        self.sent_at = self.clock.ticks_us()
         self.state = _SENDING
         radio.send_start(self.tx, True)
         self.timer.call_at(ticks_add(self.sent_at, self.window_us), self._on_window_end)
@@ -260,8 +260,8 @@ class FastScheduler(_Scheduler):
         self.robot_id = robot_id
         self.seq = self._stamp(robot_id)
         radio = self.radio
-        radio.open_tx_pipe(robot_address(robot_id))
         self.sent_at = self.clock.ticks_us()
+        radio.open_tx_pipe(robot_address(robot_id))
         self.state = _SENDING
         radio.send_start(self.tx)
         self.timer.call_at(ticks_add(self.sent_at, self.window_us), self._on_window_end)

@@ -23,6 +23,7 @@ from sim_radio import Simulator
 from sim_radio.profiles import Profile, get_profile
 
 SCHEMES = ("broadcast", "one-by-one", "fast")
+ROBOTS_READY_US = 1_000  # robots are switched on (listening, settled) before the board starts
 
 
 @dataclass
@@ -102,6 +103,7 @@ class SimSystem:
 
     def start(self) -> None:
         if not self.started:
+            self.sim.run_for(ROBOTS_READY_US)
             self.scheduler.start()
             self.started = True
 

@@ -45,6 +45,7 @@ class OneByOneBase:
         self.command = bytearray(COMMAND_LEN)
         self.replies = [0] * robot_count
         self.reply_times_us: list[int] = []
+        self.slot_starts_us: list[int] = []
         self.sent = 0
         self.current = 0
         radio.open_rx_pipe(1, BASE_ADDRESS)
@@ -54,7 +55,9 @@ class OneByOneBase:
         self.timer.call_at(self.clock.ticks_us(), self.next_slot)
 
     def next_slot(self) -> None:
-        deadline = ticks_add(self.clock.ticks_us(), self.slot_len_us)
+        start = self.clock.ticks_us()
+        self.slot_starts_us.append(start)
+        deadline = ticks_add(start, self.slot_len_us)
         index = self.sent % len(self.addresses)
         self.current = index
         self.command[0] = index
@@ -70,8 +73,9 @@ class OneByOneBase:
             self.radio.start_listening()
         if flags & RX_DR:
             self.reply_times_us.append(self.clock.ticks_us())
-            reply = self.radio.recv()
-            self.replies[reply[0] % len(self.replies)] += 1
+            while self.radio.any():
+                reply = self.radio.recv()
+                self.replies[reply[0] % len(self.replies)] += 1
 
 
 class EchoRobot:
@@ -90,7 +94,11 @@ class EchoRobot:
 
     def on_irq(self, flags: int) -> None:
         if flags & RX_DR:
-            command = self.radio.recv()
+            command = None
+            while self.radio.any():
+                command = self.radio.recv()
+            if command is None:
+                return
             self.commands += 1
             self.reply[1] = command[1]
             self.radio.stop_listening()

@@ -129,15 +129,20 @@ class Transmission:
 
 
 class Clock:
-    """`ticks_us()`: the simulator's time wrapped like MicroPython's ticks."""
+    """`ticks_us()`: the node's time wrapped like MicroPython's ticks. Inside a callback that
+    is the event's time plus what the node's own radio calls have cost so far (their SPI and
+    MCU time), as a real microcontroller would read its clock after those calls."""
 
-    __slots__ = ("_sim",)
+    __slots__ = ("_sim", "_node")
 
-    def __init__(self, sim: Simulator) -> None:
+    def __init__(self, sim: Simulator, node: Node) -> None:
         self._sim = sim
+        self._node = node
 
     def ticks_us(self) -> int:
-        return wrap_ticks(self._sim._now)
+        now = self._sim._now
+        cursor = self._node.radio._cursor_us
+        return wrap_ticks(ceil(cursor) if cursor > now else now)
 
 
 class Timer:
@@ -184,7 +189,7 @@ class Node:
         self.link = link
         self._sim = sim
         self._powered = True
-        self.clock = Clock(sim)
+        self.clock = Clock(sim, self)
         self.timer = Timer(sim, self)
         self.radio = SimRadio(sim, self)
 

@@ -57,6 +57,7 @@ class Profile:
     spi_transaction_overhead_us: float = 1.0  # CS toggling and driver call, per transaction
     irq_latency_us: int = 5  # IRQ pin -> handler running
     mcu_processing_us: float = 20.0  # per received packet (decode, act), charged on recv()
+    mcu_tx_us: float = 0.0  # per packet sent (build it, hand it over), charged on send_start()
     reply_guard_us: int = 20  # margin a one-by-one scheduler adds after the expected reply
     broadcast_period_us: int = 15_000  # the old broadcast scheme's frame period (MRL 2020)
 
@@ -78,7 +79,7 @@ class Profile:
                 raise ValueError(f"profile {self.name}: {field} must be an integer >= 0")
         if self.spi_clock_hz <= 0 or self.spi_register_op_bytes < 1:
             raise ValueError(f"profile {self.name}: SPI clock and op bytes must be positive")
-        if self.spi_transaction_overhead_us < 0 or self.mcu_processing_us < 0:
+        if self.spi_transaction_overhead_us < 0 or self.mcu_processing_us < 0 or self.mcu_tx_us < 0:
             raise ValueError(f"profile {self.name}: overheads must be >= 0")
 
     def replace(self, **changes: object) -> Profile:
@@ -104,8 +105,9 @@ PROFILES: dict[str, Profile] = {
         spi_clock_hz=4_000_000,
         spi_transaction_overhead_us=8.0,
         irq_latency_us=20,
-        mcu_processing_us=100.0,
-        reply_guard_us=115,
+        mcu_processing_us=10.0,
+        mcu_tx_us=100.0,
+        reply_guard_us=27,
     ),
 }
 
@@ -150,9 +152,11 @@ def one_by_one_exchange_us(
     """Expected time from the base starting one exchange to having read the robot's reply.
 
     The call sequence is the plain one-by-one exchange without auto-ACK: the base
-    `stop_listening`, `open_tx_pipe`, `send_start(command)`; TX settling; the command on air; the
-    robot's IRQ, `recv` (+ MCU processing), `stop_listening`, `send_start(reply)`; TX settling;
-    the reply on air; the base's IRQ and `recv` (+ MCU processing). The base's own
+    `stop_listening`, `open_tx_pipe`, `send_start(command)` (+ MCU TX work); TX settling; the
+    command on air; the robot's IRQ, `recv` (+ MCU processing), `stop_listening`,
+    `send_start(reply)` (+ MCU TX work); TX settling;
+    the reply on air; the base's IRQ and `recv` (+ MCU processing). Each side drains its RX FIFO
+    the way a driver does (`any`, `recv`, `any` finding it empty). The base's own
     `start_listening` after its TX_DS runs in parallel with the robot and is off the critical path.
     A one-by-one slot is this plus `profile.reply_guard_us`.
     """
@@ -161,15 +165,21 @@ def one_by_one_exchange_us(
         spi_call_us(p, "stop_listening")
         + spi_call_us(p, "open_tx_pipe")
         + spi_call_us(p, "send_start", command_len)
+        + p.mcu_tx_us
     )
+    # The handlers drain the RX FIFO as a driver does: any() -> recv() -> any() (empty).
     robot_turn = (
         p.irq_latency_us
+        + 2 * spi_call_us(p, "any")
         + spi_call_us(p, "recv", command_len)
         + p.mcu_processing_us
         + spi_call_us(p, "stop_listening")
         + spi_call_us(p, "send_start", reply_len)
+        + p.mcu_tx_us
     )
-    base_read = p.irq_latency_us + spi_call_us(p, "recv", reply_len) + p.mcu_processing_us
+    base_read = (
+        p.irq_latency_us + 2 * spi_call_us(p, "any") + spi_call_us(p, "recv", reply_len) + p.mcu_processing_us
+    )
     return (
         base_send
         + p.settling_us

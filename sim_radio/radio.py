@@ -53,6 +53,7 @@ class SimRadio:
         self._ack_timeout_us = profile.ack_timeout_us
         self._irq_latency_us = profile.irq_latency_us
         self._mcu_processing_us = profile.mcu_processing_us
+        self._mcu_tx_us = profile.mcu_tx_us
         self._cost = {call: spi_call_us(profile, call) for call in CALL_SPI_TRANSFERS}
         self._us_per_byte = 8e6 / profile.spi_clock_hz
         self._mode = STANDBY
@@ -159,7 +160,7 @@ class SimRadio:
             raise RuntimeError("send_start while a transmission is in progress")
         if self._mode == OFF:
             raise RuntimeError("send_start on a powered-down radio (power_up first)")
-        t = self._spend(self._cost["send_start"] + n * self._us_per_byte)
+        t = self._spend(self._cost["send_start"] + n * self._us_per_byte + self._mcu_tx_us)
         if not self._node._powered:
             return
         self._mode = TX

@@ -254,18 +254,20 @@ def test_simulated_exchange_matches_the_profile_formula(profile_name):
     # base's reply IRQ comes before its recv() and processing, the formula's last terms
     expected_us = (
         one_by_one_exchange_us(profile)
+        - 2 * spi_call_us(profile, "any")
         - spi_call_us(profile, "recv", 12)
         - profile.mcu_processing_us
     )
-    slot = slot_us(profile)
-    offsets = [t % slot for t in base.reply_times_us[1:]]
+    # replies are timed from the start of their slot (the clock reads the base's own SPI time)
+    replies, starts = base.reply_times_us[1:], base.slot_starts_us[1 : len(base.reply_times_us)]
+    offsets = [reply - start for reply, start in zip(replies, starts, strict=True)]
     assert len(offsets) == 19
     assert all(expected_us <= offset <= expected_us + 3 for offset in offsets)
 
 
 def test_sixteen_robots_one_by_one_get_every_reply_without_loss():
     sim, base, robots = build_one_by_one(16, "mrl-2020")
-    sim.run_for(16 * 1080 * 10)
+    sim.run_for(16 * 1060 * 10)
     assert all(robot.commands == 10 for robot in robots)
     assert base.replies == [10] * 16
 

@@ -76,8 +76,10 @@ def test_spi_cost_follows_clock_and_bytes():
 
 
 def test_mrl_profile_costs_about_1_08_ms_per_robot():
+    # 1.06 ms is the one slot that puts all four of the paper's one-by-one rows within 5 %
     profile = get_profile("mrl-2020")
     slot_us = one_by_one_exchange_us(profile) + profile.reply_guard_us
+    assert slot_us == pytest.approx(1060, abs=1)
     assert slot_us == pytest.approx(1080, rel=0.02)
 
 
