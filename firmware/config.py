@@ -77,6 +77,7 @@ class RobotConfig:
         self.discharge_pulse_us = 300
         self.discharge_period_us = 10000
         self.kick_holdoff_us = 100000  # no second kick sooner than this
+        self.charge_timeout_us = 8000000  # charging longer than this without reaching target: fault
         # Battery (4S LiPo).
         self.battery_low_v = 14.0
         self.battery_cutoff_v = 13.2

@@ -6,7 +6,8 @@ A kick request fires at most once per `kick_holdoff_us`, and only when armed and
 at least `cap_ready_v`; otherwise it is refused and counted by reason. The pulse width comes
 from the solenoid model (energy = C/2 (V0^2 - V1^2), V1 = V0 exp(-t / RC), ball speed =
 k * energy): the firmware inverts it for the measured capacitor voltage at the moment of firing
-(floats there: one kick, not every tick). Disarming, an emergency stop or a low battery stops
+(floats there: one kick, not every tick). Charging longer than `charge_timeout_us` without
+reaching the target sets `fault` (a dead charger or a shorted capacitor). Disarming, an emergency stop or a low battery stops
 the charger and discharges the capacitor through short pulses until it is below `cap_safe_v`.
 It does not decide when a ball is in front of it (the robot's command does).
 """
@@ -39,6 +40,9 @@ class KickerDriver:
         self._holdoff_ticks = config.kick_holdoff_us // config.control_period_us
         self._discharge_us = config.discharge_pulse_us
         self._discharge_ticks = max(1, config.discharge_period_us // config.control_period_us)
+        self._charge_timeout_ticks = config.charge_timeout_us // config.control_period_us
+        self._charge_ticks = 0
+        self.fault = False  # charging for longer than charge_timeout_us without reaching target
         self.state = STATE_IDLE
         self.cap_dv = 0  # capacitor voltage in 0.1 V
         self.charging = False
@@ -67,6 +71,7 @@ class KickerDriver:
         if self.state == STATE_ARMED or self.cap_dv > self._safe_dv:
             self.state = STATE_DISCHARGING
         self._set_charging(False)
+        self._charge_ticks = 0
 
     def pulse_width_us(self, speed_m_s, chip):
         """Pulse that gives `speed_m_s` at the present capacitor voltage (clamped to limits)."""
@@ -79,8 +84,12 @@ class KickerDriver:
         width = round(-self._rc_s / 2 * math.log(1 - wanted_j / stored_j) * 1e6)
         return self._min_us if width < self._min_us else (self._max_us if width > self._max_us else width)
 
+    def can_fire(self):
+        """Armed, charged and out of the hold-off: a kick now would fire."""
+        return self.ready and self._since_kick >= self._holdoff_ticks
+
     def kick(self, speed_m_s, chip=False):
-        """Fire now if allowed; returns the pulse width fired, or 0 when refused."""
+        """Fire now if allowed; returns the pulse width fired, or 0 when refused (counted)."""
         if speed_m_s <= 0:
             return 0
         if self.state != STATE_ARMED:
@@ -113,6 +122,12 @@ class KickerDriver:
             if self.charging:
                 if self.cap_dv >= self._target_dv:
                     self._set_charging(False)
+                    self._charge_ticks = 0
+                    self.fault = False
+                else:
+                    self._charge_ticks += 1
+                    if self._charge_ticks > self._charge_timeout_ticks:
+                        self.fault = True
             elif self.cap_dv < self._recharge_dv:
                 self._set_charging(True)
         elif state == STATE_DISCHARGING:

@@ -94,6 +94,10 @@ class Robot:
             self.kicker.disarm()
         self._kick_m_s = cmd.kick_m_s
         self._kick_chip = cmd.chip
+        if cmd.kick_m_s > 0 and not self.kicker.can_fire():
+            # Counted once per commanded request; the request stays pending and fires in the
+            # tick as soon as the kicker is ready, for as long as the commands keep asking.
+            self.kicker.kick(cmd.kick_m_s, cmd.chip)
 
     def _fill_feedback(self, fb):
         fusion = self.fusion
@@ -106,7 +110,7 @@ class Robot:
         fb.wheel_fault = self.wheel_fault
         fb.dribbler_fault = self.dribbler.fault
         fb.low_battery = self.low_battery
-        fb.kicker_fault = self.kicker.refused_not_charged > 0 and not self.kicker.ready
+        fb.kicker_fault = self.kicker.fault
         fb.telemetry_index, fb.telemetry_byte = self.pager.next_byte()
 
     @property
@@ -124,7 +128,7 @@ class Robot:
         self._battery_check()
         kicker = self.kicker
         kicker.tick()
-        if self._kick_m_s > 0 and kicker.ready and not self.failsafe:
+        if self._kick_m_s > 0 and kicker.can_fire() and not self.failsafe:
             if kicker.kick(self._kick_m_s, self._kick_chip):
                 self._kick_m_s = 0.0
                 self._kicked = True

@@ -116,3 +116,32 @@ def test_disarm_stops_charging_and_discharges_to_safe():
     for _ in range(30):
         kicker.tick()
     assert len(hal.flat_pulse.fired_us) == fired
+
+
+def test_a_charger_that_never_reaches_the_target_is_a_fault():
+    kicker, hal = make_kicker(charge_timeout_us=50000)
+    kicker.arm()
+    set_cap(hal, 100.0)
+    for _ in range(49):
+        kicker.tick()
+    assert not kicker.fault
+    for _ in range(5):
+        kicker.tick()
+    assert kicker.fault
+    set_cap(hal, 201.0)
+    kicker.tick()
+    assert not kicker.fault
+
+
+def test_can_fire_only_when_armed_charged_and_out_of_holdoff():
+    kicker, hal = make_kicker(kick_holdoff_us=10000)
+    set_cap(hal, 200.0)
+    kicker.tick()
+    assert not kicker.can_fire()
+    kicker.arm()
+    assert kicker.can_fire()
+    kicker.kick(2.0)
+    assert not kicker.can_fire()
+    for _ in range(10):
+        kicker.tick()
+    assert kicker.can_fire()

@@ -130,3 +130,14 @@ def test_feedback_reports_battery_and_carries_the_log():
     assert abs(records[-1].battery_v - 15.6) <= 0.1
     times = [r.time_ms for r in records]
     assert times == sorted(times)
+
+
+def test_a_kick_requested_before_charging_is_counted_once_per_command_then_fires():
+    robot, hal, clock, radio = make_robot()
+    radio.deliver(command_frame(kick_m_s=3.0, kicker_arm=True))  # capacitor still empty
+    tick(robot, clock, 5)
+    assert robot.kicker.refused_not_charged == 1 and hal.kicker.flat_pulse.fired_us == []
+    hal.kicker.cap_adc.counts = round(200.0 / (255.0 / 65536))
+    radio.deliver(command_frame(seq=2, kick_m_s=3.0, kicker_arm=True))
+    tick(robot, clock, 2)
+    assert len(hal.kicker.flat_pulse.fired_us) == 1
