@@ -18,7 +18,7 @@ def robot_off() -> None:
     system = SimSystem("fast", 11, "nrf24-2mbps", seed=4)
     before = system.run_for(1.0)
     system.set_powered(5, False)
-    during = system.run_for(1.0)
+    during = system.run_for(1.5)  # the 1 s statistics window then holds only the "off" time
     others_before = min(r["rate_hz"] for r in before["robots"] if r["robot"] != 5)
     others_during = min(r["window_rate_hz"] for r in during["robots"] if r["robot"] != 5)
     off = next(r for r in during["robots"] if r["robot"] == 5)
@@ -30,7 +30,7 @@ def robot_off() -> None:
         if system.stats.robots[5].received > received:
             back_at = step
             break
-    print("\nRobot 5 of 11 switched off for 1 s (fast, nrf24-2mbps):\n")
+    print("\nRobot 5 of 11 switched off for 1.5 s (fast, nrf24-2mbps):\n")
     print("| figure | value | target |")
     print("|---|---:|---|")
     print(f"| slowest other robot before | {others_before:.1f} Hz | |")
