@@ -129,6 +129,12 @@ def closed_loop_table() -> None:
         f"| failsafe from 2 m/s: at rest (< 1 cm/s) after the last valid command | {f.rest_ms:.0f} ms "
         f"| {f.timeout_ms:.0f} + {f.braking_bound_ms:.0f} ms braking at the failsafe deceleration |"
     )
+    for trim in (True, False):
+        h = closed_loop.heading_rate(2.0, 0.027, trim)
+        print(
+            f"| spin at 2 rad/s on wheels 27 mm (configured 28 mm), gyro trim {'on' if trim else 'off'}: rate error "
+            f"| {100 * h.error_fraction:.2f} % | {'< 1 %' if trim else '- (the encoders alone)'} |"
+        )
     for chip in (False, True):
         k = closed_loop.kick(4.0, chip)
         print(f"| {'chip' if chip else 'flat kick'} at 4.0 m/s requested: ball speed (pulse) | {k.ball_m_s:.2f} m/s ({k.width_us} us) | 4.0 +- 0.2 m/s |")

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 from firmware.bldc import MODE_CURRENT
 from firmware.config import RobotConfig
-from firmware.sim import SimRobot
+from firmware.sim import SimRobot, plant_params_for
 from protocol.messages import Command
 from protocol.portable import COMMAND_LEN, encode_command_into
 
@@ -201,3 +201,29 @@ def kick(requested_m_s: float = 5.0, chip: bool = False) -> KickAccuracy:
     if not kicks:
         return KickAccuracy(requested_m_s, 0.0, 0)
     return KickAccuracy(requested_m_s, kicks[0].ball_speed_m_s, kicks[0].width_us)
+
+
+@dataclass
+class HeadingRate:
+    commanded_rad_s: float
+    measured_rad_s: float  # the plant's true rate, averaged over the last 0.5 s
+    error_fraction: float
+    trim_rad_s: float
+
+
+def heading_rate(omega_rad_s: float = 2.0, true_wheel_radius_m: float = 0.027, trim: bool = True) -> HeadingRate:
+    """Spin at `omega_rad_s` on wheels whose true radius differs from the configured 28 mm."""
+    config = RobotConfig() if trim else RobotConfig(heading_rate_ki_per_s=0.0)
+    params = plant_params_for(config, wheel_radius_m=true_wheel_radius_m)
+    sim = SimRobot(1, config=config, params=params)
+    sim.start()
+    drive(sim, 0.5, omega_rad_s=omega_rad_s)  # the gyro bias is learned at rest before this
+    rates: list[float] = []
+    drive(sim, 1.5, lambda s: rates.append(s.velocity[2]), omega_rad_s=omega_rad_s)
+    measured = sum(rates[-500:]) / 500
+    return HeadingRate(
+        commanded_rad_s=omega_rad_s,
+        measured_rad_s=measured,
+        error_fraction=abs(measured - omega_rad_s) / omega_rad_s,
+        trim_rad_s=sim.robot.omega_trim_urad_s * 1e-6,
+    )

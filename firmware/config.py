@@ -53,7 +53,9 @@ class RobotConfig:
         self.gyro_rad_s_per_lsb = 0.0010642
         self.accel_m_s2_per_lsb = 0.0023942
         self.fusion_velocity_shift = 5  # complementary filter: encoder weight 1/2**shift per tick
-        self.gyro_bias_shift = 12  # gyro bias learning rate while the wheels say "at rest"
+        self.gyro_bias_shift = 10  # gyro bias learning rate, only while the encoders say at rest
+        self.heading_rate_ki_per_s = 4.0  # gyro trim of omega: integral gain on the rate error
+        self.heading_trim_max_rad_s = 1.5
         # Dribbler: a brushed DC motor on an H-bridge with a current sensor.
         self.dribbler_current_max_a = 3.0  # current at dribbler = 1.0 (maximum torque)
         self.dribbler_kp_v_a = 0.4

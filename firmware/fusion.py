@@ -1,15 +1,22 @@
 # portable: gyro + encoder fusion runs in the 1 kHz control tick
 """Complementary filters fusing the IMU with the wheel encoders, in fixed point.
 
-Heading rate: the gyro is trusted at high frequency (wheels slip, the gyro does not), the
-encoders at low frequency through a slowly learned gyro bias (est = gyro - bias,
-bias += ((gyro - encoders) - bias) / 2**gyro_bias_shift).
+Heading rate: the gyro, less a bias learned only while the encoders say the robot stands still
+(bias += (gyro - bias) / 2**gyro_bias_shift then). While moving the gyro is trusted alone: the
+encoders cannot see a worn wheel, a wrong radius or slip in rotation, and the robot's heading-rate
+trim (firmware.robot) relies on the gyro being the better judge.
 Body velocity: the accelerometer is integrated in the rotating body frame
 (dv/dt = a - omega x v) and pulled towards the encoders' least-squares estimate by
 1/2**fusion_velocity_shift per tick. Units: mm/s and mrad/s out, um/s and Q8 inside.
 A Kalman filter would weigh the two by their noise; this keeps two shifts per axis instead,
 which is what a 1 kHz integer tick affords. It does not estimate position.
 """
+
+
+from protocol.compat import const
+
+_REST_MRAD_S = const(20)  # encoders below these: the robot stands still
+_REST_MM_S = const(5)
 
 
 class ImuEncoderFusion:
@@ -37,8 +44,13 @@ class ImuEncoderFusion:
     def update(self, enc_vx_mm_s, enc_vy_mm_s, enc_omega_mrad_s, imu_raw):
         gyro = (imu_raw[0] * self._gyro_q10) >> 10
         bias = self.bias_q8
-        bias += (((gyro - enc_omega_mrad_s) << 8) - bias) >> self._bias_shift
-        self.bias_q8 = bias
+        if (
+            -_REST_MRAD_S < enc_omega_mrad_s < _REST_MRAD_S
+            and -_REST_MM_S < enc_vx_mm_s < _REST_MM_S
+            and -_REST_MM_S < enc_vy_mm_s < _REST_MM_S
+        ):
+            bias += ((gyro << 8) - bias) >> self._bias_shift
+            self.bias_q8 = bias
         omega = gyro - (bias >> 8)
         self.omega_mrad_s = omega
         ax = (imu_raw[1] * self._accel_q10) >> 10  # mm/s^2

@@ -3,8 +3,8 @@
 
 `Robot(robot_id, hal, config=None)`; `start()` configures the radio and arms the drivers;
 `control_tick()` runs one control period: battery and kicker, failsafe and battery cutoff,
-acceleration-limited reference -> inverse kinematics -> four wheel speed/torque loops,
-least-squares forward kinematics + IMU fusion, dribbler torque loop, local log.
+acceleration-limited reference (+ a gyro heading-rate trim) -> inverse kinematics -> four wheel
+speed/torque loops, least-squares forward kinematics + IMU fusion, dribbler torque loop, local log.
 Commands arrive in the radio IRQ (firmware.radio_link) and only set targets; the tick never
 allocates (integers, preallocated lists). It does not schedule itself: the board's timer or the
 simulator calls `control_tick()` every `control_period_us`.
@@ -55,6 +55,9 @@ class Robot:
         self._failsafe_us = cfg.failsafe_timeout_us
         self._log_period = cfg.log_period_ticks
         self._period_ms = cfg.control_period_us // 1000 or 1
+        self._trim_ki_q8 = round(cfg.heading_rate_ki_per_s * cfg.control_period_us * 1e-6 * 1000 * 256)
+        self._trim_max_urad_s = round(cfg.heading_trim_max_rad_s * 1e6)
+        self.omega_trim_urad_s = 0
         self.vbus_mv = (hal.battery_adc.read_u16() * self._battery_q16) >> 16
         self.low_battery = False
         self.cutoff = False
@@ -136,8 +139,12 @@ class Robot:
         limiter = self.limiter
         limiter.step(self.failsafe or self.estop)
         refs = self.wheel_ref_mrad_s
-        self.kinematics.to_wheels(limiter.vx_um_s // 1000, limiter.vy_um_s // 1000, limiter.omega_urad_s // 1000, refs)
         stopping = self.failsafe or self.estop
+        omega_ref = limiter.omega_urad_s // 1000
+        self._heading_rate_trim(omega_ref, stopping or limiter.omega_urad_s != limiter.target_omega_urad_s)
+        self.kinematics.to_wheels(
+            limiter.vx_um_s // 1000, limiter.vy_um_s // 1000, omega_ref + self.omega_trim_urad_s // 1000, refs
+        )
         speeds = self.wheel_speed_mrad_s
         at_rest = stopping and limiter.vx_um_s == 0 and limiter.vy_um_s == 0 and limiter.omega_urad_s == 0
         if at_rest:
@@ -174,6 +181,22 @@ class Robot:
         self.dribbler.tick(vbus)
         if self.ticks % self._log_period == 0:
             self._write_log()
+
+    def _heading_rate_trim(self, omega_ref_mrad_s, hold):
+        """Integrate the gyro-fused heading-rate error into an omega offset for the wheels.
+
+        The encoders cannot see wheel wear, a wrong radius or slip in rotation; the gyro can.
+        Integration is held while the reference ramps (the wheels' lag is not an error to learn)
+        and the trim is dropped when the robot stops.
+        """
+        if hold:
+            if self.failsafe or self.estop:
+                self.omega_trim_urad_s = 0
+            return
+        err = omega_ref_mrad_s - self.fusion.omega_mrad_s
+        trim = self.omega_trim_urad_s + ((err * self._trim_ki_q8) >> 8)
+        lim = self._trim_max_urad_s
+        self.omega_trim_urad_s = lim if trim > lim else (-lim if trim < -lim else trim)
 
     def _battery_check(self):
         vbus = self.vbus_mv

@@ -49,3 +49,10 @@ def test_kick_speed_matches_the_request(chip):
     result = closed_loop.kick(4.0, chip)
     assert result.width_us > 0
     assert abs(result.ball_m_s - 4.0) <= 0.2
+
+
+def test_gyro_trim_holds_the_heading_rate_on_worn_wheels():
+    trimmed = closed_loop.heading_rate(2.0, true_wheel_radius_m=0.027, trim=True)
+    untrimmed = closed_loop.heading_rate(2.0, true_wheel_radius_m=0.027, trim=False)
+    assert untrimmed.error_fraction > 0.02  # the encoders alone cannot see the 3.6 % wear
+    assert trimmed.error_fraction < 0.01
