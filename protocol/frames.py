@@ -179,7 +179,7 @@ class BroadcastAdapter(Adapter):
 
     def _decode(self, raw: Container, context: Any, path: str) -> Broadcast:
         _check_type(raw.header, p.TYPE_BROADCAST)
-        if raw.header & 0x0F or raw.frame_count < 1 or raw.frame_index >= raw.frame_count:
+        if raw.header & 0x0F & ~p.BROADCAST_REPLY_SLOTS or raw.frame_count < 1 or raw.frame_index >= raw.frame_count:
             raise FieldRangeError(f"frame {raw.frame_index} of {raw.frame_count}, header 0x{raw.header:02x}")
         if raw.slot_mask >> BROADCAST_SLOTS:
             raise FieldRangeError(f"slot mask 0x{raw.slot_mask:04x} names slots past 12")
@@ -196,7 +196,8 @@ class BroadcastAdapter(Adapter):
             cmd = Command(robot_id=fields.robot_id, seq=raw.seq)
             _decode_scaled(fields, cmd, MOTION_SCALES, MOTION_FLAGS, p.CMD_FLAGS_MASK, "flags")
             records.append(cmd)
-        return Broadcast(raw.seq, raw.frame_index, raw.frame_count, records)
+        return Broadcast(raw.seq, raw.frame_index, raw.frame_count, records,
+                         reply_slots=bool(raw.header & p.BROADCAST_REPLY_SLOTS))
 
     def _encode(self, frame: Broadcast, context: Any, path: str) -> dict[str, Any]:
         if len(frame.records) != BROADCAST_SLOTS:
@@ -212,7 +213,8 @@ class BroadcastAdapter(Adapter):
             _encode_scaled(record, fields, MOTION_SCALES, MOTION_FLAGS)
             datas.append(self.record.build(fields))
         return {
-            "header": p.TYPE_BROADCAST << 4, "seq": p.check_int(frame.seq, 0, 255, "seq"),
+            "header": p.TYPE_BROADCAST << 4 | (p.BROADCAST_REPLY_SLOTS if frame.reply_slots else 0),
+            "seq": p.check_int(frame.seq, 0, 255, "seq"),
             "frame_index": p.check_int(frame.frame_index, 0, count - 1, "frame_index"),
             "frame_count": count, "slot_mask": mask, "records": datas,
         }

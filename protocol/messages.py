@@ -103,15 +103,18 @@ class Feedback:
 
 
 class Broadcast:
-    """The old scheme: one frame with a slot for each of 12 robots; `records[i]` is slot i's
-    Command or None. More than 12 robots take more frames (frame_index of frame_count).
-    The records' own `seq` is not on the air: every record carries the frame's `seq`.
+    """One frame with a slot for each of 12 robots; `records[i]` is slot i's Command or None.
+    More than 12 robots take more frames (frame_index of frame_count). The records' own `seq`
+    is not on the air: every record carries the frame's `seq`. With `reply_slots` (the slotted
+    scheme) each robot with a record answers in its own reply slot after the frame; without it
+    (the old scheme) nobody answers.
     """
 
-    def __init__(self, seq=0, frame_index=0, frame_count=1, records=None):
+    def __init__(self, seq=0, frame_index=0, frame_count=1, records=None, reply_slots=False):
         self.seq = seq
         self.frame_index = frame_index
         self.frame_count = frame_count
+        self.reply_slots = reply_slots
         slots = [None] * BROADCAST_SLOTS
         if records is not None:
             if len(records) > BROADCAST_SLOTS:
@@ -130,8 +133,13 @@ class Broadcast:
             and self.seq == other.seq
             and self.frame_index == other.frame_index
             and self.frame_count == other.frame_count
+            and self.reply_slots == other.reply_slots
             and self.records == other.records
         )
 
     def __repr__(self):
-        return f"Broadcast(seq={self.seq!r}, frame_index={self.frame_index!r}, frame_count={self.frame_count!r}, records={self.records!r})"
+        return (
+            f"Broadcast(seq={self.seq!r}, frame_index={self.frame_index!r}, "
+            f"frame_count={self.frame_count!r}, records={self.records!r}, "
+            f"reply_slots={self.reply_slots!r})"
+        )

@@ -24,6 +24,7 @@ BROADCAST_HEADER_LEN = const(6)
 TYPE_COMMAND = const(1)
 TYPE_FEEDBACK = const(2)
 TYPE_BROADCAST = const(3)
+BROADCAST_REPLY_SLOTS = const(0x01)  # low nibble of a broadcast's byte 0: robots answer in slots
 
 # Raw units per SI unit (scale factors) and the raw ranges: the byte tables in docs/protocol.md.
 VEL_PER_M_S = const(1000)  # 1 mm/s
@@ -291,7 +292,8 @@ def encode_broadcast_into(buf, frame):
             buf[offset] = check_id(record.robot_id)
             _pack_motion_into(buf, offset + 1, record)
         offset += BROADCAST_RECORD_LEN
-    pack_into(_BROADCAST_HEADER_FMT, buf, 0, TYPE_BROADCAST << 4, seq, index, count, mask)
+    header = TYPE_BROADCAST << 4 | (BROADCAST_REPLY_SLOTS if frame.reply_slots else 0)
+    pack_into(_BROADCAST_HEADER_FMT, buf, 0, header, seq, index, count, mask)
     pack_into("<H", buf, BROADCAST_LEN - 2, crc16(buf, BROADCAST_LEN - 2))
     return buf
 
@@ -307,8 +309,10 @@ def decode_broadcast_into(frame, buf, make_command):
     if crc16(buf, BROADCAST_LEN - 2) != unpack_from("<H", buf, BROADCAST_LEN - 2)[0]:
         raise CrcError("CRC-16 mismatch")
     header, seq, index, count, mask = unpack_from(_BROADCAST_HEADER_FMT, buf, 0)
-    if header != TYPE_BROADCAST << 4:
+    if header >> 4 != TYPE_BROADCAST:
         raise UnknownTypeError("frame type " + str(header >> 4) + ", expected 3")
+    if header & 0x0F & ~BROADCAST_REPLY_SLOTS:
+        raise FieldRangeError("reserved header bits set")
     if count < 1 or index >= count or mask >> BROADCAST_SLOTS:
         raise FieldRangeError("bad frame index/count or slot mask")
     offset = BROADCAST_HEADER_LEN
@@ -336,13 +340,14 @@ def decode_broadcast_into(frame, buf, make_command):
     frame.seq = seq
     frame.frame_index = index
     frame.frame_count = count
+    frame.reply_slots = header & BROADCAST_REPLY_SLOTS != 0
     return frame
 
 
 class BroadcastAssembler:
     """Gathers the four 32-byte chunks of a broadcast as they arrive over the radio.
 
-    A chunk can only start a frame if its first byte is the broadcast header; a frame whose
+    A chunk can only start a frame if its first byte is a broadcast header; a frame whose
     CRC-16 fails after four chunks is dropped (counted), so a lost chunk costs one frame, not a
     desynchronised stream.
     """
@@ -357,7 +362,7 @@ class BroadcastAssembler:
         if len(chunk) != BROADCAST_CHUNK_LEN:
             self.chunks = 0
             raise LengthError("broadcast chunk of " + str(len(chunk)) + " bytes, expected 32")
-        if chunk[0] == TYPE_BROADCAST << 4:
+        if chunk[0] >> 4 == TYPE_BROADCAST and not chunk[0] & 0x0E:
             self.chunks = 0
         elif self.chunks == 0:
             return False

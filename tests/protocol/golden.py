@@ -52,4 +52,18 @@ BROADCASTS = [
     ),
 ]
 
+BROADCASTS.append((
+    "broadcast_reply_slots",
+    Broadcast(seq=9, frame_index=0, frame_count=1, reply_slots=True, records=[
+        Command(robot_id=4, seq=9, vx_m_s=0.25),
+        Command(robot_id=5, seq=9, omega_rad_s=1.0),
+    ]),
+(
+        "31090001030004fa00000000000000000500000000e803000000000000000000"
+        "0000000000000000000000000000000000000000000000000000000000000000"
+        "0000000000000000000000000000000000000000000000000000000000000000"
+        "0000000000000000000000000000000000000000000000000000000000005ba3"
+    ),
+))
+
 ALL = COMMANDS + FEEDBACKS + BROADCASTS

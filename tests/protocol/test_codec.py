@@ -62,7 +62,7 @@ def broadcasts(draw: st.DrawFn) -> Broadcast:
     seq = draw(seqs)
     count = draw(st.integers(1, 255))
     slots = draw(st.lists(st.one_of(st.none(), motion(seq=st.just(seq))), min_size=0, max_size=BROADCAST_SLOTS))
-    return Broadcast(seq, draw(st.integers(0, count - 1)), count, slots)
+    return Broadcast(seq, draw(st.integers(0, count - 1)), count, slots, reply_slots=draw(st.booleans()))
 
 
 messages = st.one_of(commands, feedbacks, broadcasts())
