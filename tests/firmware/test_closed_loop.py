@@ -3,6 +3,7 @@
 import pytest
 
 from firmware import closed_loop
+from firmware.config import RobotConfig
 
 
 @pytest.mark.parametrize("heading_deg", [0.0, 90.0, 45.0])
@@ -56,3 +57,9 @@ def test_gyro_trim_holds_the_heading_rate_on_worn_wheels():
     untrimmed = closed_loop.heading_rate(2.0, true_wheel_radius_m=0.027, trim=False)
     assert untrimmed.error_fraction > 0.02  # the encoders alone cannot see the 3.6 % wear
     assert trimmed.error_fraction < 0.01
+
+
+def test_velocity_step_also_meets_its_targets_on_hall_sensors_alone():
+    # 8 pole pairs x 6 hall edges = 48 counts per motor turn: about 2 counts per 1 ms tick at 2 m/s.
+    step = closed_loop.velocity_step(2.0, 0.0, RobotConfig(counts_per_motor_rev=48))
+    assert step.error_50ms_fraction <= 0.05 and step.overshoot_fraction <= 0.05
