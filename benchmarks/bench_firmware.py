@@ -119,6 +119,13 @@ def closed_loop_table() -> None:
             f"| {100 * v.error_50ms_fraction:.2f} % / {100 * v.overshoot_fraction:.2f} % / {1000 * v.ramp_max_lag_m_s:.0f} mm/s "
             f"| <= 5 % / <= 5 % / - |"
         )
+    from firmware.config import RobotConfig
+
+    v = closed_loop.velocity_step(2.0, 0.0, RobotConfig(counts_per_motor_rev=48))
+    print(
+        f"| the same forward step on hall sensors alone (48 edges per motor turn): error 50 ms after / overshoot "
+        f"| {100 * v.error_50ms_fraction:.2f} % / {100 * v.overshoot_fraction:.2f} % | <= 5 % / <= 5 % |"
+    )
     c = closed_loop.current_step(2.0)
     print(f"| wheel current step 0 -> 2 A: settled to +-5 % after | {c.settle_ms:.0f} ms (first-sample overshoot {100 * c.overshoot_fraction:.0f} %) | <= 5 ms |")
     d = closed_loop.dribbler_load_change(0.5, 1.0, 1.6)
