@@ -92,6 +92,7 @@ class RadioLink:
         self._sending = False
         self._ack_seen = False  # an ACK payload left since the previous unicast Command
         self.last_valid_us = None
+        self.accepted = 0  # valid commands applied (unicast or from a broadcast)
         # FLUSH_TX where the driver has it: the ACK payload must be the newest feedback, not one
         # left queued from before (the radio interface itself does not promise flush_tx).
         self._flush_tx = getattr(radio, "flush_tx", None)
@@ -210,6 +211,7 @@ class RadioLink:
 
     def _accept(self, cmd):
         self.last_valid_us = self.clock.ticks_us()
+        self.accepted += 1
         self.on_command(cmd)
 
     # -- replies ---------------------------------------------------------------------------

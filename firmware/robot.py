@@ -1,7 +1,7 @@
 # portable: the robot's main-board firmware, the same file on the STM32F7 and under CPython
 """The robot: radio link in, 1 kHz control tick out, over a HAL passed in by the caller.
 
-`Robot(robot_id, hal, config=None)`; `start()` configures the radio and arms the drivers;
+`Robot(robot_id, hal, config=None)`; `start()` brakes the wheels and configures the radio;
 `control_tick()` runs one control period: battery and kicker, failsafe and battery cutoff,
 acceleration-limited reference (+ a gyro heading-rate trim) -> inverse kinematics -> four wheel
 speed/torque loops, least-squares forward kinematics + IMU fusion, dribbler torque loop, local log.
@@ -63,6 +63,7 @@ class Robot:
         self.cutoff = False
         self._below_cutoff = 0
         self.failsafe = True  # no valid command yet
+        self._accepted_at_trip = 0
         self.failsafe_trips = 0
         self.estop = False
         self._kick_m_s = 0.0
@@ -213,11 +214,15 @@ class Robot:
             self._below_cutoff = 0
 
     def _failsafe_check(self):
-        since = self.link.us_since_valid()
-        expired = since is None or since >= self._failsafe_us
+        link = self.link
+        since = link.us_since_valid()
+        # Latched until a command arrives after the trip: ticks_diff wraps after half a tick
+        # period (about 9 minutes on the MCU), so an old command would look fresh again.
+        expired = since is None or since >= self._failsafe_us or link.accepted == self._accepted_at_trip
         if expired and not self.failsafe:
             self.failsafe = True
             self.failsafe_trips += 1
+            self._accepted_at_trip = link.accepted
             self.limiter.set_target(0, 0, 0)
             self.dribbler.set_torque(0)
             self.kicker.disarm()

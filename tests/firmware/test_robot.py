@@ -141,3 +141,19 @@ def test_a_kick_requested_before_charging_is_counted_once_per_command_then_fires
     radio.deliver(command_frame(seq=2, kick_m_s=3.0, kicker_arm=True))
     tick(robot, clock, 2)
     assert len(hal.kicker.flat_pulse.fired_us) == 1
+
+
+def test_failsafe_stays_latched_when_the_tick_counter_wraps_around():
+    robot, hal, clock, radio = make_robot()
+    radio.deliver(command_frame(vx_m_s=1.0))  # at tick 0
+    tick(robot, clock, 150)
+    assert robot.failsafe
+    # One whole tick period after that command its timestamp looks 20 ms old again.
+    assert robot.link.last_valid_us == 0
+    clock.now_us = (clock._mask + 1) + 20000
+    assert 0 <= robot.link.us_since_valid() < 100000
+    tick(robot, clock)
+    assert robot.failsafe and robot.limiter.target_vx_um_s == 0
+    radio.deliver(command_frame(seq=2, vx_m_s=1.0))
+    tick(robot, clock)
+    assert not robot.failsafe
