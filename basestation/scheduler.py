@@ -1,6 +1,7 @@
 # portable: the wireless board's scheduler runs on its microcontroller under MicroPython
-"""The wireless board's radio schedulers: broadcast (the old scheme), one-by-one (the paper's)
-and fast (ours: the feedback rides in the auto-ACK payload).
+"""The wireless board's radio schedulers: broadcast (the old scheme), one-by-one (the paper's),
+fast (ours: the feedback rides in the auto-ACK payload) and slotted (ours: one broadcast of all
+commands, then a reply slot per robot).
 
 Every scheduler is driven only by the radio's IRQ and a one-shot timer, both passed in with the
 clock (docs/radio_interface.md), so the same code runs on the board and on sim_radio. The newest
@@ -388,16 +389,146 @@ class BroadcastScheduler(_Scheduler):
             self._next()
 
 
+class SlottedScheduler(_Scheduler):
+    """Beyond the per-exchange floor: every command of a group of up to 12 robots goes out in one
+    broadcast frame flagged `reply_slots`; each robot then answers in its own reply slot, in the
+    order of its record, while the board stays in RX. Robots time their slot from the IRQ of the
+    frame's last chunk (the board from that chunk's TX_DS, which the same air event raises), so
+    one TX settling and one RX turnaround at the board serve the whole group. More than 12 robots
+    take one group (frame + slots) after another. A reply counts when it carries the frame's seq
+    from a robot of the group; a corrupted one is charged, by its arrival time, to the slot it
+    fell in. config: first_slot_us, reply_slot_us, slot_lead_us (a robot's send call to its
+    reply on air), slot_guard_us."""
+
+    def _configure(self):
+        radio = self.radio
+        radio.open_rx_pipe(1, BASE_ADDRESS)
+        radio.stop_listening()
+        config = self.config
+        self.first_slot_us = config["first_slot_us"]
+        self.reply_slot_us = config["reply_slot_us"]
+        self.slot_lead_us = config["slot_lead_us"]
+        self.slot_guard_us = config["slot_guard_us"]
+        self.frame = bytearray(pp.BROADCAST_LEN)
+        self.message = Broadcast(reply_slots=True)
+        self.group = []
+        self.answered = []
+        self.crc_slots = []
+        self.group_start = 0
+        self.frame_seq = 0
+        self.chunk = 0
+        self.slot_origin = 0
+
+    def _begin_cycle(self):
+        self.cycle_start = self.clock.ticks_us()
+        self.order = self.plan.next_cycle()
+        self.index = 0
+        self._next_group()
+
+    def _next_group(self):
+        if not self.running:
+            return
+        if self.index >= len(self.order):
+            self._end_cycle()
+            return
+        group = self.group
+        del group[:]
+        while self.index < len(self.order) and len(group) < pp.BROADCAST_SLOTS:
+            group.append(self.order[self.index])
+            self.index += 1
+        self.frame_seq = (self.frame_seq + 1) & 0xFF
+        msg = self.message
+        msg.seq = self.frame_seq
+        for slot in range(pp.BROADCAST_SLOTS):
+            msg.records[slot] = self.table.commands[group[slot]] if slot < len(group) else None
+        pp.encode_broadcast_into(self.frame, msg)
+        self.answered = [False] * len(group)
+        self.crc_slots = [False] * len(group)
+        self.group_start = self.clock.ticks_us()
+        self.radio.stop_listening()
+        self.radio.open_tx_pipe(BROADCAST_ADDRESS)
+        for robot_id in group:
+            self.seqs[robot_id] = self.frame_seq
+            self.listener.on_sent(robot_id, self.frame_seq, self.group_start)
+        self.chunk = 0
+        self._send_chunk()
+
+    def _send_chunk(self):
+        start = self.chunk * pp.BROADCAST_CHUNK_LEN
+        self.chunk += 1
+        self.state = _SENDING
+        self.radio.send_start(memoryview(self.frame)[start : start + pp.BROADCAST_CHUNK_LEN], True)
+
+    def _irq(self, flags):
+        if flags & (TX_DS | MAX_RT) and self.state == _SENDING:
+            if self.chunk < pp.BROADCAST_CHUNKS:
+                self._send_chunk()
+                return
+            self.slot_origin = self.clock.ticks_us()
+            self.state = _WAITING
+            self.radio.start_listening()
+            listen_us = (
+                self.first_slot_us + self.slot_lead_us + len(self.group) * self.reply_slot_us
+                + self.slot_guard_us
+            )
+            self.timer.call_at(ticks_add(self.slot_origin, listen_us), self._end_group)
+        if flags & RX_DR:
+            self._drain()
+
+    def _drain(self):
+        radio = self.radio
+        while radio.any():
+            data = radio.recv()
+            if self.state != _WAITING:
+                continue
+            try:
+                pp.decode_feedback_into(self.feedback, data)
+            except ProtocolError as exc:
+                if isinstance(exc, CrcError):
+                    self._charge_crc()
+                continue
+            fb = self.feedback
+            if fb.seq != self.frame_seq:
+                continue
+            for position in range(len(self.group)):
+                if self.group[position] == fb.robot_id and not self.answered[position]:
+                    self.answered[position] = True
+                    self.plan.answered(fb.robot_id)
+                    latency = ticks_diff(self.clock.ticks_us(), self.group_start)
+                    self.listener.on_reply(fb.robot_id, fb.seq, latency, fb)
+                    break
+
+    def _charge_crc(self):
+        # A reply's on-air time starts at origin + first + lead + position * slot.
+        offset = ticks_diff(self.clock.ticks_us(), self.slot_origin) - self.first_slot_us - self.slot_lead_us
+        position = offset // self.reply_slot_us
+        if 0 <= position < len(self.crc_slots):
+            self.crc_slots[position] = True
+
+    def _end_group(self):
+        if self.state != _WAITING:
+            return
+        self.state = _IDLE
+        for position in range(len(self.group)):
+            if not self.answered[position]:
+                robot_id = self.group[position]
+                self.plan.missed(robot_id)
+                cause = "crc" if self.crc_slots[position] else "timeout"
+                self.listener.on_lost(robot_id, self.frame_seq, cause)
+        self._next_group()
+
+
 SCHEDULERS = {
     "broadcast": BroadcastScheduler,
     "one-by-one": OneByOneScheduler,
     "fast": FastScheduler,
+    "slotted": SlottedScheduler,
 }
 
 
 def make_scheduler(scheme, radio, clock, timer, table, listener, config):
-    """The scheduler for `scheme` ("broadcast", "one-by-one" or "fast")."""
+    """The scheduler for `scheme` ("broadcast", "one-by-one", "fast" or "slotted")."""
     cls = SCHEDULERS.get(scheme)
     if cls is None:
-        raise ValueError("unknown scheme " + repr(scheme) + "; have broadcast, one-by-one, fast")
+        raise ValueError("unknown scheme " + repr(scheme) + "; have broadcast, one-by-one, fast, slotted")
     return cls(radio, clock, timer, table, listener, config)

@@ -46,6 +46,31 @@ def ack_window_us(profile: str | Profile) -> int:
     )
 
 
+SLOT_SPACING_GUARD_US = 10  # between two robots' replies: IRQ jitter and rounding
+
+
+def slotted_timing(profile: str | Profile) -> dict[str, int]:
+    """Slotted scheme: when each robot answers, counted from the IRQ of the frame's last chunk
+    (at the board, that chunk's TX_DS; at every robot, its RX_DR: the same air event).
+
+    first_slot_us = robot IRQ handling of the chunk: 2 SPI(any) + SPI(recv, 32 B) + mcu_processing + 10
+    slot_lead_us  = a robot's SPI(stop_listening) + SPI(send_start, 12 B) + mcu_tx + settling
+    reply_slot_us = time_on_air(12) + SLOT_SPACING_GUARD_US
+    slot_guard_us = board IRQ + 2 SPI(any) + SPI(recv, 12 B) + mcu_processing + 10 (the last reply)
+    robot p sends at origin + first_slot_us + p * reply_slot_us; its reply is on air from
+    origin + first_slot_us + slot_lead_us + p * reply_slot_us.
+    """
+    p = get_profile(profile)
+    return {
+        "first_slot_us": ceil(2 * spi_call_us(p, "any") + spi_call_us(p, "recv", 32) + p.mcu_processing_us + 10),
+        "slot_lead_us": ceil(spi_call_us(p, "stop_listening") + spi_call_us(p, "send_start", FRAME_LEN)
+                             + p.mcu_tx_us + p.settling_us),
+        "reply_slot_us": ceil(time_on_air_us(FRAME_LEN, p)) + SLOT_SPACING_GUARD_US,
+        "slot_guard_us": ceil(p.irq_latency_us + 2 * spi_call_us(p, "any") + spi_call_us(p, "recv", FRAME_LEN)
+                              + p.mcu_processing_us + 10),
+    }
+
+
 def scheduler_config(scheme: str, profile: str | Profile, **overrides: Any) -> dict[str, Any]:
     """The config dict the portable scheduler of `scheme` takes."""
     p = get_profile(profile)
@@ -56,7 +81,9 @@ def scheduler_config(scheme: str, profile: str | Profile, **overrides: Any) -> d
         config["ack_window_us"] = ack_window_us(p)
     elif scheme == "broadcast":
         config["period_us"] = p.broadcast_period_us
+    elif scheme == "slotted":
+        config.update(slotted_timing(p))
     else:
-        raise ValueError(f"unknown scheme {scheme!r}; have broadcast, one-by-one, fast")
+        raise ValueError(f"unknown scheme {scheme!r}; have broadcast, one-by-one, fast, slotted")
     config.update(overrides)
     return config

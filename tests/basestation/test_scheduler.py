@@ -190,3 +190,77 @@ def test_unknown_scheme_is_rejected():
     except ValueError:
         return
     raise AssertionError("expected ValueError")
+
+
+def _slotted(robots):
+    return _setup("slotted", robots=robots, first_slot_us=80, slot_lead_us=150, reply_slot_us=95,
+                  slot_guard_us=60)
+
+
+def test_slotted_sends_one_flagged_frame_then_listens_for_every_slot():
+    scheduler, radio, clock, timer, events, _ = _slotted(3)
+    scheduler.start()
+    for _ in range(3):
+        radio.fire(TX_DS)
+    assert len(radio.sent) == 4
+    assembler = pp.BroadcastAssembler()
+    for _, payload, _ in radio.sent:
+        assembler.feed(payload)
+    from protocol.messages import Broadcast
+
+    frame = pp.decode_broadcast_into(Broadcast(), assembler.frame, Command)
+    assert frame.reply_slots
+    assert [r.robot_id for r in frame.commands()] == [0, 1, 2]
+    clock.now += 10
+    radio.fire(TX_DS)
+    assert radio.listening
+    assert timer.deadline == clock.now + 80 + 150 + 3 * 95 + 60
+
+
+def test_slotted_counts_replies_by_robot_and_the_silent_ones_as_lost():
+    scheduler, radio, clock, timer, events, _ = _slotted(3)
+    scheduler.start()
+    for _ in range(4):
+        radio.fire(TX_DS)
+    seq = scheduler.frame_seq
+    radio.rx.append(_feedback(2, seq))
+    radio.rx.append(_feedback(0, seq))
+    radio.rx.append(_feedback(0, seq))  # a duplicate is not counted twice
+    radio.rx.append(_feedback(1, (seq + 1) & 0xFF))  # another frame's seq: not this cycle's reply
+    radio.fire(RX_DR)
+    timer.fire(clock)
+    replies = sorted(call[1] for call in events.calls if call[0] == "reply")
+    assert replies == [0, 2]
+    assert ("lost", 1, seq, "timeout") in events.calls
+    assert events.kinds().count("cycle") == 1
+
+
+def test_slotted_charges_a_corrupted_reply_to_the_slot_it_arrived_in():
+    scheduler, radio, clock, timer, events, _ = _slotted(3)
+    scheduler.start()
+    for _ in range(4):
+        radio.fire(TX_DS)
+    seq = scheduler.frame_seq
+    bad = bytearray(_feedback(1, seq))
+    bad[4] ^= 0x01
+    clock.now += 80 + 150 + 95 + 90  # slot 1 is on air
+    radio.rx.append(bytes(bad))
+    radio.fire(RX_DR)
+    timer.fire(clock)
+    assert ("lost", 1, seq, "crc") in events.calls
+    assert ("lost", 0, seq, "timeout") in events.calls
+
+
+def test_slotted_with_more_than_twelve_robots_runs_one_group_after_another():
+    scheduler, radio, clock, timer, events, _ = _slotted(14)
+    scheduler.start()
+    for _ in range(4):
+        radio.fire(TX_DS)
+    timer.fire(clock)
+    assert len(radio.sent) == 5  # the second group's first chunk
+    assert radio.sent[4][1][3] == 1  # frame_count byte of one frame each (groups are separate frames)
+    for _ in range(4):
+        radio.fire(TX_DS)
+    timer.fire(clock)
+    assert events.kinds().count("lost") == 14
+    assert events.kinds().count("cycle") == 1
