@@ -75,7 +75,7 @@ def tracker_figures() -> dict[str, float]:
 
 
 def get_ball_figures(skill_factory, with_tracker: bool) -> dict[str, float]:
-    times, incoming_ok, incoming_n, outgoing_ok, outgoing_n = [], 0, 0, 0, 0
+    times, speeds, classes, incoming_ok, incoming_n, outgoing_ok, outgoing_n = [], [], [], 0, 0, 0, 0
     for seed in range(SCENARIOS):
         scenario = random_scenario(np.random.default_rng(seed))
         vision = None
@@ -85,6 +85,8 @@ def get_ball_figures(skill_factory, with_tracker: bool) -> dict[str, float]:
             latency = COMMAND_LATENCY_S
         outcome = run_trial(scenario, skill_factory(), vision=vision, command_latency_s=latency)
         outgoing = is_outgoing(scenario.robot_pos_m, scenario.ball_pos_m, scenario.ball_vel_m_s, 0.1)
+        speeds.append(float(np.hypot(*scenario.ball_vel_m_s)))
+        classes.append("outgoing" if outgoing else "incoming")
         if outgoing:
             outgoing_n += 1
             outgoing_ok += outcome.success
@@ -101,6 +103,8 @@ def get_ball_figures(skill_factory, with_tracker: bool) -> dict[str, float]:
         "incoming": f"{incoming_ok}/{incoming_n}",
         "outgoing": f"{outgoing_ok}/{outgoing_n}",
         "times": t,
+        "speeds": np.array(speeds),
+        "classes": np.array(classes),
     }
 
 
@@ -181,6 +185,20 @@ def main() -> None:
         label = "tracker" if with_tracker else "ground truth"
         print(f"\nPaired, {label}: GetBall faster in {faster:.0%} of scenarios; "
               f"mean time {np.mean(a[both]):.2f} s vs {np.mean(b[both]):.2f} s where both succeed.")
+    a = results[("GetBall", False)]
+    b = results[("naive drive-to-ball", False)]
+    print("\nBy initial class and ball speed, ground truth (mean of naive minus GetBall time, "
+          "where both succeed; positive = GetBall faster):\n")
+    print("| class | 0-1 m/s | 1-2 m/s | 2-3 m/s | 3-4 m/s |")
+    print("|---|---|---|---|---|")
+    for cls in ("incoming", "outgoing"):
+        cells = []
+        for lo in range(4):
+            pick = (a["classes"] == cls) & (a["speeds"] >= lo) & (a["speeds"] < lo + 1)
+            pick &= np.isfinite(a["times"]) & np.isfinite(b["times"])
+            gain = b["times"][pick] - a["times"][pick]
+            cells.append(f"{np.mean(gain):+.2f} s (n={pick.sum()})" if pick.any() else "-")
+        print(f"| {cls} | " + " | ".join(cells) + " |")
     costs = per_frame_costs()
     print("\n### Per-frame compute (11 v 11)\n")
     print("| step | mean |")

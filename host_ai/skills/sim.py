@@ -192,7 +192,7 @@ class SkillSim:
         if ball.held_by is not None:
             self._carry_ball(self.robots[ball.held_by])
             return
-        ball.pos_m, ball.vel_m_s = self.ball_model.predict(ball.pos_m, ball.vel_m_s, ball.switch_speed_m_s, dt)
+        ball.pos_m, ball.vel_m_s = self.ball_model.step(ball.pos_m, ball.vel_m_s, ball.switch_speed_m_s, dt)
         for robot in self.robots.values():
             self._contact(robot)
         self._walls()

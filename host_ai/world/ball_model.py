@@ -53,6 +53,30 @@ class BallModel:
         speed = np.where(in_slide, u - a_s * t, w - a_r * tau)
         return distance, np.maximum(speed, 0.0)
 
+    def step(self, pos_m: np.ndarray, vel_m_s: np.ndarray, switch_speed_m_s: float, dt_s: float):
+        """predict() for one scalar time step in plain floats (the simulator's inner loop)."""
+        vx, vy = float(vel_m_s[0]), float(vel_m_s[1])
+        speed = math.hypot(vx, vy)
+        if speed <= 0.0:
+            return pos_m.copy(), np.zeros(2)
+        distance, new_speed = 0.0, speed
+        t = dt_s
+        if new_speed > switch_speed_m_s:
+            t_slide = min(t, (new_speed - switch_speed_m_s) / self.slide_decel_m_s2)
+            distance += new_speed * t_slide - 0.5 * self.slide_decel_m_s2 * t_slide * t_slide
+            new_speed -= self.slide_decel_m_s2 * t_slide
+            t -= t_slide
+        if t > 0.0 and new_speed > 0.0:
+            t_roll = min(t, new_speed / self.roll_decel_m_s2)
+            distance += new_speed * t_roll - 0.5 * self.roll_decel_m_s2 * t_roll * t_roll
+            new_speed -= self.roll_decel_m_s2 * t_roll
+        ux, uy = vx / speed, vy / speed
+        new_speed = max(new_speed, 0.0)
+        return (
+            np.array((pos_m[0] + distance * ux, pos_m[1] + distance * uy)),
+            np.array((new_speed * ux, new_speed * uy)),
+        )
+
     def stop_time_s(self, speed_m_s: float, switch_speed_m_s: float) -> float:
         u = max(0.0, float(speed_m_s))
         w = min(u, max(0.0, float(switch_speed_m_s)))

@@ -58,3 +58,13 @@ def test_the_kick_speed_arrives_at_the_asked_speed(distance, arrival):
     travelled, speed = MODEL.travel(kick, switch, t)
     i = int(np.searchsorted(travelled, distance))
     assert abs(float(speed[min(i, len(speed) - 1)]) - arrival) < 0.02
+
+
+@settings(max_examples=50)
+@given(st.floats(-5.0, 5.0), st.floats(-5.0, 5.0), st.floats(0.0, 6.5), st.floats(0.0, 1.0), st.floats(0.0, 3.0))
+def test_the_scalar_step_equals_predict(vx, vy, speed_scale, ratio, dt):
+    vel = vec(vx, vy) * (speed_scale / max(1e-9, float(np.hypot(vx, vy))))
+    switch = ratio * float(np.hypot(*vel))
+    pos, new_vel = MODEL.step(vec(1.0, -1.0), vel, switch, dt)
+    ref_pos, ref_vel = MODEL.predict(vec(1.0, -1.0), vel, switch, dt)
+    assert np.allclose(pos, ref_pos, atol=1e-9) and np.allclose(new_vel, ref_vel, atol=1e-9)
