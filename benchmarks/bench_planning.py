@@ -3,14 +3,15 @@
 
 Prints per-robot plan time (median, p99), the share solved straight / parabola / ERRT, failures,
 paths that collide under an exact check, path length over the visibility-graph shortest length,
-eta over the bang-bang time of the straight distance, and the 11-robot `plan_batch` round trip
-through the socket (a `python -m host_ai.planning` subprocess). `--figure PATH` instead draws the
+eta over the bang-bang time of the straight distance, and the 11-robot `plan_batch` time in
+process and as a round trip through the socket (a `python -m host_ai.planning` subprocess). `--figure PATH` instead draws the
 Fig. 3 comparison (plain RRT and parabola on one scene).
 
 Run: `.venv/bin/python -m benchmarks planning` (part of `make bench`).
 """
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -37,7 +38,7 @@ def _exact_scene(obstacles: np.ndarray) -> Scene:
 
 
 def run_planner(planner: HybridPlanner, scene_count: int) -> dict:
-    times_ms, methods, ratios, eta_ratios = [], [], [], []
+    times_ms, cpu_ms, methods, ratios, eta_ratios = [], [], [], [], []
     colliding = 0
     for index in range(scene_count):
         scene = random_scene(SEED_BASE + index)
@@ -45,9 +46,10 @@ def run_planner(planner: HybridPlanner, scene_count: int) -> dict:
         graph = None
         for robot_id, (start, target) in enumerate(zip(scene.starts, scene.targets, strict=True)):
             robot = RobotState(robot_id, start, np.zeros(2), target)
-            began = time.perf_counter()
+            began, began_cpu = time.perf_counter(), time.thread_time()
             plan = planner.plan(FIELD, scene.obstacles, robot, LIMITS, DT_S)
             times_ms.append((time.perf_counter() - began) * 1e3)
+            cpu_ms.append((time.thread_time() - began_cpu) * 1e3)
             methods.append(plan.method)
             if plan.method == "none":
                 continue
@@ -62,6 +64,7 @@ def run_planner(planner: HybridPlanner, scene_count: int) -> dict:
             bound = rest_to_rest_time_s(float(np.hypot(*(target - start))), 3.0, 3.0)
             eta_ratios.append(plan.eta_s / bound)
     times = np.array(times_ms)
+    cpu = np.array(cpu_ms)
     methods = np.array(methods)
     return {
         "plans": len(methods),
@@ -70,6 +73,8 @@ def run_planner(planner: HybridPlanner, scene_count: int) -> dict:
         "colliding": colliding,
         "median_ms": float(np.median(times)),
         "p99_ms": float(np.percentile(times, 99)),
+        "cpu_median_ms": float(np.median(cpu)),
+        "cpu_p99_ms": float(np.percentile(cpu, 99)),
         "by_method_ms": {
             m: float(np.median(times[methods == m]))
             for m in ("straight", "parabola", "errt")
@@ -81,12 +86,29 @@ def run_planner(planner: HybridPlanner, scene_count: int) -> dict:
     }
 
 
-def socket_round_trips(scene_count: int) -> np.ndarray:
-    """Milliseconds per 11-robot plan_batch, client to subprocess server and back."""
+def batch_times(scene_count: int) -> tuple[np.ndarray, np.ndarray]:
+    """(wall, CPU) milliseconds per in-process `plan_batch` of 11 robots (no socket, no JSON)."""
+    planner = HybridPlanner()
+    times, cpu = [], []
+    for index in range(scene_count):
+        scene = random_scene(SEED_BASE + index)
+        robots = [
+            RobotState(k, s, np.zeros(2), t)
+            for k, (s, t) in enumerate(zip(scene.starts, scene.targets, strict=True))
+        ]
+        began, began_cpu = time.perf_counter(), time.thread_time()
+        planner.plan_batch(FIELD, scene.obstacles, robots, LIMITS, DT_S)
+        times.append((time.perf_counter() - began) * 1e3)
+        cpu.append((time.thread_time() - began_cpu) * 1e3)
+    return np.array(times), np.array(cpu)
+
+
+def socket_round_trips(scene_count: int) -> tuple[np.ndarray, np.ndarray]:
+    """(round trip, server's elapsed_ms) per 11-robot plan_batch to a subprocess server."""
     server = spawn_subprocess()
     field = {"length": FIELD.length_m, "width": FIELD.width_m}
     limits = {"v_max": LIMITS.v_max_m_s, "a_max": LIMITS.a_max_m_s2}
-    trips = []
+    trips, served = [], []
     try:
         with PlannerClient(server.host, server.port) as client:
             for index in range(scene_count):
@@ -96,12 +118,15 @@ def socket_round_trips(scene_count: int) -> np.ndarray:
                     {"id": k, "pos": s.tolist(), "vel": [0.0, 0.0], "target": t.tolist()}
                     for k, (s, t) in enumerate(zip(scene.starts, scene.targets, strict=True))
                 ]
+                message = {"op": "plan_batch", "field": field, "obstacles": obstacles}
+                message.update(robots=robots, limits=limits, dt=DT_S)
                 began = time.perf_counter()
-                client.plan_batch(field, obstacles, robots, limits, DT_S)
+                reply = client.request(message)
                 trips.append((time.perf_counter() - began) * 1e3)
+                served.append(reply["elapsed_ms"])
     finally:
         server.stop()
-    return np.array(trips)
+    return np.array(trips), np.array(served)
 
 
 def _row(name: str, scenes: int, r: dict) -> str:
@@ -115,12 +140,14 @@ def _row(name: str, scenes: int, r: dict) -> str:
 
 
 def main() -> None:
+    print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores\n")
     hybrid = run_planner(HybridPlanner(), SCENES)
     plain = run_planner(
         HybridPlanner(PlannerSettings(use_straight=False, use_parabola=False, errt=PLAIN_RRT)),
         RRT_SCENES,
     )
-    trips = socket_round_trips(SCENES)
+    batches, batches_cpu = batch_times(SCENES)
+    trips, served = socket_round_trips(SCENES)
     print(
         "| planner | scenes | plans | straight | parabola | ERRT | failures | colliding | "
         "median ms/robot | p99 ms/robot | length / shortest (mean) | length / shortest (p95) | "
@@ -129,13 +156,26 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     print(_row("hybrid (straight, parabola, ERRT)", SCENES, hybrid))
     print(_row("plain RRT (first scenes only)", RRT_SCENES, plain))
+    print(
+        f"\nhybrid per-robot CPU time: median {hybrid['cpu_median_ms']:.3f} ms, "
+        f"p99 {hybrid['cpu_p99_ms']:.2f} ms (wall times above include waiting for the CPU)"
+    )
     by_method = ", ".join(f"{m} {ms:.3f} ms" for m, ms in hybrid["by_method_ms"].items())
     print(f"\nhybrid median plan time by method: {by_method}")
     print(
-        f"\n| plan_batch round trip (11 robots, socket) | median ms | p99 ms | max ms |\n"
-        f"|---|---|---|---|\n| {len(trips)} requests | {np.median(trips):.2f} | "
-        f"{np.percentile(trips, 99):.2f} | {trips.max():.2f} |"
+        "\n| 11-robot plan_batch | requests | median ms | p99 ms | max ms |\n|---|---|---|---|---|"
     )
+    rows = (
+        ("in-process planning, wall", batches),
+        ("in-process planning, CPU time", batches_cpu),
+        ("server planning (elapsed_ms)", served),
+        ("round trip through the socket, wall", trips),
+    )
+    for name, ms in rows:
+        print(
+            f"| {name} | {len(ms)} | {np.median(ms):.2f} | {np.percentile(ms, 99):.2f} | "
+            f"{ms.max():.2f} |"
+        )
     print(
         "\ntargets: median <= 0.5 ms, p99 <= 5 ms per robot; round trip p99 <= 10 ms; "
         "0 colliding; mean length <= 1.10 x shortest"

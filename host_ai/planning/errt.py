@@ -21,7 +21,7 @@ from host_ai.planning.geometry import Scene, polyline_length, resample_polyline
 
 @dataclass(frozen=True)
 class ERRTSettings:
-    step_m: float = 0.4
+    step_m: float = 0.8
     node_limit: int = 400
     goal_bias: float = 0.15
     waypoint_bias: float = 0.4

@@ -96,20 +96,22 @@ def through_four(
 ) -> tuple[Parabolas, np.ndarray]:
     """Both parabolas through start, target and each pair of middle points (mathpages kmath037).
 
-    p1, p2 are (N, 2); start and target (2,). Returns 2N parabolas (root 0 of every pair, then
-    root 1) and a (2N,) mask of the real, non-degenerate ones. Only masked entries are meaningful.
-    x_end is made positive by flipping axis_x where needed; it does not check the visiting order.
-    Degenerate roots (two points at the same x', |c2| >= 1e3 in chord units) are left out.
+    p1, p2 are (N, 2); start and target (2,) or (N, 2), one per pair. Returns 2N parabolas (root
+    0 of every pair, then root 1) and a (2N,) mask of the real, non-degenerate ones. Only masked
+    entries are meaningful. x_end is made positive by flipping axis_x where needed; it does not
+    check the visiting order. Degenerate roots (two points at the same x', |c2| >= 1e3 in chord
+    units) are left out.
     """
     p1 = np.asarray(p1, dtype=float).reshape(-1, 2)
     p2 = np.asarray(p2, dtype=float).reshape(-1, 2)
-    start = np.asarray(start, dtype=float)
+    start = np.broadcast_to(np.asarray(start, dtype=float), p1.shape)
     chord = np.asarray(target, dtype=float) - start
-    length = float(np.hypot(*chord))
-    u = chord / length
-    n = np.array([-u[1], u[0]])
-    x1, y1 = (p1 - start) @ u / length, (p1 - start) @ n / length
-    x2, y2 = (p2 - start) @ u / length, (p2 - start) @ n / length
+    length = np.hypot(chord[:, 0], chord[:, 1])
+    u = chord / length[:, None]
+    n = np.stack([-u[:, 1], u[:, 0]], axis=1)
+    r1, r2 = (p1 - start) / length[:, None], (p2 - start) / length[:, None]
+    x1, y1 = (r1 * u).sum(1), (r1 * n).sum(1)
+    x2, y2 = (r2 * u).sum(1), (r2 * n).sum(1)
     a = y1 * y2 * (y2 - y1)
     b = 2 * y1 * y2 * (x2 - x1)
     c = y1 * x2 * (x2 - 1) - y2 * x1 * (x1 - 1)
@@ -144,6 +146,7 @@ def through_four(
     # A root this sharp (vertex radius < chord / 2000) is a numerical ghost of a degenerate set.
     valid &= np.abs(c2) < 1e3
     # World form: X = length * x', axis_x = (cos u + sin n), axis_y = (-sin u + cos n).
+    u, n, length = np.tile(u, (2, 1)), np.tile(n, (2, 1)), np.tile(length, 2)
     axis_x = cos[:, None] * u + sin[:, None] * n
     axis_y = -sin[:, None] * u + cos[:, None] * n
     k1 = c1
@@ -158,7 +161,7 @@ def through_four(
     same = (axis_y_rh * axis_y).sum(1) > 0
     k1 = np.where(same, k1, -k1)
     k2 = np.where(same, k2, -k2)
-    origin = np.broadcast_to(start, axis_x.shape).copy()
+    origin = np.tile(start, (2, 1))
     return Parabolas(origin, axis_x, axis_y_rh, k1, k2, x_end), valid
 
 
@@ -394,6 +397,91 @@ class ParabolaSettings:
     max_checked: int = 80  # arcs checked at most (the rest in one second batch), then ERRT
 
 
+def best_parabolas(
+    starts: np.ndarray,
+    targets: np.ndarray,
+    velocities_m_s: np.ndarray,
+    v_max_m_s: float,
+    scene: Scene,
+    settings: ParabolaSettings,
+    chord_m: float = 0.0,
+) -> list[Parabolas | None]:
+    """For each robot (rows of starts, targets, velocities), the clear candidate parabola with
+    the smallest penalty, or None (then ERRT runs). All robots share `scene`; every stage after
+    the candidate grid runs once for all of them (numpy call overhead, not arithmetic, is what a
+    single robot's search costs).
+
+    Penalty = w_len * arc length + w_curv * max curvature + w_angle * (|v| / v_max) * angle
+    between the current velocity and the arc's start tangent; +inf for arcs that leave the
+    field, enter a rectangle or come within an obstacle's clearance (grown by the sagitta of a
+    `chord_m` chord, see `arcs_free`). Arcs are checked cheapest first, `check_chunk` per robot,
+    then the rest up to `max_checked`; the first clear one is the minimum.
+    """
+    starts = np.asarray(starts, dtype=float).reshape(-1, 2)
+    targets = np.asarray(targets, dtype=float).reshape(-1, 2)
+    velocities = np.asarray(velocities_m_s, dtype=float).reshape(-1, 2)
+    result: list[Parabolas | None] = [None] * len(starts)
+    firsts, seconds, owners = [], [], []
+    for robot, (start, target) in enumerate(zip(starts, targets, strict=True)):
+        points = candidate_points(
+            start, target, scene.centres, scene.radii, settings.cell_min_m, settings.band_m
+        )
+        points = points[scene.points_free(points)]
+        if len(points) > settings.max_candidates:
+            chord, rel = target - start, points - start
+            offset = np.abs(chord[0] * rel[:, 1] - chord[1] * rel[:, 0])
+            points = points[np.argsort(offset, kind="stable")[: settings.max_candidates]]
+        i, j = np.triu_indices(len(points), k=1)
+        firsts.append(points[i])
+        seconds.append(points[j])
+        owners.append(np.full(len(i), robot))
+    owner = np.concatenate(owners)
+    if not len(owner):
+        return result
+    p1, p2 = np.concatenate(firsts), np.concatenate(seconds)
+    arcs, valid = through_four(p1, p2, starts[owner], targets[owner])
+    owner = np.tile(owner, 2)
+    middle_x = np.stack(
+        [
+            ((np.tile(p1, (2, 1)) - arcs.origin) * arcs.axis_x).sum(1),
+            ((np.tile(p2, (2, 1)) - arcs.origin) * arcs.axis_x).sum(1),
+        ],
+        axis=1,
+    )
+    valid &= (middle_x > 0).all(axis=1) & (middle_x < arcs.x_end[:, None]).all(axis=1)
+    idx = np.flatnonzero(valid)
+    if not len(idx):
+        return result
+    arcs, owner = arcs.take(idx), owner[idx]
+    penalty = settings.weight_length * arcs.arc_length()
+    penalty += settings.weight_curvature_m * arcs.max_curvature()
+    speed = np.hypot(velocities[:, 0], velocities[:, 1])
+    moving = speed[owner] > 0
+    if moving.any():
+        heading = velocities[owner] / np.where(moving, speed[owner], 1.0)[:, None]
+        cos_angle = (arcs.tangent_start() * heading).sum(1)
+        angle = np.arccos(np.clip(cos_angle, -1.0, 1.0))
+        weight = settings.weight_angle_m * np.minimum(speed[owner] / v_max_m_s, 1.0)
+        penalty += np.where(moving, weight * angle, 0.0)
+    order = np.lexsort((penalty, owner))  # by robot, cheapest first within each robot
+    sorted_owner = owner[order]
+    first_of = np.searchsorted(sorted_owner, sorted_owner)
+    rank = np.arange(len(order)) - first_of
+    solved = np.zeros(len(starts), dtype=bool)
+    for lo, hi in ((0, settings.check_chunk), (settings.check_chunk, settings.max_checked)):
+        pick = (rank >= lo) & (rank < hi) & ~solved[sorted_owner]
+        if not pick.any():
+            break
+        chosen = order[pick]
+        free = arcs_free(arcs.take(chosen), scene, chord_m)
+        winners = chosen[free]
+        robots, first = np.unique(owner[winners], return_index=True)
+        for robot, k in zip(robots.tolist(), winners[first].tolist(), strict=True):
+            result[robot] = arcs.take(np.array([k]))
+            solved[robot] = True
+    return result
+
+
 def best_parabola(
     start: np.ndarray,
     target: np.ndarray,
@@ -403,49 +491,13 @@ def best_parabola(
     settings: ParabolaSettings,
     chord_m: float = 0.0,
 ) -> Parabolas | None:
-    """The feasible candidate parabola with the smallest penalty, or None (then ERRT runs).
-
-    Penalty = w_len * arc length + w_curv * max curvature + w_angle * (|v| / v_max) * angle
-    between the current velocity and the arc's start tangent; +inf for arcs that leave the
-    field, enter a rectangle or come within an obstacle's clearance (grown by the sagitta of a
-    `chord_m` chord, see `arcs_free`).
-    """
-    points = candidate_points(
-        start, target, scene.centres, scene.radii, settings.cell_min_m, settings.band_m
-    )
-    points = points[scene.points_free(points)]
-    if len(points) < 2:
-        return None
-    if len(points) > settings.max_candidates:
-        chord, rel = target - start, points - start
-        offset = np.abs(chord[0] * rel[:, 1] - chord[1] * rel[:, 0])
-        points = points[np.argsort(offset, kind="stable")[: settings.max_candidates]]
-    i, j = np.triu_indices(len(points), k=1)
-    arcs, valid = through_four(points[i], points[j], start, target)
-    middle_x = np.stack(
-        [
-            ((np.tile(points[i], (2, 1)) - arcs.origin) * arcs.axis_x).sum(1),
-            ((np.tile(points[j], (2, 1)) - arcs.origin) * arcs.axis_x).sum(1),
-        ],
-        axis=1,
-    )
-    valid &= (middle_x > 0).all(axis=1) & (middle_x < arcs.x_end[:, None]).all(axis=1)
-    idx = np.flatnonzero(valid)
-    if not len(idx):
-        return None
-    arcs = arcs.take(idx)
-    penalty = settings.weight_length * arcs.arc_length()
-    penalty += settings.weight_curvature_m * arcs.max_curvature()
-    speed = float(np.hypot(*velocity_m_s))
-    if speed > 0:
-        cos_angle = arcs.tangent_start() @ (velocity_m_s / speed)
-        angle = np.arccos(np.clip(cos_angle, -1.0, 1.0))
-        penalty += settings.weight_angle_m * min(speed / v_max_m_s, 1.0) * angle
-    order = np.argsort(penalty, kind="stable")[: settings.max_checked]
-    for chunk in (order[: settings.check_chunk], order[settings.check_chunk :]):
-        if not len(chunk):
-            break
-        free = arcs_free(arcs.take(chunk), scene, chord_m)
-        if free.any():
-            return arcs.take(chunk[np.argmax(free) : np.argmax(free) + 1])
-    return None
+    """`best_parabolas` for one robot."""
+    return best_parabolas(
+        start[None],
+        target[None],
+        np.asarray(velocity_m_s)[None],
+        v_max_m_s,
+        scene,
+        settings,
+        chord_m,
+    )[0]

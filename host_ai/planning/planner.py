@@ -29,7 +29,7 @@ from host_ai.planning.geometry import (
     polyline_length,
     resample_polyline,
 )
-from host_ai.planning.parabola import ParabolaSettings, best_parabola
+from host_ai.planning.parabola import ParabolaSettings, best_parabolas
 from host_ai.planning.trajectory import (
     bang_bang_time_s,
     path_curvature,
@@ -97,8 +97,23 @@ class PlannerSettings:
     seed: int = 2020
 
 
+@dataclass
+class _Task:
+    """One robot's planning state between the stages of a batch."""
+
+    robot: RobotState
+    scene: Scene
+    start: np.ndarray
+    target: np.ndarray
+    escaped: bool = False
+    target_blocked: bool = False
+    method: str | None = None
+    path: np.ndarray | None = None
+    arc_tangent: np.ndarray | None = None
+
+
 class HybridPlanner:
-    """Plans for many robots, one call per robot per frame (see `plan`)."""
+    """Plans for many robots per frame (`plan_batch`, or `plan` for one)."""
 
     def __init__(self, settings: PlannerSettings | None = None) -> None:
         self.settings = settings or PlannerSettings()
@@ -107,12 +122,8 @@ class HybridPlanner:
         # Sample a hair finer than promised so rounding the reply to 1e-6 m keeps the bound.
         self._sample_spacing_m = self.settings.spacing_m - 1e-5
 
-    def scene_for(self, field_: Field, obstacles: np.ndarray, robot: RobotState) -> Scene:
-        rects = (
-            None
-            if robot.allow_defense_area
-            else field_.defense_areas(self.settings.defense_margin_m)
-        )
+    def scene_for(self, field_: Field, obstacles: np.ndarray, allow_defense_area: bool) -> Scene:
+        rects = None if allow_defense_area else field_.defense_areas(self.settings.defense_margin_m)
         obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
         return Scene.build(field_, obstacles[:, :2], obstacles[:, 2], rects, PLANNER_SLACK_M)
 
@@ -120,63 +131,113 @@ class HybridPlanner:
         self, field_: Field, obstacles: np.ndarray, robot: RobotState, limits: Limits, dt_s: float
     ) -> Plan:
         """One robot's plan; obstacles are rows (x, y, r)."""
-        scene = self.scene_for(field_, obstacles, robot)
+        return self.plan_batch(field_, obstacles, [robot], limits, dt_s)[0]
+
+    def plan_batch(
+        self,
+        field_: Field,
+        obstacles: np.ndarray,
+        robots: list[RobotState],
+        limits: Limits,
+        dt_s: float,
+    ) -> list[Plan]:
+        """Plans for all robots against the same obstacles, in order.
+
+        Rules and the straight line per robot; one parabola search for all robots still
+        unplanned (per defense-area flag); ERRT per robot for the rest.
+        """
+        scenes = {
+            allow: self.scene_for(field_, obstacles, allow)
+            for allow in {robot.allow_defense_area for robot in robots}
+        }
+        tasks = [self._prepare(robot, scenes[robot.allow_defense_area]) for robot in robots]
+        if self.settings.use_parabola:
+            for allow, scene in scenes.items():
+                waiting = [
+                    t for t in tasks if t.method is None and t.robot.allow_defense_area == allow
+                ]
+                if waiting:
+                    self._parabolas(waiting, scene, limits)
+        for task in tasks:
+            if task.method is None:
+                self._errt(task)
+        return [self._plan_of(task, limits, dt_s) for task in tasks]
+
+    def _prepare(self, robot: RobotState, scene: Scene) -> _Task:
+        """Escape, target rule and the straight line; leaves `method` None if still unplanned."""
         pos = np.asarray(robot.pos, dtype=float)
-        target = np.asarray(robot.target, dtype=float)
-        vel = np.asarray(robot.vel, dtype=float)
-        start, escaped = pos, False
+        task = _Task(robot, scene, pos, np.asarray(robot.target, dtype=float))
         if not scene.point_free(*pos):
             exit_point = escape_point(scene, pos)
+            task.escaped = True
             if exit_point is None:
-                return self._stay(robot, limits, dt_s, escaped=True)
-            start, escaped = exit_point, True
-        target_blocked = not scene.point_free(*target)
-        if target_blocked:
-            target = escape_point(scene, target)
-            if target is None:
-                return self._stay(robot, limits, dt_s, escaped=escaped, target_blocked=True)
-        method, path, arc_tangent = self._route(scene, start, target, vel, limits, robot.robot_id)
-        if path is None:
-            return self._stay(robot, limits, dt_s, escaped=escaped)
-        if escaped:
-            path = np.vstack([pos, path])
-            arc_tangent = None
-        dense = resample_polyline(path, self._sample_spacing_m)
-        plan = self._finish(robot, method, dense, arc_tangent, escaped, limits, dt_s)
-        plan.target_blocked = target_blocked
-        return plan
+                task.method = "none"
+                return task
+            task.start = exit_point
+        if not scene.point_free(*task.target):
+            task.target_blocked = True
+            moved = escape_point(scene, task.target)
+            if moved is None:
+                task.method = "none"
+                return task
+            task.target = moved
+        start, target = task.start, task.target
+        if np.hypot(*(target - start)) < 1e-9 or (
+            self.settings.use_straight and scene.segment_free(*start, *target)
+        ):
+            task.method, task.path = "straight", np.stack([start, target])
+        return task
 
-    def _route(
-        self,
-        scene: Scene,
-        start: np.ndarray,
-        target: np.ndarray,
-        vel: np.ndarray,
-        limits: Limits,
-        robot_id: int,
-    ) -> tuple[str, np.ndarray | None, np.ndarray | None]:
-        """(method, sparse path, start tangent for an arc) by the first method that is clear."""
-        if np.hypot(*(target - start)) < 1e-9:
-            return "straight", np.stack([start, target]), None
-        if self.settings.use_straight and scene.segment_free(*start, *target):
-            return "straight", np.stack([start, target]), None
-        if self.settings.use_parabola:
-            spacing = self._sample_spacing_m
-            arc = best_parabola(
-                start, target, vel, limits.v_max_m_s, scene, self.settings.parabola, spacing
-            )
+    def _parabolas(self, tasks: list[_Task], scene: Scene, limits: Limits) -> None:
+        spacing = self._sample_spacing_m
+        arcs = best_parabolas(
+            np.array([t.start for t in tasks]),
+            np.array([t.target for t in tasks]),
+            np.array([t.robot.vel for t in tasks], dtype=float),
+            limits.v_max_m_s,
+            scene,
+            self.settings.parabola,
+            spacing,
+        )
+        for task, arc in zip(tasks, arcs, strict=True):
             if arc is not None:
                 points = arc.polyline(0, spacing)
-                self.cache.add(robot_id, points[:: max(len(points) // 8, 1)])
-                return "parabola", points, arc.tangent_start()[0]
+                self.cache.add(task.robot.robot_id, points[:: max(len(points) // 8, 1)])
+                task.method, task.path, task.arc_tangent = (
+                    "parabola",
+                    points,
+                    arc.tangent_start()[0],
+                )
+
+    def _errt(self, task: _Task) -> None:
+        robot_id = task.robot.robot_id
         found = errt_path(
-            start, target, scene, self.rng, self.settings.errt, self.cache.points(robot_id)
+            task.start,
+            task.target,
+            task.scene,
+            self.rng,
+            self.settings.errt,
+            self.cache.points(robot_id),
         )
         if found is None:
-            return "none", None, None
+            task.method = "none"
+            return
         path, raw = found
         self.cache.add(robot_id, raw[1:-1])
-        return "errt", path, None
+        task.method, task.path = "errt", path
+
+    def _plan_of(self, task: _Task, limits: Limits, dt_s: float) -> Plan:
+        robot = task.robot
+        if task.method == "none":
+            return self._stay(robot, limits, dt_s, task.escaped, task.target_blocked)
+        path, arc_tangent = task.path, task.arc_tangent
+        if task.escaped:
+            path = np.vstack([np.asarray(robot.pos, dtype=float), path])
+            arc_tangent = None
+        dense = resample_polyline(path, self._sample_spacing_m)
+        plan = self._finish(robot, task.method, dense, arc_tangent, task.escaped, limits, dt_s)
+        plan.target_blocked = task.target_blocked
+        return plan
 
     def _finish(
         self,

@@ -56,12 +56,9 @@ class PlannerService:
         if request.op == "stats":
             return ok_reply(request.request_id, stats=self.stats())
         try:
-            plans = [
-                self.planner.plan(
-                    request.field, request.obstacles, robot, request.limits, request.dt_s
-                )
-                for robot in request.robots
-            ]
+            plans = self.planner.plan_batch(
+                request.field, request.obstacles, request.robots, request.limits, request.dt_s
+            )
         except Exception as exc:  # a planner bug must not take the connection down
             self.errors["internal"] += 1
             return error_reply("internal", f"{type(exc).__name__}: {exc}", request.request_id)
