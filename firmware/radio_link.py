@@ -31,6 +31,7 @@ from protocol.portable import (
     BROADCAST_SLOTS,
     COMMAND_LEN,
     FEEDBACK_LEN,
+    TYPE_BROADCAST,
     BroadcastAssembler,
     decode_broadcast_into,
     decode_command_into,
@@ -156,8 +157,7 @@ class RadioLink:
         stats = self.stats
         try:
             if n == BROADCAST_CHUNK_LEN:
-                if self._assembler.feed(frame):
-                    self._take_broadcast()
+                self._feed_chunk(frame)
                 return False
             if n != COMMAND_LEN:
                 raise LengthError("packet of " + str(n) + " bytes")
@@ -184,6 +184,17 @@ class RadioLink:
         self._accept(cmd)
         self._scratch, self.command = self.command, cmd
         return True
+
+    def _feed_chunk(self, chunk):
+        assembler = self._assembler
+        if assembler.chunks == 0 and chunk[0] != TYPE_BROADCAST << 4:
+            self.stats.bad_type += 1  # 32 bytes that neither start nor continue a broadcast
+            return
+        failed = assembler.bad_frames
+        if assembler.feed(chunk):
+            self._take_broadcast()
+        elif assembler.bad_frames != failed:
+            self.stats.bad_crc += 1  # four chunks whose CRC-16 failed
 
     def _take_broadcast(self):
         self._pool_next = 0

@@ -161,3 +161,18 @@ def test_an_out_of_range_field_with_a_valid_crc_is_refused():
     frame[11] = crc8_short(frame)
     radio.deliver(frame)
     assert robot.link.stats.bad_field == 1 and robot.link.command.seq == 1
+
+
+def test_stray_chunks_and_a_broadcast_with_a_bad_crc_are_counted():
+    robot, hal, clock, radio = running_robot()
+    radio.deliver(bytes(32))  # 32 bytes that do not start a broadcast
+    assert robot.link.stats.bad_type == 1
+    records = [None] * 12
+    records[0] = Command(robot_id=ROBOT_ID, vx_m_s=-2.0)
+    chunks = broadcast_chunks(records)
+    chunks[2] = bytearray(chunks[2])
+    chunks[2][5] ^= 0x40
+    for chunk in chunks:
+        radio.deliver(chunk)
+    assert robot.link.stats.bad_crc == 1 and robot.link.stats.broadcasts == 0
+    assert robot.link.command.seq == 1 and robot.limiter.target_vx_um_s == 1000000
