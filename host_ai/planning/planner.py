@@ -32,14 +32,11 @@ from host_ai.planning.geometry import (
 from host_ai.planning.parabola import ParabolaSettings, best_parabolas
 from host_ai.planning.trajectory import (
     bang_bang_time_s,
-    path_curvature,
     profile_time_s,
     speed_profile,
     stoppable_speed_m_s,
     tangent_command,
 )
-
-METHODS = ("straight", "parabola", "errt", "none")
 
 
 @dataclass(frozen=True)
@@ -261,18 +258,13 @@ class HybridPlanner:
         if straight:
             # One segment: the 1-D bang-bang decision (brake once the stopping curve is reached).
             desired = float(stoppable_speed_m_s(length, 0.0, a_max * dt_s, a_max))
-        else:
-            s, kappa = path_curvature(path)
-            with np.errstate(divide="ignore"):
-                cap = np.minimum(v_max, np.sqrt(a_max / kappa))
-            cap[-1] = 0.0
-            desired = float(stoppable_speed_m_s(s[1:], cap[1:], a_max * dt_s, a_max).min())
-        command = tangent_command(tangent, min(desired, v_max), vel, v_max, a_max, dt_s)
-        if straight:
             eta = bang_bang_time_s(length, v_t, v_max, a_max)
         else:
-            s, _, speed = speed_profile(path, v_t, v_max, a_max)
+            # The same decision against every speed cap ahead (curvature, the stop at the end).
+            s, cap, speed = speed_profile(path, v_t, v_max, a_max)
+            desired = float(stoppable_speed_m_s(s[1:], cap[1:], a_max * dt_s, a_max).min())
             eta = profile_time_s(s, speed)
+        command = tangent_command(tangent, min(desired, v_max), vel, v_max, a_max, dt_s)
         return Plan(
             robot.robot_id,
             method,
