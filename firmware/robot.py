@@ -158,7 +158,9 @@ class Robot:
         i = 0
         for wheel in self.wheels:
             if self.cutoff:
-                wheel.coast()
+                # Dynamic braking (windings shorted) stops the robot without battery energy.
+                if wheel.mode != MODE_BRAKE:
+                    wheel.brake()
             elif at_rest:
                 if wheel.mode != MODE_BRAKE:
                     wheel.brake()

@@ -1,5 +1,5 @@
 # portable: the robot's tick: failsafe, emergency stop, battery cutoff, kicks and telemetry
-from firmware.bldc import MODE_BRAKE, MODE_COAST, MODE_SPEED
+from firmware.bldc import MODE_BRAKE, MODE_SPEED
 from firmware.config import RobotConfig
 from firmware.telemetry_log import LOG_FAILSAFE, LogAssembler
 from protocol.messages import Feedback
@@ -74,7 +74,7 @@ def set_battery(hal, volts):
     hal.battery_adc.counts = round(volts / BATTERY_V_PER_COUNT)
 
 
-def test_low_battery_is_flagged_and_cutoff_coasts_everything():
+def test_low_battery_is_flagged_and_cutoff_brakes_the_wheels_and_stops_the_rest():
     robot, hal, clock, radio = make_robot(RobotConfig(battery_cutoff_ticks=50))
     radio.deliver(command_frame(vx_m_s=1.0, dribbler=0.5, kicker_arm=True))
     set_battery(hal, 13.8)
@@ -90,7 +90,7 @@ def test_low_battery_is_flagged_and_cutoff_coasts_everything():
         tick(robot, clock)
     assert robot.cutoff
     for wheel in robot.wheels:
-        assert wheel.mode == MODE_COAST and wheel.hal.pwm.duty == 0 and wheel.hal.coast.level == 0
+        assert wheel.mode == MODE_BRAKE and wheel.hal.pwm.duty == 0 and wheel.hal.brake.level == 0
     assert hal.dribbler.pwm.duty == 0 and hal.kicker.charge_pin.level == 0
 
 

@@ -3,7 +3,8 @@
 import math
 
 from firmware import closed_loop
-from firmware.sim import SimRobot
+from firmware.config import RobotConfig
+from firmware.sim import SimRobot, plant_params_for
 from firmware.telemetry_log import LogAssembler
 from protocol.messages import Feedback
 from protocol.portable import decode_feedback_into
@@ -97,3 +98,26 @@ def test_log_pages_reassemble_at_the_base():
     closed_loop.drive(sim, 2.0, collect, vx_m_s=1.0)
     assert len(records) >= 5 and assembler.bad_crc == 0
     assert max(r.peak_current_a for r in records) > 0.2
+
+
+def test_disarming_bleeds_the_capacitor_below_the_safe_voltage():
+    sim = SimRobot(2)
+    sim.start()
+    closed_loop.drive(sim, 2.0, kicker_arm=True)
+    assert sim.plant.cap_v > 190.0
+    trace = []
+    closed_loop.drive(sim, 1.5, lambda s: trace.append(s.plant.cap_v), kicker_arm=False)
+    below = next(i for i, v in enumerate(trace) if v < sim.config.cap_safe_v)
+    assert below < 1000  # under a second of 300 us bleed pulses every 10 ms
+    assert not sim.plant.charging
+
+
+def test_a_flat_battery_trips_the_cutoff_and_the_wheels_brake_the_robot_to_a_stop():
+    config_params = plant_params_for(RobotConfig(), battery_ocv_v=13.0)
+    sim = SimRobot(2, params=config_params)
+    sim.start()
+    closed_loop.drive(sim, 0.6, vx_m_s=1.0)
+    assert sim.robot.cutoff and sim.robot.low_battery
+    assert all(w.hal.brake.level == 0 and w.hal.pwm.duty == 0 for w in sim.robot.wheels)
+    closed_loop.drive(sim, 0.5, vx_m_s=1.0)
+    assert math.hypot(*sim.velocity[:2]) < 0.01
