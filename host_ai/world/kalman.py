@@ -69,6 +69,8 @@ class BallFilterConfig:
     restart_velocity_sigma_m_s: float = 1.0
     stopped_speed_m_s: float = 0.05
     """Below this speed the kick speed is forgotten (the next motion is a new kick)."""
+    carried_accel_sigma_m_s2: float = 6.0
+    """Process noise while a robot of ours reports the ball in its dribbler (no friction model)."""
 
 
 class BallFilter:
@@ -87,6 +89,8 @@ class BallFilter:
         self.t_s = t_s
         self.t_seen_s = t_s
         self.kick_speed_m_s = 0.0
+        self.carried = False
+        """Set by the tracker while one of our robots holds the ball."""
         self._outlier: tuple[float, np.ndarray] | None = None
 
     @property
@@ -106,13 +110,14 @@ class BallFilter:
         if dt <= 0.0:
             return
         speed = math.hypot(self.x[2], self.x[3])
-        decel = min(self.model.decel_m_s2(speed, self.switch_speed_m_s), speed / dt)
+        decel = 0.0 if self.carried else min(self.model.decel_m_s2(speed, self.switch_speed_m_s), speed / dt)
         direction = self.x[2:] / speed if speed > 1e-9 else np.zeros(2)
         f = _transition(dt)
         self.x = f @ self.x
         self.x[:2] -= 0.5 * decel * dt * dt * direction
         self.x[2:] -= decel * dt * direction
-        self.p = f @ self.p @ f.T + _white_accel_noise(dt, self.config.accel_sigma_m_s2)
+        sigma = self.config.carried_accel_sigma_m_s2 if self.carried else self.config.accel_sigma_m_s2
+        self.p = f @ self.p @ f.T + _white_accel_noise(dt, sigma)
         self.t_s = t_s
 
     def mahalanobis_sq(self, z_m: Vec, t_s: float) -> float:

@@ -71,6 +71,8 @@ class TrackerConfig:
     lost_after_s: float = 1.0
     """A robot unseen for this long is left out of the world."""
     feedback_fresh_s: float = 0.1
+    dribbler_offset_m: float = 0.0965
+    """Robot centre to the centre of a ball held in its dribbler."""
     ball: BallFilterConfig = field(default_factory=BallFilterConfig)
     robot: RobotFilterConfig = field(default_factory=RobotFilterConfig)
 
@@ -115,6 +117,8 @@ class Tracker:
             self.vision_latency_s += w * (latency - self.vision_latency_s)
         self.last_receive_s = t_s if self.last_receive_s is None else max(self.last_receive_s, t_s)
         t = frame.t_capture_s
+        if self.ball is not None:
+            self.ball.carried = self._holder(t) is not None
         self._update_ball(frame.balls, t)
         yellow_is_ours = self.config.our_color == "yellow"
         self._update_robots(self.ours, frame.robots_yellow if yellow_is_ours else frame.robots_blue, t)
@@ -143,17 +147,36 @@ class Tracker:
 
     def state_at(self, t_s: float) -> WorldState:
         """The world predicted (or, for a time before the filters', held) at host time t_s."""
+        ours = self._robots_at(self.ours, t_s, True)
         ball = None
-        if self.ball is not None:
+        holder = self._holder(t_s)
+        if holder is not None and holder in ours:
+            robot = ours[holder]
+            heading = np.array([math.cos(robot.heading_rad), math.sin(robot.heading_rad)])
+            offset = self.config.dribbler_offset_m
+            vel = robot.vel_m_s + robot.omega_rad_s * offset * np.array([-heading[1], heading[0]])
+            age = t_s - self.ball.t_seen_s if self.ball is not None else 0.0
+            ball = BallState(robot.pos_m + offset * heading, vel, 0.0, age)
+        elif self.ball is not None:
             dt = max(0.0, t_s - self.ball.t_s)
-            pos, vel = self.ball_model.predict(
-                self.ball.pos_m, self.ball.vel_m_s, self.ball.switch_speed_m_s, dt
-            )
+            model = self.ball_model
+            if self.ball.carried:
+                pos, vel = self.ball.pos_m + dt * self.ball.vel_m_s, self.ball.vel_m_s
+            else:
+                pos, vel = model.predict(self.ball.pos_m, self.ball.vel_m_s, self.ball.switch_speed_m_s, dt)
             ball = BallState(pos, vel, self.ball.switch_speed_m_s, t_s - self.ball.t_seen_s)
-        return WorldState(
-            t_s, ball, self._robots_at(self.ours, t_s, True), self._robots_at(self.theirs, t_s, False),
-            self.field,
-        )
+        return WorldState(t_s, ball, ours, self._robots_at(self.theirs, t_s, False), self.field)
+
+    def _holder(self, t_s: float) -> int | None:
+        """Our robot whose fresh feedback says it holds the ball (at time t_s), if any."""
+        for robot_id, f in self.ours.items():
+            if f.has_ball and self._fresh_feedback(robot_id, t_s):
+                return robot_id
+        return None
+
+    def _fresh_feedback(self, robot_id: int, t_s: float) -> bool:
+        age = t_s - self._feedback_t_s.get(robot_id, -math.inf)
+        return age <= self.config.feedback_fresh_s + self.config.command_latency_s
 
     def _robots_at(self, filters: dict[int, RobotFilter], t_s: float, ours: bool):
         robots = {}
@@ -164,8 +187,7 @@ class Tracker:
             dt = max(0.0, t_s - f.t_s)
             has_ball = False
             if ours:
-                fresh = t_s - self._feedback_t_s.get(robot_id, -math.inf)
-                has_ball = f.has_ball and fresh <= self.config.feedback_fresh_s + self.config.command_latency_s
+                has_ball = f.has_ball and self._fresh_feedback(robot_id, t_s)
             robots[robot_id] = RobotState(
                 robot_id,
                 f.x[:2] + dt * f.x[2:],

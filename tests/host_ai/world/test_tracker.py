@@ -187,3 +187,44 @@ def test_bad_input_raises_and_changes_nothing(frame, t_receive):
         tracker.update(frame, t_receive)
     assert np.array_equal(tracker.state_at(0.0).ball.pos_m, before)
     assert tracker.last_receive_s == 0.0
+
+
+def _carried_ball_errors(report_ball: bool):
+    from host_ai.skills.command import RobotCommand
+    from host_ai.skills.sim import SkillSim
+
+    sim = SkillSim()
+    sim.add_robot(0, vec(0.0, 0.0), 0.0)
+    sim.set_ball(vec(0.3, 0.0), vec(-0.8, 0.0))
+    sim.command(0, RobotCommand(vel_m_s=vec(0.0, 0.0)))
+    for _ in range(30):
+        sim.step()
+    vision = SyntheticVision(np.random.default_rng(0))
+    tracker = Tracker()
+    errors = []
+    for k in range(300):
+        phase = 1.5 * k / RATE_HZ
+        sim.command(0, RobotCommand(vel_m_s=1.5 * vec(math.cos(phase), math.sin(phase)), target_heading_rad=phase))
+        truth = sim.world()
+        robot = truth.ours[0]
+        frame, t_receive = vision.frame(sim.t_s, truth.ball.pos_m, yellow={0: (robot.pos_m, robot.heading_rad)})
+        tracker.update(frame, t_receive)
+        c, s = math.cos(robot.heading_rad), math.sin(robot.heading_rad)
+        vx, vy = robot.vel_m_s
+        tracker.update_feedback(
+            Feedback(robot_id=0, vx_m_s=c * vx + s * vy, vy_m_s=-s * vx + c * vy,
+                     omega_rad_s=robot.omega_rad_s, ball_in_dribbler=report_ball and robot.has_ball),
+            t_receive,
+        )
+        if k > 30:
+            errors.append(float(np.hypot(*(tracker.state_at(truth.t_s).ball.pos_m - truth.ball.pos_m))))
+        sim.step()
+    assert sim.holds_ball(0)
+    return errors
+
+
+def test_a_ball_reported_in_the_dribbler_follows_the_robot():
+    with_report = _carried_ball_errors(True)
+    without = _carried_ball_errors(False)
+    assert _rms(with_report) < 0.6 * _rms(without)
+    assert max(with_report) < 0.01
