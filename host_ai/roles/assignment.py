@@ -1,7 +1,8 @@
 """Role assignment (MRL 2020, 2.2): the goalie keeps its robot; defenders come first, one slot per
 threatening opponent in order of threat; the remaining robots take the offensive roles (Active,
 Supporter, Attackers) by minimum total cost with scipy's linear_sum_assignment. A cost is the
-straight-line rest-to-rest time to the role's spot, less a bonus for keeping last frame's role.
+straight-line rest-to-rest time to the role's spot (the moving ball's future spot for Active),
+less a bonus for keeping last frame's role.
 
 It decides who does what and where each positional role stands; it does not move anyone.
 """
@@ -107,9 +108,15 @@ def min_cost_assignment(cost: np.ndarray) -> list[tuple[int, int]]:
 
 
 def role_cost(world: WorldState, robot_id: int, role: Role, previous: Mapping[int, Role] | None, config: AssignmentConfig) -> float:
-    """Seconds for robot_id to reach the role's spot, minus the bonus for keeping its role."""
+    """Seconds for robot_id to reach the role's spot (for Active, the ball where it will be when
+    the robot gets there), minus the bonus for keeping its role."""
     robot = world.ours[robot_id]
-    cost = rest_to_rest_time(norm(role.position_m - robot.pos_m), config.limits)
+    spot = role.position_m
+    if role.name == ACTIVE and world.ball is not None:
+        for _ in range(2):
+            reach = min(3.0, rest_to_rest_time(norm(spot - robot.pos_m), config.limits))
+            spot, _ = world.ball.predict(reach)
+    cost = rest_to_rest_time(norm(spot - robot.pos_m), config.limits)
     if previous is not None and robot_id in previous:
         old = previous[robot_id]
         if old.name == role.name and old.mark_id == role.mark_id:

@@ -125,3 +125,10 @@ def test_a_near_tie_keeps_last_frames_roles():
     assert first[1].name == ACTIVE
     swapped = {1: first[2], 2: first[1]}
     assert assign_roles(world, previous=swapped)[2].name == ACTIVE
+
+
+def test_active_goes_to_the_robot_the_rolling_ball_comes_to():
+    ball = BallState(vec(0.0, 0.0), vec(2.5, 0.0), 0.64 * 2.5)
+    ours = {1: RobotState(1, vec(-1.0, 0.0), 0.0), 2: RobotState(2, vec(3.0, 0.0), 0.0)}
+    result = assign_roles(WorldState(0.0, ball, ours, {}))
+    assert result[2].name == ACTIVE

@@ -222,3 +222,12 @@ def test_a_moving_ball_is_never_taken_head_on_away_from_walls():
     robot = RobotState(0, vec(0.5, 0.0), math.pi)
     ball = BallState(vec(0.0, 0.0), vec(0.0, 1.5))
     assert np.allclose(skill.approach_target(_world(robot, ball), robot, ball, TARGET), TARGET)
+
+
+def test_a_moving_ball_is_collected_through_the_tracker_with_latency():
+    from host_ai.world.synthetic import SyntheticVision
+
+    vision = SyntheticVision(np.random.default_rng(7), noise_sigma_m=0.003, dropout=0.1, latency_s=0.02)
+    scenario = _scenario((1.0, 1.0), (-1.5, -1.0), (-2.0, 0.5), 1.0)
+    outcome = run_trial(scenario, GetBall(), timeout_s=8.0, vision=vision, command_latency_s=0.03)
+    assert outcome.success
