@@ -52,9 +52,6 @@ class DribblerDriver:
         self.loop.reset()
         self.hal.pwm.duty_u16(0)
 
-    def enable(self):
-        self.enabled = True
-
     def tick(self, vbus_mv):
         meas = self.sense.read_ma()
         self.current_ma = meas

@@ -55,10 +55,6 @@ class KickerDriver:
         self.last_width_us = 0
 
     @property
-    def cap_v(self):
-        return self.cap_dv / 10
-
-    @property
     def ready(self):
         return self.state == STATE_ARMED and self.cap_dv >= self._ready_dv
 

@@ -60,7 +60,6 @@ class OmniKinematics:
         pinv = least_squares_inverse(rows)
         scale = 1 << _FWD_SHIFT
         self.fwd = [[round(c * scale) for c in row] for row in pinv]
-        self.wheel_count = len(rows)
 
     def to_wheels(self, vx_mm_s, vy_mm_s, omega_mrad_s, out):
         """Fill `out[i]` with wheel i's speed in mrad/s."""

@@ -170,7 +170,7 @@ class Plant:
         self.time_s += dt_s
 
     @staticmethod
-    def _terminal_voltage(drive: DriveInputs, bus_v: float, current_a: float) -> float | None:
+    def _terminal_voltage(drive: DriveInputs, bus_v: float) -> float | None:
         """Voltage across the winding, or None when the bridge is off (coasting)."""
         if not drive.enabled:
             return None
@@ -199,7 +199,7 @@ class Plant:
         power_w = 0.0
         for k, (m, drive) in enumerate(zip(self.motors, self.drives, strict=True)):
             dx, dy = self._dirs[k]
-            v = self._terminal_voltage(drive, bus_v, m.current_a)
+            v = self._terminal_voltage(drive, bus_v)
             self._electrical(
                 m, v, p.motor_resistance_ohm, p.motor_inductance_h, p.motor_kt_nm_a,
                 m.speed_rad_s * p.gear_ratio, h,
@@ -241,7 +241,7 @@ class Plant:
     def _dribbler_substep(self, h: float, bus_v: float) -> float:
         p = self.params
         d = self.dribbler
-        v = self._terminal_voltage(self.dribbler_drive, bus_v, d.current_a)
+        v = self._terminal_voltage(self.dribbler_drive, bus_v)
         self._electrical(d, v, p.dribbler_resistance_ohm, p.dribbler_inductance_h, p.dribbler_kt_nm_a, d.speed_rad_s, h)
         load = p.dribbler_viscous_nm_s * d.speed_rad_s
         coulomb = p.dribbler_coulomb_nm
