@@ -62,6 +62,7 @@ class ClosedLoopGains:
 class GetBallConfig:
     limits: MotionLimits = field(default_factory=MotionLimits)
     shape: RobotShape = field(default_factory=RobotShape)
+    ball_radius_m: float = Field.ball_radius_m
     ball_model: BallModel = field(default_factory=BallModel)
     still_speed_m_s: float = 0.1
     near_m: float = 0.5
@@ -91,7 +92,6 @@ class GetBallConfig:
     receive_kp_1_s: float = 6.0
     hold_omega_max_rad_s: float = 4.5
     """Turning with the ball in the dribbler no faster than this (the dribbler must keep it)."""
-    facing_tolerance_rad: float = math.radians(5.0)
     dribbler_margin_m: float = 0.015
     head_on_speed_max_m_s: float = 0.5
     """Only balls slower than this may be taken head-on and turned with."""
@@ -142,7 +142,7 @@ class GetBall:
 
     @property
     def _offset_m(self) -> float:
-        return self.config.shape.held_ball_offset_m(Field().ball_radius_m)
+        return self.config.shape.held_ball_offset_m(self.config.ball_radius_m)
 
     def step(self, world: WorldState, robot_id: int, target_point_m: Vec) -> RobotCommand:
         """The command for robot_id this frame, to get the ball facing target_point_m."""
@@ -373,7 +373,7 @@ class GetBall:
         lateral = float(to_robot @ perp(direction))
         time_to_contact = (along - self._offset_m) / max(ball.speed_m_s, 1e-6)
         if receiving:
-            on_line = abs(lateral) < c.shape.radius_m + Field().ball_radius_m
+            on_line = abs(lateral) < c.shape.radius_m + c.ball_radius_m
             in_time = -0.1 <= time_to_contact <= 1.5 * c.receive_range_s
         else:
             on_line = abs(lateral) < c.shape.dribbler_half_width_m * 2.0
