@@ -134,3 +134,40 @@ def test_waypoint_cache_keeps_nodes_of_the_last_errt_path():
     planner.plan(FIELD, wall, _robot([-3, -3], [3, -3], robot_id=5), LIMITS, DT)
     assert len(planner.cache.points(5)) > 0
     assert len(planner.cache.points(6)) == 0
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_a_batch_plans_like_one_robot_at_a_time(seed):
+    scene = random_scene(seed)
+    robots = [
+        _robot(s, t, robot_id=k, allow=(k == 0))
+        for k, (s, t) in enumerate(zip(scene.starts, scene.targets, strict=True))
+    ]
+    together = HybridPlanner().plan_batch(FIELD, scene.obstacles, robots, LIMITS, DT)
+    alone = HybridPlanner()
+    for robot, plan in zip(robots, together, strict=True):
+        single = alone.plan(FIELD, scene.obstacles, robot, LIMITS, DT)
+        assert plan.robot_id == robot.robot_id
+        if "errt" not in (plan.method, single.method):  # ERRT draws differ with the order
+            assert plan.method == single.method
+            assert np.allclose(plan.path, single.path)
+            assert np.allclose(plan.cmd_vel, single.cmd_vel)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_starts_inside_obstacles_escape_and_then_stay_clear(seed):
+    scene = random_scene(seed)
+    rng = np.random.default_rng(seed)
+    planner = HybridPlanner()
+    for k, target in enumerate(scene.targets[:4]):
+        x, y, r = scene.obstacles[k]
+        angle = rng.uniform(0, 2 * np.pi)
+        start = np.clip(
+            [x + 0.5 * r * np.cos(angle), y + 0.5 * r * np.sin(angle)], [-6, -4.5], [6, 4.5]
+        )
+        plan = planner.plan(FIELD, scene.obstacles, _robot(start, target), LIMITS, DT)
+        assert plan.escaped
+        if plan.method != "none":
+            assert _check(plan, scene.obstacles) == []
