@@ -11,6 +11,7 @@ against the field by the extremes of each coordinate (a quadratic in X). Nothing
 It does not time a motion along the arc (see `trajectory`) or fall back to ERRT (see `planner`).
 """
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -372,16 +373,16 @@ def candidate_points(
     chosen = (xs >= 0) & (xs <= length) & (np.abs(ys) <= band_m)
     xs, ys = xs[chosen], ys[chosen]
     outer = 2 * radii[chosen].max(initial=0.0) + cell_min_m
-    rx = np.unique(np.concatenate([[0.0, length], xs]))
+    # Repeated lines make empty cells, which the size test drops: no need to deduplicate.
+    rx = np.sort(np.concatenate([[0.0, length], xs]))
     low = min(ys.min(initial=0.0), 0.0) - outer
     high = max(ys.max(initial=0.0), 0.0) + outer
-    ry = np.unique(np.concatenate([[low, 0.0, high], ys]))
+    ry = np.sort(np.concatenate([[low, 0.0, high], ys]))
     wide = np.flatnonzero(np.diff(rx) >= cell_min_m)
     tall = np.flatnonzero(np.diff(ry) >= cell_min_m)
     cx = (rx[wide] + rx[wide + 1]) / 2
     cy = (ry[tall] + ry[tall + 1]) / 2
-    gx, gy = np.meshgrid(cx, cy, indexing="ij")
-    gx, gy = gx.ravel(), gy.ravel()
+    gx, gy = np.repeat(cx, len(cy)), np.tile(cy, len(cx))
     return start + gx[:, None] * u + gy[:, None] * n
 
 
@@ -395,6 +396,14 @@ class ParabolaSettings:
     weight_angle_m: float = 0.5  # penalty per radian between velocity and start tangent, at v_max
     check_chunk: int = 16  # arcs collision-checked in the first batch, cheapest penalty first
     max_checked: int = 80  # arcs checked at most (the rest in one second batch), then ERRT
+
+
+@functools.cache
+def _pairs(count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (i < j) of `count` candidates (cached: the counts repeat)."""
+    i, j = np.triu_indices(count, k=1)
+    i.flags.writeable = j.flags.writeable = False
+    return i, j
 
 
 def best_parabolas(
@@ -421,17 +430,23 @@ def best_parabolas(
     targets = np.asarray(targets, dtype=float).reshape(-1, 2)
     velocities = np.asarray(velocities_m_s, dtype=float).reshape(-1, 2)
     result: list[Parabolas | None] = [None] * len(starts)
-    firsts, seconds, owners = [], [], []
-    for robot, (start, target) in enumerate(zip(starts, targets, strict=True)):
-        points = candidate_points(
+    grids = [
+        candidate_points(
             start, target, scene.centres, scene.radii, settings.cell_min_m, settings.band_m
         )
-        points = points[scene.points_free(points)]
+        for start, target in zip(starts, targets, strict=True)
+    ]
+    free = np.split(
+        scene.points_free(np.concatenate(grids)), np.cumsum([len(g) for g in grids])[:-1]
+    )
+    firsts, seconds, owners = [], [], []
+    for robot, (start, target) in enumerate(zip(starts, targets, strict=True)):
+        points = grids[robot][free[robot]]
         if len(points) > settings.max_candidates:
             chord, rel = target - start, points - start
             offset = np.abs(chord[0] * rel[:, 1] - chord[1] * rel[:, 0])
             points = points[np.argsort(offset, kind="stable")[: settings.max_candidates]]
-        i, j = np.triu_indices(len(points), k=1)
+        i, j = _pairs(len(points))
         firsts.append(points[i])
         seconds.append(points[j])
         owners.append(np.full(len(i), robot))
