@@ -10,7 +10,7 @@ It decides who does what and where each positional role stands; it does not move
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,11 +46,17 @@ class AssignmentConfig:
     mark_distance_m: float = 0.5
     supporter_distance_m: float = 1.5
     keep_role_bonus_s: float = 0.3
+    keep_mark_bonus: float = 0.1
+    """Threat added to an opponent that was marked last frame (hysteresis on who is marked)."""
     offense: OffenseConfig = OffenseConfig()
 
 
-def opponent_threats(world: WorldState) -> list[tuple[int, float]]:
-    """Opponents by threat, highest first: nearness to our goal, its open angle, and the ball."""
+def opponent_threats(
+    world: WorldState, marked: Iterable[int] = (), keep_bonus: float = 0.0
+) -> list[tuple[int, float]]:
+    """Opponents by threat, highest first: nearness to our goal, its open angle, and the ball;
+    opponents in `marked` (marked last frame) get keep_bonus so marks do not flicker."""
+    marked = set(marked)
     field = world.field
     goal = field.our_goal_m
     ours = [r.pos_m for r in world.ours.values()]
@@ -61,17 +67,20 @@ def opponent_threats(world: WorldState) -> list[tuple[int, float]]:
         ball_term = 0.0
         if world.ball is not None:
             ball_term = math.exp(-norm(world.ball.pos_m - robot.pos_m) / 1.0)
-        threats.append((robot_id, 0.5 * nearness + angle / math.radians(40.0) * 0.3 + 0.4 * ball_term))
+        bonus = keep_bonus if robot_id in marked else 0.0
+        threats.append((robot_id, 0.5 * nearness + angle / math.radians(40.0) * 0.3 + 0.4 * ball_term + bonus))
     threats.sort(key=lambda item: (-item[1], item[0]))
     return threats
 
 
-def defender_roles(world: WorldState, count: int, config: AssignmentConfig) -> list[Role]:
+def defender_roles(
+    world: WorldState, count: int, config: AssignmentConfig, threats: Sequence[tuple[int, float]] | None = None
+) -> list[Role]:
     """One defender spot per threat, in threat order: between the opponent and our goal."""
     field = world.field
     goal = field.our_goal_m
     roles = []
-    for robot_id, _ in opponent_threats(world)[:count]:
+    for robot_id, _ in (opponent_threats(world) if threats is None else threats)[:count]:
         opponent = world.theirs[robot_id].pos_m
         to_goal = goal - opponent
         spot = opponent + unit(to_goal) * min(config.mark_distance_m, 0.5 * norm(to_goal))
@@ -146,10 +155,12 @@ def assign_roles(
         field_ids.remove(goalie_id)
     if not field_ids:
         return result
-    threatening = sum(1 for _, threat in opponent_threats(world) if threat >= c.threat_threshold)
+    marked = [role.mark_id for role in (previous or {}).values() if role.mark_id is not None]
+    threats = opponent_threats(world, marked, c.keep_mark_bonus)
+    threatening = sum(1 for _, threat in threats if threat >= c.threat_threshold)
     n_defenders = max(c.min_defenders, min(c.max_defenders, threatening))
     n_defenders = min(n_defenders, len(world.theirs), len(field_ids) - 1)
-    defenders = _assign(world, field_ids, defender_roles(world, n_defenders, c), previous, c)
+    defenders = _assign(world, field_ids, defender_roles(world, n_defenders, c, threats), previous, c)
     result.update(defenders)
     rest = [r for r in field_ids if r not in defenders]
     result.update(_assign(world, rest, offensive_roles(world, len(rest), c), previous, c))

@@ -132,3 +132,16 @@ def test_active_goes_to_the_robot_the_rolling_ball_comes_to():
     ours = {1: RobotState(1, vec(-1.0, 0.0), 0.0), 2: RobotState(2, vec(3.0, 0.0), 0.0)}
     result = assign_roles(WorldState(0.0, ball, ours, {}))
     assert result[2].name == ACTIVE
+
+
+def test_a_marked_opponent_stays_marked_against_a_slightly_bigger_threat():
+    ball = BallState(vec(2.0, 0.0), vec(0.0, 0.0))
+    ours = {1: RobotState(1, vec(0.0, 0.0), 0.0), 2: RobotState(2, vec(1.0, 0.0), 0.0)}
+    theirs = {5: RobotState(5, vec(-3.0, 2.0), 0.0), 6: RobotState(6, vec(-3.05, -2.0), 0.0)}
+    world = WorldState(0.0, ball, ours, theirs)
+    first = [role for role in assign_roles(world).values() if role.name == DEFENDER]
+    assert len(first) == 1
+    other = 5 if first[0].mark_id == 6 else 6
+    previous = {1: defender_roles(world, 2, CONFIG)[[r.mark_id for r in defender_roles(world, 2, CONFIG)].index(other)]}
+    kept = [role for role in assign_roles(world, previous=previous).values() if role.name == DEFENDER]
+    assert kept[0].mark_id == other
