@@ -139,7 +139,7 @@ class Tracker:
 
     def state(self, ahead_s: float | None = None) -> WorldState:
         """The world when a command sent now acts: the last receive time plus ahead_s
-        (default command_latency_s). Before any frame: KeyError-free empty world at t=0."""
+        (default command_latency_s). Before any frame: an empty world (no ball, no robots) at 0 s."""
         if self.last_receive_s is None:
             return WorldState(0.0, None, {}, {}, self.field)
         ahead = self.config.command_latency_s if ahead_s is None else ahead_s
