@@ -34,7 +34,7 @@ def _rms(values) -> float:
     return float(np.sqrt(np.mean(np.square(values)))) if len(values) else math.nan
 
 
-def tracker_figures() -> dict[str, float]:
+def tracker_figures(rate_hz: float) -> dict[str, float]:
     """Errors over TRACKER_SEEDS runs of 8 s, a ball kicked four times in random directions."""
     raw, pos_all, vel_all, pos_steady, vel_steady, comp, uncomp = [], [], [], [], [], [], []
     for seed in range(TRACKER_SEEDS):
@@ -45,8 +45,8 @@ def tracker_figures() -> dict[str, float]:
         vision = SyntheticVision(rng, noise_sigma_m=NOISE_M, dropout=DROPOUT, latency_s=VISION_LATENCY_S)
         tracker = Tracker(TrackerConfig(command_latency_s=COMMAND_LATENCY_S))
         kick_times = [k[0] for k in kicks]
-        for k in range(int(8.0 * RATE_HZ)):
-            t = k / RATE_HZ
+        for k in range(int(8.0 * rate_hz)):
+            t = k / rate_hz
             truth, truth_vel = path.at(t)
             frame, t_receive = vision.frame(t, truth)
             tracker.update(frame, t_receive)
@@ -151,19 +151,25 @@ def per_frame_costs() -> dict[str, float]:
 
 
 def main() -> None:
-    tr = tracker_figures()
-    print(f"### Tracker ({TRACKER_SEEDS} x 8 s, ball kicked 4 times at 1-4 m/s, {RATE_HZ:.0f} Hz, "
+    rates = (60.0, 75.0)
+    figures = [tracker_figures(rate) for rate in rates]
+    print(f"### Tracker ({TRACKER_SEEDS} x 8 s, ball kicked 4 times at 1-4 m/s, "
           f"noise {NOISE_M * 1e3:.0f} mm per axis, {DROPOUT:.0%} dropouts)\n")
-    print("| figure | value |")
-    print("|---|---|")
-    print(f"| raw detection error (RMS, radial) | {tr['raw'] * 1e3:.2f} mm |")
-    print(f"| filtered position error, all frames | {tr['pos_all'] * 1e3:.2f} mm |")
-    print(f"| filtered position error, away from kicks | {tr['pos_steady'] * 1e3:.2f} mm |")
-    print(f"| velocity error, all frames | {tr['vel_all']:.3f} m/s |")
-    print(f"| velocity error, away from kicks | {tr['vel_steady']:.3f} m/s |")
+    print("| figure | " + " | ".join(f"{rate:.0f} Hz" for rate in rates) + " |")
+    print("|---|" + "---|" * len(rates))
     total = (VISION_LATENCY_S + COMMAND_LATENCY_S) * 1e3
-    print(f"| error when the command acts ({total:.0f} ms later), compensated | {tr['comp'] * 1e3:.2f} mm |")
-    print(f"| same, uncompensated (estimate at capture time) | {tr['uncomp'] * 1e3:.2f} mm |")
+    rows = (
+        ("raw detection error (RMS, radial)", "raw", 1e3, "mm"),
+        ("filtered position error, all frames", "pos_all", 1e3, "mm"),
+        ("filtered position error, away from kicks", "pos_steady", 1e3, "mm"),
+        ("velocity error, all frames", "vel_all", 1.0, "m/s"),
+        ("velocity error, away from kicks", "vel_steady", 1.0, "m/s"),
+        (f"error when the command acts ({total:.0f} ms later), compensated", "comp", 1e3, "mm"),
+        ("same, uncompensated (estimate at capture time)", "uncomp", 1e3, "mm"),
+    )
+    for label, key, scale, unit_name in rows:
+        digits = 2 if unit_name == "mm" else 3
+        print(f"| {label} | " + " | ".join(f"{f[key] * scale:.{digits}f} {unit_name}" for f in figures) + " |")
     print(f"\n### Get Ball ({SCENARIOS} seeded scenarios: ball 0-4 m/s any direction, robot anywhere, "
           "target the goal centre; success = in the dribbler, within 0.12 m, facing within 10 deg; 10 s limit)\n")
     print("| skill | perception | success | median time | p90 time | incoming ok | outgoing ok |")
