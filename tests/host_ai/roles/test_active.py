@@ -85,3 +85,9 @@ def test_the_active_robot_collects_a_moving_ball_and_scores():
         scored = sim.ball.pos_m[0] > 6.0 and abs(sim.ball.pos_m[1]) < 0.9
     assert scored
     assert angle_of(vec(1.0, 0.0)) == 0.0
+
+
+def test_without_a_ball_the_active_robot_stands_still():
+    world = WorldState(0.0, None, {0: RobotState(0, vec(0.0, 0.0), 0.0)}, {})
+    command = ActiveRole().step(world, 0)
+    assert np.allclose(command.vel_m_s, 0.0)

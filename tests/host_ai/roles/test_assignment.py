@@ -145,3 +145,9 @@ def test_a_marked_opponent_stays_marked_against_a_slightly_bigger_threat():
     previous = {1: defender_roles(world, 2, CONFIG)[[r.mark_id for r in defender_roles(world, 2, CONFIG)].index(other)]}
     kept = [role for role in assign_roles(world, previous=previous).values() if role.name == DEFENDER]
     assert kept[0].mark_id == other
+
+
+def test_no_ball_and_no_opponents_still_gives_every_robot_a_role():
+    ours = {i: RobotState(i, vec(float(i), 0.0), 0.0) for i in range(4)}
+    result = assign_roles(WorldState(0.0, None, ours, {}), goalie_id=3)
+    assert set(result) == set(ours) and result[3].name == GOALIE

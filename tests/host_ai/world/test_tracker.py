@@ -228,3 +228,36 @@ def test_a_ball_reported_in_the_dribbler_follows_the_robot():
     without = _carried_ball_errors(False)
     assert _rms(with_report) < 0.6 * _rms(without)
     assert max(with_report) < 0.01
+
+
+def test_two_cameras_seeing_the_ball_at_once_both_count():
+    tracker = Tracker()
+    for k in range(30):
+        t = k / RATE_HZ
+        tracker.update(VisionFrame(t, camera_id=0, balls=(BallDetection(1000.0 + 2.0, 0.0),)), t + 0.01)
+        tracker.update(VisionFrame(t, camera_id=1, balls=(BallDetection(1000.0 - 2.0, 0.0),)), t + 0.012)
+    assert abs(tracker.state_at(29 / RATE_HZ).ball.pos_m[0] - 1.0) < 0.0005
+
+
+def test_an_older_frame_is_refused_not_applied_late():
+    tracker = Tracker()
+    tracker.update(VisionFrame(1.0, balls=(BallDetection(0.0, 0.0),)), 1.01)
+    tracker.update(VisionFrame(1.1, balls=(BallDetection(1.0, 0.0),)), 1.11)
+    before = tracker.ball.x.copy()
+    tracker.update(VisionFrame(1.05, balls=(BallDetection(500.0, 0.0),)), 1.12)
+    assert np.array_equal(tracker.ball.x, before)
+
+
+def test_non_finite_feedback_raises_and_changes_nothing():
+    tracker = Tracker()
+    tracker.update(VisionFrame(0.0, robots_yellow=(RobotDetection(2, 0.0, 0.0, 0.0),)), 0.0)
+    before = tracker.ours[2].x.copy()
+    with pytest.raises(VisionInputError):
+        tracker.update_feedback(Feedback(robot_id=2, vx_m_s=math.nan), 0.0)
+    assert np.array_equal(tracker.ours[2].x, before)
+
+
+def test_a_negative_command_latency_is_refused():
+    tracker = Tracker()
+    with pytest.raises(ValueError):
+        tracker.command_latency_s = -0.01
