@@ -83,9 +83,6 @@ class Scene:
         rects = np.zeros((0, 4)) if forbidden_rects is None else np.asarray(forbidden_rects, float)
         return cls(field.bounds, centres, radii, rects.reshape(-1, 4))
 
-    def without_rects(self) -> "Scene":
-        return Scene(self.bounds, self.centres, self.radii, np.zeros((0, 4)))
-
     def points_free(self, points: np.ndarray) -> np.ndarray:
         """True where a point (N, 2) is on the field, outside every disc and every rectangle."""
         p = np.asarray(points, dtype=float).reshape(-1, 2)

@@ -50,9 +50,6 @@ class Parabolas:
         rel = points[None, :, :] - self.origin[:, None, :]
         return (rel * self.axis_x[:, None, :]).sum(-1), (rel * self.axis_y[:, None, :]).sum(-1)
 
-    def slope(self, x: np.ndarray) -> np.ndarray:
-        return self.k1[:, None] + 2.0 * self.k2[:, None] * x
-
     def arc_length(self, x0: np.ndarray | None = None, x1: np.ndarray | None = None) -> np.ndarray:
         """Closed-form length (m) from X = x0 to X = x1 (default: the whole arc)."""
         x0 = np.zeros_like(self.k1) if x0 is None else x0
@@ -264,17 +261,6 @@ def arc_bounding_boxes(arcs: Parabolas) -> np.ndarray:
         box[:, axis] = values.min(axis=1)
         box[:, axis + 2] = values.max(axis=1)
     return box
-
-
-def arcs_in_bounds(arcs: Parabolas, bounds: np.ndarray) -> np.ndarray:
-    """(N,) True where the whole arc stays inside [xmin, ymin, xmax, ymax]."""
-    box = arc_bounding_boxes(arcs)
-    return (
-        (box[:, 0] >= bounds[0])
-        & (box[:, 1] >= bounds[1])
-        & (box[:, 2] <= bounds[2])
-        & (box[:, 3] <= bounds[3])
-    )
 
 
 def arcs_miss_rects(arcs: Parabolas, rects: np.ndarray) -> np.ndarray:
