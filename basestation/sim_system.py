@@ -14,7 +14,7 @@ from typing import Any
 
 from basestation.scheduler import CommandTable, make_scheduler
 from basestation.stats import LinkStats
-from basestation.timing import scheduler_config
+from basestation.timing import scheduler_config, slotted_timing
 from firmware.config import REPLY_AUTO, REPLY_FAST, RobotConfig
 from firmware.radio_link import RadioLink
 from protocol.addresses import DEFAULT_CHANNEL
@@ -22,7 +22,7 @@ from protocol.messages import Command, Feedback
 from sim_radio import Simulator
 from sim_radio.profiles import Profile, get_profile
 
-SCHEMES = ("broadcast", "one-by-one", "fast")
+SCHEMES = ("broadcast", "one-by-one", "fast", "slotted")
 ROBOTS_READY_US = 1_000  # robots are switched on (listening, settled) before the board starts
 
 
@@ -32,7 +32,7 @@ class SimRobotRadio:
 
     robot_id: int
     node: Any
-    link: RadioLink
+    link: RadioLink = field(init=False)
     commands: list[Command] = field(default_factory=list)
     battery_v: float = 16.4
 
@@ -87,19 +87,24 @@ class SimSystem:
 
     def _add_robot(self, robot_id: int) -> SimRobotRadio:
         node = self.sim.add_node(f"robot{robot_id}")
+        robot = SimRobotRadio(robot_id, node)
+        self._boot(robot)
+        return robot
+
+    def _boot(self, robot: SimRobotRadio) -> None:
+        """Start the robot's firmware radio handler afresh (power-on), on its node's radio."""
+        node = robot.node
         config = RobotConfig()
         config.channel = DEFAULT_CHANNEL
         config.reply_mode = REPLY_FAST if self.scheme == "fast" else REPLY_AUTO
-        holder: dict[str, SimRobotRadio] = {}
-        link = RadioLink(
-            robot_id, node.radio, node.clock, config,
-            lambda cmd: holder["robot"].on_command(cmd),
-            lambda fb: holder["robot"].fill_feedback(fb),
+        slots = slotted_timing(self.profile)
+        config.slot_first_us = slots["first_slot_us"]
+        config.slot_spacing_us = slots["reply_slot_us"]
+        robot.link = RadioLink(
+            robot.robot_id, node.radio, node.clock, config, robot.on_command, robot.fill_feedback,
+            node.timer,
         )
-        robot = SimRobotRadio(robot_id, node, link)
-        holder["robot"] = robot
-        link.start()
-        return robot
+        robot.link.start()
 
     def start(self) -> None:
         if not self.started:
@@ -117,8 +122,12 @@ class SimSystem:
         return self.stats.snapshot(broadcast=self.scheme == "broadcast")
 
     def set_powered(self, robot_id: int, on: bool) -> None:
-        """Switch a robot's radio off or on (the robot 'dies' and comes back)."""
-        self.robots[robot_id].node.powered = on
+        """Switch a robot off (its radio goes silent) or on (it boots: a fresh radio handler)."""
+        robot = self.robots[robot_id]
+        was_on = robot.node.powered
+        robot.node.powered = on
+        if on and not was_on:
+            self._boot(robot)
 
     def set_command(self, cmd: Command) -> bool:
         return self.table.set(cmd)

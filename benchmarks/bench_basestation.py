@@ -1,5 +1,5 @@
-"""Update rate per scheme and robot count (the paper's Table 1 on mrl-2020, ours on
-nrf24-2mbps), a robot switched off mid-run, and the loss accounting under Gilbert-Elliott loss.
+"""Update rate per scheme and robot count (the paper's Table 1 on mrl-2020; every scheme on
+both profiles), a robot switched off mid-run, and the loss accounting under Gilbert-Elliott loss.
 
 The figures come from the same code as `basestation bench`: the portable schedulers and the
 firmware's radio handler on sim_radio, 2 simulated seconds per row.
@@ -44,7 +44,7 @@ def accounting() -> None:
     print("\nAccounting under ge:0.05 loss, 11 robots, 5 simulated s:\n")
     print("| scheme | sent | received | lost (timeout/crc/gap) | pending | sent == received + lost + pending |")
     print("|---|---:|---:|---|---:|---|")
-    for scheme in ("one-by-one", "fast"):
+    for scheme in ("one-by-one", "fast", "slotted"):
         snap = SimSystem(scheme, 11, "nrf24-2mbps", "ge:0.05", seed=9).run_for(5.0)
         causes = {c: sum(r["lost_by_cause"][c] for r in snap["robots"]) for c in ("timeout", "crc", "gap")}
         pending = sum(r["pending"] for r in snap["robots"])
@@ -54,7 +54,8 @@ def accounting() -> None:
 
 
 def main() -> None:
-    for profile, schemes in (("mrl-2020", ["broadcast", "one-by-one", "fast"]), ("nrf24-2mbps", ["broadcast", "one-by-one", "fast"])):
+    for profile in ("mrl-2020", "nrf24-2mbps"):
+        schemes = ["broadcast", "one-by-one", "fast", "slotted"]
         started = time.perf_counter()
         rows = bench_rows(schemes, ROBOTS, profile, "none", SECONDS)
         print(f"\nProfile {profile}, {SECONDS:g} simulated s per row ({time.perf_counter() - started:.1f} s wall):\n")

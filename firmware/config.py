@@ -87,6 +87,10 @@ class RobotConfig:
         # Radio link.
         self.channel = DEFAULT_CHANNEL
         self.reply_mode = REPLY_AUTO
+        # Slotted scheme: the reply for the record at position p is sent at the last chunk's IRQ
+        # + slot_first_us + p * slot_spacing_us (basestation.timing.slotted_timing; nrf24-2mbps).
+        self.slot_first_us = 76
+        self.slot_spacing_us = 95
         self.failsafe_timeout_us = 100000
         self.failsafe_decel_m_s2 = 6.0  # controlled stop after the failsafe trips, then BRAKE
         # Local log: one record every log_period_ticks, log_records records kept.

@@ -8,7 +8,10 @@ Addressing is protocol.addresses (shared with the wireless board): robot N liste
 Reply modes (firmware.config): ONE_BY_ONE answers each Command with a separate Feedback packet
 (NO_ACK) as soon as it is decoded; FAST keeps the newest Feedback loaded as the pipe-1 ACK
 payload, so the auto-ACK of the next Command carries it; BROADCAST takes this robot's record out
-of a 128-byte frame sent as four 32-byte chunks and does not answer. AUTO follows what it hears:
+of a 128-byte frame sent as four 32-byte chunks and does not answer, unless the frame is flagged
+`reply_slots` (the slotted scheme): then the robot answers in its own reply slot, timed by its
+`timer` from the IRQ of the frame's last chunk, at `slot_first_us + position * slot_spacing_us`
+where position is its record's place among the frame's filled slots. AUTO follows what it hears:
 broadcast chunks -> BROADCAST; for unicast it keeps a Feedback loaded as the ACK payload and
 watches whether it leaves: TX_DS while listening (the chip sent an ACK payload, so the base
 sends with auto-ACK) since the previous Command -> FAST, none -> ONE_BY_ONE (the base sends
@@ -23,7 +26,7 @@ nothing. It does not touch motors: `on_command(cmd)` is the robot's business.
 
 from firmware.config import REPLY_AUTO, REPLY_BROADCAST, REPLY_FAST, REPLY_ONE_BY_ONE
 from protocol.addresses import BASE_ADDRESS, BROADCAST_ADDRESS, robot_address
-from protocol.compat import const, ticks_diff
+from protocol.compat import const, ticks_add, ticks_diff
 from protocol.errors import CrcError, LengthError, ProtocolError, UnknownTypeError
 from protocol.messages import Broadcast, Command, Feedback
 from protocol.portable import (
@@ -62,6 +65,7 @@ class LinkStats:
         self.bad_field = 0
         self.other_robot = 0
         self.not_in_broadcast = 0
+        self.slot_replies_missed = 0  # a slotted frame named us but no timer was given
 
     @property
     def bad_frames(self):
@@ -71,8 +75,9 @@ class LinkStats:
 class RadioLink:
     """Receives through `radio`'s IRQ, hands valid commands to `on_command`, answers."""
 
-    def __init__(self, robot_id, radio, clock, config, on_command, fill_feedback):
+    def __init__(self, robot_id, radio, clock, config, on_command, fill_feedback, timer=None):
         self.robot_id = robot_id
+        self.timer = timer  # only the slotted scheme needs it
         self.address = robot_address(robot_id)
         self.radio = radio
         self.clock = clock
@@ -93,6 +98,7 @@ class RadioLink:
         self._sending = False
         self._ack_seen = False  # an ACK payload left since the previous unicast Command
         self.last_valid_us = None
+        self._rx_irq_us = 0  # when the IRQ being handled came (the slotted replies' time origin)
         self.accepted = 0  # valid commands applied (unicast or from a broadcast)
         # FLUSH_TX where the driver has it: the ACK payload must be the newest feedback, not one
         # left queued from before (the radio interface itself does not promise flush_tx).
@@ -143,6 +149,7 @@ class RadioLink:
                 self.stats.ack_payloads += 1
                 self._ack_seen = True
         if flags & RX_DR:
+            self._rx_irq_us = self.clock.ticks_us()
             answer = False
             radio = self.radio
             while radio.any():
@@ -187,7 +194,7 @@ class RadioLink:
 
     def _feed_chunk(self, chunk):
         assembler = self._assembler
-        if assembler.chunks == 0 and chunk[0] != TYPE_BROADCAST << 4:
+        if assembler.chunks == 0 and chunk[0] >> 4 != TYPE_BROADCAST:
             self.stats.bad_type += 1  # 32 bytes that neither start nor continue a broadcast
             return
         failed = assembler.bad_frames
@@ -212,8 +219,27 @@ class RadioLink:
             if record.robot_id == self.robot_id:
                 self._accept(record)
                 pool[i], self.command = self.command, record
+                if self._broadcast.reply_slots:
+                    self._arm_slot_reply(i)
                 return
         self.stats.not_in_broadcast += 1
+
+    def _arm_slot_reply(self, position):
+        if self.timer is None:
+            self.stats.slot_replies_missed += 1
+            return
+        config = self.config
+        due = ticks_add(self._rx_irq_us, config.slot_first_us + position * config.slot_spacing_us)
+        self.timer.call_at(due, self._send_slot_reply)
+
+    def _send_slot_reply(self):
+        buf = self._build_feedback()
+        radio = self.radio
+        radio.stop_listening()
+        if self._flush_tx is not None:
+            self._flush_tx()
+        self._sending = True
+        radio.send_start(buf, no_ack=True)
 
     def _next_command(self):
         cmd = self._pool[self._pool_next]

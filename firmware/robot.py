@@ -47,7 +47,9 @@ class Robot:
         self.fusion = ImuEncoderFusion(cfg)
         self.log = LocalLog(cfg.log_records)
         self.pager = LogPager(self.log)
-        self.link = RadioLink(robot_id, hal.radio, hal.clock, cfg, self._on_command, self._fill_feedback)
+        self.link = RadioLink(
+            robot_id, hal.radio, hal.clock, cfg, self._on_command, self._fill_feedback, hal.timer
+        )
         self._battery_q16 = round(cfg.battery_v_per_count * 1000 * 65536)
         self._low_mv = round(cfg.battery_low_v * 1000)
         self._cutoff_mv = round(cfg.battery_cutoff_v * 1000)

@@ -16,7 +16,7 @@ def settled(row: dict) -> int:
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
-    scheme=st.sampled_from(["one-by-one", "fast"]),
+    scheme=st.sampled_from(["one-by-one", "fast", "slotted"]),
     robots=st.integers(1, 16),
     p=st.floats(0.0, 0.6),
     seed=st.integers(0, 2**16),
@@ -41,21 +41,23 @@ def test_received_counts_match_what_the_robots_answered():
         assert link_stats.commands <= row["sent"]
 
 
-@pytest.mark.parametrize("scheme", ["one-by-one", "fast"])
-def test_measured_loss_is_within_three_sigma_of_bernoulli_p(scheme):
+@pytest.mark.parametrize("scheme, packets", [("one-by-one", 2), ("fast", 2), ("slotted", 5)])
+def test_measured_loss_is_within_three_sigma_of_bernoulli_p(scheme, packets):
     p_link = 0.1
     system = SimSystem(scheme, 4, loss=f"bern:{p_link}", seed=11, offline_after=1000)
     snap = system.run_for(3.0)
-    # an exchange needs both packets (command, then reply or ACK) to get through
-    p_exchange = 1 - (1 - p_link) ** 2
+    # an exchange needs all its packets to get through: command and reply (or ACK); in the
+    # slotted scheme the four chunks of the broadcast and the reply
+    p_exchange = 1 - (1 - p_link) ** packets
     n = sum(settled(r) for r in snap["robots"])
     lost = sum(r["lost"] for r in snap["robots"])
     sigma = math.sqrt(p_exchange * (1 - p_exchange) / n)
     assert abs(lost / n - p_exchange) < 3 * sigma, (lost / n, p_exchange, sigma)
 
 
-def test_a_robot_switched_off_costs_the_others_little_and_is_polled_again_within_100_ms():
-    system = SimSystem("one-by-one", 11, seed=5)
+@pytest.mark.parametrize("scheme", ["one-by-one", "fast", "slotted"])
+def test_a_robot_switched_off_costs_the_others_little_and_is_polled_again_within_100_ms(scheme):
+    system = SimSystem(scheme, 11, seed=5)
     before = system.run_for(1.0)
     rate_before = {r["robot"]: r["received"] for r in before["robots"]}
     system.set_powered(4, False)
@@ -63,6 +65,7 @@ def test_a_robot_switched_off_costs_the_others_little_and_is_polled_again_within
     off = next(r for r in mid["robots"] if r["robot"] == 4)
     assert off["window_loss_pct"] == 100.0
     assert off["received"] <= rate_before[4] + 1  # at most the reply already on air
+    assert off["pending"] <= 1
     for row in mid["robots"]:
         if row["robot"] != 4:
             assert row["window_rate_hz"] >= 0.9 * rate_before[row["robot"]], row

@@ -176,3 +176,34 @@ def test_stray_chunks_and_a_broadcast_with_a_bad_crc_are_counted():
         radio.deliver(chunk)
     assert robot.link.stats.bad_crc == 1 and robot.link.stats.broadcasts == 0
     assert robot.link.command.seq == 1 and robot.limiter.target_vx_um_s == 1000000
+
+
+def slotted_chunks(records, seq=21):
+    frame = bytearray(BROADCAST_LEN)
+    encode_broadcast_into(frame, Broadcast(seq=seq, records=records, reply_slots=True))
+    return [frame[i : i + BROADCAST_CHUNK_LEN] for i in range(0, BROADCAST_LEN, BROADCAST_CHUNK_LEN)]
+
+
+def test_a_slotted_broadcast_is_answered_in_the_robots_own_slot():
+    config = RobotConfig(slot_first_us=80, slot_spacing_us=95)
+    robot, hal, clock, radio = make_robot(config)
+    records = [Command(robot_id=ROBOT_ID + 1), Command(robot_id=ROBOT_ID + 2), Command(robot_id=ROBOT_ID, vx_m_s=0.5)]
+    for chunk in slotted_chunks(records):
+        radio.deliver(chunk)
+    origin = clock.ticks_us()
+    assert radio.sent == []  # not before its slot
+    assert hal.timer.deadline == origin + 80 + 2 * 95
+    clock.advance(80 + 2 * 95)
+    hal.timer.poll()
+    assert len(radio.sent) == 1
+    address, payload, no_ack = radio.sent[0]
+    assert address == BASE_ADDRESS and no_ack
+    assert decode_feedback_into(Feedback(), payload).seq == 21
+    assert robot.link.command.vx_m_s == 0.5
+
+
+def test_a_slotted_broadcast_without_this_robot_arms_no_reply():
+    robot, hal, clock, radio = make_robot()
+    for chunk in slotted_chunks([Command(robot_id=ROBOT_ID + 1)]):
+        radio.deliver(chunk)
+    assert hal.timer.deadline is None and radio.sent == []
