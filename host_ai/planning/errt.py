@@ -1,12 +1,13 @@
 """ERRT (Bruce & Veloso 2002): an RRT with goal bias and a per-robot waypoint cache, then
 shortcut smoothing. The planner's fallback when no straight line or parabola is clear.
 
-Each extension is checked exactly as a segment (`Scene.segment_free`); a new node that is nearer
-the target than any before (and every fourth node) also tries the straight segment to the target, so the tree usually
-stops soon after the target comes in sight. `WaypointCache` keeps the nodes of a robot's recent paths across frames; sampling
-one of them (probability `waypoint_bias`) is what makes the next frame's tree grow along the last
-path. With `goal_bias` = `waypoint_bias` = 0 of the cache, no goal connection and no smoothing the
-same code is the plain RRT the benchmark compares against.
+Each extension is checked exactly as a segment (`Scene.segment_free`); a new node that is
+nearer the target than any before (and every fourth node) also tries the straight segment to the
+target, so the tree usually stops soon after the target comes in sight. `WaypointCache` keeps the
+nodes of a robot's recent paths across frames; sampling one of them (probability
+`waypoint_bias`) is what makes the next frame's tree grow along the last path. With a small goal
+bias, no cache, no goal connection and no smoothing, the same code is the plain RRT the
+benchmark compares against (`PLAIN_RRT`).
 
 It does not optimise (no RRT*), and it does not plan in time: obstacles are a snapshot.
 """
@@ -26,7 +27,7 @@ class ERRTSettings:
     goal_bias: float = 0.15
     waypoint_bias: float = 0.4
     cache_size: int = 100
-    connect_goal: bool = True  # try the straight segment to the target from every new node
+    connect_goal: bool = True  # try the segment to the target from nodes that gain on it
     smooth: bool = True
     smooth_spacing_m: float = 0.25  # subdivision for the second shortcut pass
 
@@ -37,12 +38,11 @@ PLAIN_RRT = ERRTSettings(
 
 
 class WaypointCache:
-    """The last `size` path nodes per robot id (a ring, oldest replaced first)."""
+    """The newest `size` path nodes per robot id (older ones drop out first)."""
 
     def __init__(self, size: int) -> None:
         self.size = size
         self._points: dict[int, np.ndarray] = {}
-        self._next: dict[int, int] = {}
 
     def points(self, robot_id: int) -> np.ndarray:
         return self._points.get(robot_id, np.zeros((0, 2)))
@@ -50,18 +50,8 @@ class WaypointCache:
     def add(self, robot_id: int, nodes: np.ndarray) -> None:
         if self.size <= 0 or not len(nodes):
             return
-        nodes = np.asarray(nodes, dtype=float)[-self.size :]
-        held = self._points.get(robot_id, np.zeros((0, 2)))
-        if len(held) + len(nodes) <= self.size:
-            self._points[robot_id] = np.vstack([held, nodes])
-            return
-        if len(held) < self.size:
-            held = np.vstack([held, np.zeros((self.size - len(held), 2))])
-        slot = self._next.get(robot_id, 0)
-        index = (slot + np.arange(len(nodes))) % self.size
-        held[index] = nodes
-        self._points[robot_id] = held
-        self._next[robot_id] = int((slot + len(nodes)) % self.size)
+        held = np.vstack([self.points(robot_id), np.asarray(nodes, dtype=float).reshape(-1, 2)])
+        self._points[robot_id] = held[-self.size :]
 
 
 def grow_tree(
