@@ -21,7 +21,7 @@ from host_ai.planning.geometry import Scene
 
 @dataclass(frozen=True)
 class Parabolas:
-    """N parabolic arcs from one start, as arrays (see the module docstring for the form)."""
+    """N parabolic arcs, each from its own origin, as arrays (see the module docstring)."""
 
     origin: np.ndarray  # (N, 2)
     axis_x: np.ndarray  # (N, 2) unit
@@ -380,8 +380,8 @@ class ParabolaSettings:
     weight_length: float = 1.0  # penalty per metre of arc
     weight_curvature_m: float = 0.05  # penalty per 1/m of the largest curvature
     weight_angle_m: float = 0.5  # penalty per radian between velocity and start tangent, at v_max
-    check_chunk: int = 16  # arcs collision-checked in the first batch, cheapest penalty first
-    max_checked: int = 80  # arcs checked at most (the rest in one second batch), then ERRT
+    check_chunk: int = 16  # arcs per robot checked in the first batch, cheapest penalty first
+    max_checked: int = 80  # arcs per robot checked at most (the rest in a second batch)
 
 
 @functools.cache
