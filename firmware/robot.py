@@ -17,7 +17,8 @@ from firmware.fusion import ImuEncoderFusion
 from firmware.kicker import KickerDriver
 from firmware.kinematics import AccelLimiter, OmniKinematics
 from firmware.radio_link import RadioLink
-from firmware.telemetry_log import (
+from firmware.telemetry_log import LocalLog, LogPager
+from protocol.telemetry import (
     LOG_BALL,
     LOG_CUTOFF,
     LOG_DRIBBLER_FAULT,
@@ -26,8 +27,6 @@ from firmware.telemetry_log import (
     LOG_KICKED,
     LOG_LOW_BATTERY,
     LOG_WHEEL_FAULT,
-    LocalLog,
-    LogPager,
 )
 
 

@@ -31,7 +31,7 @@ def test_random_packets_are_counted_once_and_move_nothing_unless_valid(packet):
     tick(twin, twin_clock, 3)
     after = counts(robot.link.stats)
     changed = [after[i] - before[i] for i in range(len(COUNTERS))]
-    is_chunk_start = len(packet) == 32 and packet[0] == 0x30
+    is_chunk_start = len(packet) == 32 and packet[0] in (0x30, 0x31)  # old or slotted broadcast
     assert sum(changed) == (0 if is_chunk_start else 1), (packet, changed)
     if changed[0] == 0:
         assert outputs(hal) == outputs(twin_hal)

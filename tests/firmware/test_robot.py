@@ -1,9 +1,9 @@
 # portable: the robot's tick: failsafe, emergency stop, battery cutoff, kicks and telemetry
 from firmware.bldc import MODE_BRAKE, MODE_SPEED
 from firmware.config import RobotConfig
-from firmware.telemetry_log import LOG_FAILSAFE, LogAssembler
 from protocol.messages import Feedback
 from protocol.portable import decode_feedback_into
+from protocol.telemetry import LOG_FAILSAFE, LogAssembler
 from tests.firmware.helpers import command_frame, make_robot, tick
 
 BATTERY_V_PER_COUNT = 25.5 / 65536

@@ -5,9 +5,9 @@ import math
 from firmware import closed_loop
 from firmware.config import RobotConfig
 from firmware.sim import SimRobot, plant_params_for
-from firmware.telemetry_log import LogAssembler
 from protocol.messages import Feedback
 from protocol.portable import decode_feedback_into
+from protocol.telemetry import LogAssembler
 
 
 def test_set_pose_places_the_robot_and_it_stays_put_without_commands():

@@ -1,5 +1,6 @@
 # portable: the local log ring, its pager and the base-side assembler
-from firmware.telemetry_log import LOG_BALL, LOG_FAILSAFE, LocalLog, LogAssembler, LogPager
+from firmware.telemetry_log import LocalLog, LogPager
+from protocol.telemetry import LOG_BALL, LOG_FAILSAFE, LogAssembler
 
 
 def send_all(pager, assembler, n, drop=()):

@@ -3,7 +3,8 @@
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from firmware.telemetry_log import LocalLog, LogAssembler, LogPager
+from firmware.telemetry_log import LocalLog, LogPager
+from protocol.telemetry import LogAssembler
 
 records = st.lists(
     st.tuples(
