@@ -34,11 +34,11 @@ from protocol.portable import (
     BROADCAST_SLOTS,
     COMMAND_LEN,
     FEEDBACK_LEN,
-    TYPE_BROADCAST,
     BroadcastAssembler,
     decode_broadcast_into,
     decode_command_into,
     encode_feedback_into,
+    is_broadcast_start,
 )
 
 RX_DR = const(0x40)
@@ -194,7 +194,7 @@ class RadioLink:
 
     def _feed_chunk(self, chunk):
         assembler = self._assembler
-        if assembler.chunks == 0 and chunk[0] >> 4 != TYPE_BROADCAST:
+        if assembler.chunks == 0 and not is_broadcast_start(chunk[0]):
             self.stats.bad_type += 1  # 32 bytes that neither start nor continue a broadcast
             return
         failed = assembler.bad_frames

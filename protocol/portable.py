@@ -344,6 +344,11 @@ def decode_broadcast_into(frame, buf, make_command):
     return frame
 
 
+def is_broadcast_start(first_byte):
+    """Whether a 32-byte chunk that begins with this byte can start a broadcast frame."""
+    return first_byte >> 4 == TYPE_BROADCAST and not first_byte & 0x0E
+
+
 class BroadcastAssembler:
     """Gathers the four 32-byte chunks of a broadcast as they arrive over the radio.
 
@@ -362,7 +367,7 @@ class BroadcastAssembler:
         if len(chunk) != BROADCAST_CHUNK_LEN:
             self.chunks = 0
             raise LengthError("broadcast chunk of " + str(len(chunk)) + " bytes, expected 32")
-        if chunk[0] >> 4 == TYPE_BROADCAST and not chunk[0] & 0x0E:
+        if is_broadcast_start(chunk[0]):
             self.chunks = 0
         elif self.chunks == 0:
             return False
