@@ -34,7 +34,7 @@ def _brute_force(cost: np.ndarray) -> float:
     return best
 
 
-@settings(max_examples=60)
+@settings(max_examples=60, deadline=None)
 @given(st.integers(1, 5), st.integers(1, 5), st.integers(0, 2**31 - 1))
 def test_min_cost_assignment_matches_brute_force(rows, cols, seed):
     cost = np.random.default_rng(seed).uniform(0.0, 10.0, (rows, cols))

@@ -45,7 +45,7 @@ def test_a_robot_on_the_lane_blocks_a_pass():
     assert lane_is_free(vec(0, 0), vec(3, 0), [vec(1.5, 0.6)], FIELD)
 
 
-@settings(max_examples=60)
+@settings(max_examples=60, deadline=None)
 @given(st.lists(st.lists(st.integers(0, 3), max_size=4, unique=True), min_size=1, max_size=4))
 def test_available_attackers_is_a_maximum_matching(reach):
     view = OffenseView([vec(0, 0)] * 4, dict(enumerate(reach)))

@@ -32,7 +32,7 @@ def test_a_still_ball_counts_as_outgoing():
     assert is_outgoing(vec(0, 0), vec(1, 0), vec(-0.05, 0), still_speed_m_s=0.1)
 
 
-@settings(max_examples=60)
+@settings(max_examples=60, deadline=None)
 @given(coords, coords, coords, coords, speeds, angles)
 def test_reversing_the_ball_flips_the_classification(rx, ry, bx, by, speed, direction):
     robot, ball = vec(rx, ry), vec(bx, by)

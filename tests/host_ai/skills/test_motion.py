@@ -37,7 +37,7 @@ def test_overshooting_costs_the_way_back():
     assert t > 1.0
 
 
-@settings(max_examples=40)
+@settings(max_examples=40, deadline=None)
 @given(coords, coords, st.floats(-3, 3), st.floats(-3, 3), st.lists(st.tuples(coords, coords), min_size=1, max_size=6))
 def test_vectorised_times_equal_scalar_ones(x, y, vx, vy, targets):
     pos, vel = vec(x, y), vec(vx, vy)

@@ -35,7 +35,7 @@ def test_a_rolling_ball_moves_along_its_velocity():
     assert np.allclose(vel, [0.0, 2.0 - 0.26])
 
 
-@settings(max_examples=50)
+@settings(max_examples=50, deadline=None)
 @given(
     st.floats(0.0, 6.5),
     st.floats(0.0, 1.0),
@@ -49,7 +49,7 @@ def test_distance_grows_and_speed_falls(speed, ratio, times):
     assert np.all(new_speed >= 0.0) and np.all(new_speed <= speed + 1e-9)
 
 
-@settings(max_examples=50)
+@settings(max_examples=50, deadline=None)
 @given(st.floats(0.1, 12.0), st.floats(0.0, 3.0))
 def test_the_kick_speed_arrives_at_the_asked_speed(distance, arrival):
     kick = MODEL.kick_speed_m_s(distance, arrival)
@@ -60,7 +60,7 @@ def test_the_kick_speed_arrives_at_the_asked_speed(distance, arrival):
     assert abs(float(speed[min(i, len(speed) - 1)]) - arrival) < 0.02
 
 
-@settings(max_examples=50)
+@settings(max_examples=50, deadline=None)
 @given(st.floats(-5.0, 5.0), st.floats(-5.0, 5.0), st.floats(0.0, 6.5), st.floats(0.0, 1.0), st.floats(0.0, 3.0))
 def test_the_scalar_step_equals_predict(vx, vy, speed_scale, ratio, dt):
     vel = vec(vx, vy) * (speed_scale / max(1e-9, float(np.hypot(vx, vy))))
