@@ -17,12 +17,14 @@ from basestation.stats import LinkStats
 from basestation.timing import scheduler_config, slotted_timing
 from firmware.config import REPLY_AUTO, REPLY_FAST, RobotConfig
 from firmware.radio_link import RadioLink
+from firmware.telemetry_log import LocalLog, LogPager
 from protocol.addresses import DEFAULT_CHANNEL
 from protocol.messages import Command, Feedback
 from sim_radio import Simulator
 from sim_radio.profiles import Profile, get_profile
 
 SCHEMES = ("broadcast", "one-by-one", "fast", "slotted")
+LOG_EVERY_COMMANDS = 50  # each robot logs a record (time, battery) every this many commands
 ROBOTS_READY_US = 1_000  # robots are switched on (listening, settled) before the board starts
 
 
@@ -35,17 +37,27 @@ class SimRobotRadio:
     link: RadioLink = field(init=False)
     commands: list[Command] = field(default_factory=list)
     battery_v: float = 16.4
+    log: LocalLog = field(default_factory=lambda: LocalLog(16))
+    pager: LogPager = field(init=False)
+    obeyed: int = 0
+
+    def __post_init__(self) -> None:
+        self.pager = LogPager(self.log)
 
     def on_command(self, cmd: Command) -> None:
         self.commands.append(Command().copy_from(cmd))
         if len(self.commands) > 64:
             del self.commands[:32]
+        self.obeyed += 1
+        if self.obeyed % LOG_EVERY_COMMANDS == 0:
+            self.log.append(self.node.clock.ticks_us() // 1000, round(self.battery_v * 10), 0, 0, 0)
 
     def fill_feedback(self, fb: Feedback) -> None:
         last = self.link.command
         fb.battery_v = self.battery_v
         fb.vx_m_s = last.vx_m_s
         fb.vy_m_s = last.vy_m_s
+        fb.telemetry_index, fb.telemetry_byte = self.pager.next_byte()
 
 
 class SimSystem:

@@ -1,7 +1,7 @@
 """Lost-packet statistics per robot and overall, as plain data, and pure renderings of them.
 
 `LinkStats` is a scheduler listener (on_sent / on_reply / on_lost / on_cycle); it keeps exact
-counters (every command sent is, once its slot has ended, either received or lost with one cause,
+counters, reassembles each robot's local log from the feedback's telemetry bytes, (every command sent is, once its slot has ended, either received or lost with one cause,
 never both and never twice) and a sliding window of recent outcomes. `snapshot()` returns plain
 dicts; `render_markdown` and `render_rich` only read a snapshot. Nothing here talks to a radio.
 """
@@ -15,6 +15,7 @@ from typing import Any
 
 from protocol.compat import ticks_diff
 from protocol.messages import Feedback
+from protocol.telemetry import LogAssembler, LogRecord
 
 LOSS_CAUSES = ("timeout", "crc", "gap")
 
@@ -42,6 +43,8 @@ class RobotCounters:
     burst_max: int = 0
     latencies_us: list[int] = field(default_factory=list)
     last_feedback: Feedback | None = None
+    log: LogAssembler = field(default_factory=LogAssembler)
+    last_log: LogRecord | None = None
     recent: deque[tuple[float, bool]] = field(default_factory=deque)  # (t_s, received)
 
 
@@ -106,6 +109,9 @@ class LinkStats:
         robot.latencies_us.append(latency_us)
         if self.track_feedback:
             robot.last_feedback = Feedback().copy_from(feedback)
+            record = robot.log.feed(feedback.telemetry_index, feedback.telemetry_byte)
+            if record is not None:
+                robot.last_log = record
 
     def on_lost(self, robot_id: int, seq: int, cause: str) -> None:
         robot = self.robots.get(robot_id)
@@ -154,6 +160,12 @@ class LinkStats:
                 "window_rate_hz": None if broadcast else recent_ok / window,
                 "battery_v": fb.battery_v if fb else None,
                 "fault": _fault(fb),
+                "log": {
+                    "records": robot.log.records,
+                    "lost": robot.log.lost,
+                    "bad": robot.log.bad_crc + robot.log.broken,
+                    "last": repr(robot.last_log) if robot.last_log else None,
+                },
             })
         sent = sum(r.sent for r in self.robots.values())
         received = sum(r.received for r in self.robots.values())
