@@ -107,6 +107,7 @@ class _Task:
     method: str | None = None
     path: np.ndarray | None = None
     arc_tangent: np.ndarray | None = None
+    arc_length_m: float | None = None
 
 
 class HybridPlanner:
@@ -200,11 +201,9 @@ class HybridPlanner:
             if arc is not None:
                 points = arc.polyline(0, spacing)
                 self.cache.add(task.robot.robot_id, points[:: max(len(points) // 8, 1)])
-                task.method, task.path, task.arc_tangent = (
-                    "parabola",
-                    points,
-                    arc.tangent_start()[0],
-                )
+                task.method, task.path = "parabola", points
+                task.arc_tangent = arc.tangent_start()[0]
+                task.arc_length_m = float(arc.arc_length()[0])
 
     def _errt(self, task: _Task) -> None:
         robot_id = task.robot.robot_id
@@ -227,25 +226,26 @@ class HybridPlanner:
         robot = task.robot
         if task.method == "none":
             return self._stay(robot, limits, dt_s, task.escaped, task.target_blocked)
-        path, arc_tangent = task.path, task.arc_tangent
+        path, arc_tangent, arc_length = task.path, task.arc_tangent, task.arc_length_m
         if task.escaped:
             path = np.vstack([np.asarray(robot.pos, dtype=float), path])
-            arc_tangent = None
+            arc_tangent = arc_length = None
         dense = resample_polyline(path, self._sample_spacing_m)
-        plan = self._finish(robot, task.method, dense, arc_tangent, task.escaped, limits, dt_s)
+        plan = self._finish(task, dense, arc_tangent, arc_length, limits, dt_s)
         plan.target_blocked = task.target_blocked
         return plan
 
     def _finish(
         self,
-        robot: RobotState,
-        method: str,
+        task: _Task,
         path: np.ndarray,
         arc_tangent: np.ndarray | None,
-        escaped: bool,
+        arc_length_m: float | None,
         limits: Limits,
         dt_s: float,
     ) -> Plan:
+        """Command and eta along the dense path; for an arc, its analytic tangent and length."""
+        robot, method, escaped = task.robot, task.method, task.escaped
         vel = np.asarray(robot.vel, dtype=float)
         v_max, a_max = limits.v_max_m_s, limits.a_max_m_s2
         length = polyline_length(path)
@@ -261,7 +261,7 @@ class HybridPlanner:
             eta = bang_bang_time_s(length, v_t, v_max, a_max)
         else:
             # The same decision against every speed cap ahead (curvature, the stop at the end).
-            s, cap, speed = speed_profile(path, v_t, v_max, a_max)
+            s, cap, speed = speed_profile(path, v_t, v_max, a_max, arc_length_m)
             desired = float(stoppable_speed_m_s(s[1:], cap[1:], a_max * dt_s, a_max).min())
             eta = profile_time_s(s, speed)
         command = tangent_command(tangent, min(desired, v_max), vel, v_max, a_max, dt_s)

@@ -131,15 +131,22 @@ def path_curvature(path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def speed_profile(
-    path: np.ndarray, v0_m_s: float, v_max_m_s: float, a_max_m_s2: float
+    path: np.ndarray,
+    v0_m_s: float,
+    v_max_m_s: float,
+    a_max_m_s2: float,
+    length_m: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(arc length, speed cap, speed) at each path point for the fastest motion to rest at the end.
 
     Caps: v_max and sqrt(a_max / kappa); the start is pinned to v0 and the end to 0. The passes
     v_{i+1}^2 <= v_i^2 + 2 a ds are a running minimum of v^2 - 2 a s (and its mirror), so both
-    are one numpy accumulate.
+    are one numpy accumulate. `length_m` (the closed-form length of a sampled arc) rescales the
+    chord sums so distances are measured along the curve itself.
     """
     s, kappa = path_curvature(path)
+    if length_m is not None and s[-1] > 0:
+        s = s * (length_m / s[-1])
     with np.errstate(divide="ignore"):
         cap = np.minimum(v_max_m_s, np.sqrt(a_max_m_s2 / kappa))
     cap[0] = max(v0_m_s, 0.0)

@@ -113,3 +113,13 @@ def test_profile_slows_for_curvature():
     circle = np.column_stack([np.cos(angle), np.sin(angle)])  # radius 1 m: cap sqrt(3) m/s
     _, cap, speed = speed_profile(circle, 0.0, 3.0, 3.0)
     assert speed.max() <= math.sqrt(3.0) * 1.01
+
+
+def test_profile_measures_a_sampled_arc_by_its_closed_form_length():
+    x = np.linspace(0.0, 2.0, 41)
+    arc = np.column_stack([x, 0.5 * x * x])
+    exact_length = (2.0 / 2) * math.sqrt(1 + 4.0) + math.asinh(2.0) / 2  # y = x^2/2 from 0 to 2
+    s, _, _ = speed_profile(arc, 0.0, 3.0, 3.0, exact_length)
+    assert s[-1] == pytest.approx(exact_length)
+    chords = np.hypot(*np.diff(arc, axis=0).T).sum()
+    assert chords < exact_length  # the chords cut the curve
