@@ -60,6 +60,17 @@ class SimRobotRadio:
         fb.telemetry_index, fb.telemetry_byte = self.pager.next_byte()
 
 
+def robot_radio_config(scheme: str, profile: Profile, config: RobotConfig | None = None) -> RobotConfig:
+    """A robot configuration whose radio settings match a board running `scheme` on `profile`."""
+    config = config if config is not None else RobotConfig()
+    config.channel = DEFAULT_CHANNEL
+    config.reply_mode = REPLY_FAST if scheme == "fast" else REPLY_AUTO
+    slots = slotted_timing(profile)
+    config.slot_first_us = slots["first_slot_us"]
+    config.slot_spacing_us = slots["reply_slot_us"]
+    return config
+
+
 class SimSystem:
     """A board running `scheme` for `robots` robots on one simulated channel. The scheduler's
     events go to `listener` (default: this system's own LinkStats, `self.stats`)."""
@@ -106,15 +117,9 @@ class SimSystem:
     def _boot(self, robot: SimRobotRadio) -> None:
         """Start the robot's firmware radio handler afresh (power-on), on its node's radio."""
         node = robot.node
-        config = RobotConfig()
-        config.channel = DEFAULT_CHANNEL
-        config.reply_mode = REPLY_FAST if self.scheme == "fast" else REPLY_AUTO
-        slots = slotted_timing(self.profile)
-        config.slot_first_us = slots["first_slot_us"]
-        config.slot_spacing_us = slots["reply_slot_us"]
         robot.link = RadioLink(
-            robot.robot_id, node.radio, node.clock, config, robot.on_command, robot.fill_feedback,
-            node.timer,
+            robot.robot_id, node.radio, node.clock, robot_radio_config(self.scheme, self.profile),
+            robot.on_command, robot.fill_feedback, node.timer,
         )
         robot.link.start()
 
