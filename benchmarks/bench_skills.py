@@ -1,6 +1,7 @@
 """World model, Get Ball and roles: tracker accuracy and delay compensation on synthetic vision,
 Get Ball success and time over 100 seeded scenarios against a naive drive-to-the-ball baseline
-(on ground truth, and through the tracker with noise, dropouts and latency), and per-frame cost.
+(on ground truth, and through the tracker with noise, dropouts and latency), the Active role's
+goals in seeded plays, and per-frame cost.
 
 `python -m benchmarks skills`. Every figure is measured here on each run; nothing is stored.
 """
@@ -12,10 +13,12 @@ import time
 
 import numpy as np
 
-from host_ai.geometry import vec
+from host_ai.geometry import from_angle, vec
 from host_ai.roles.active import ActiveRole
 from host_ai.roles.assignment import assign_roles
+from host_ai.skills.command import RobotCommand
 from host_ai.skills.get_ball import DriveToBall, GetBall, is_outgoing
+from host_ai.skills.sim import SkillSim
 from host_ai.skills.trial import random_scenario, run_trial
 from host_ai.world.state import BallState, RobotState, WorldState
 from host_ai.world.synthetic import KickedBallPath, SyntheticVision
@@ -28,6 +31,7 @@ VISION_LATENCY_S = 0.02
 COMMAND_LATENCY_S = 0.03
 SCENARIOS = 100
 TRACKER_SEEDS = 10
+ACTIVE_SCENARIOS = 20
 
 
 def _rms(values) -> float:
@@ -106,6 +110,32 @@ def get_ball_figures(skill_factory, with_tracker: bool) -> dict[str, float]:
         "speeds": np.array(speeds),
         "classes": np.array(classes),
     }
+
+
+def active_play(seed: int) -> tuple[str, float]:
+    """One Active robot against a still goalkeeper and three still opponents in their half; the
+    ball anywhere at 0-3 m/s. ('goal', time), ('out', time) when the ball leaves the field
+    unheld, or ('timeout', 12 s)."""
+    rng = np.random.default_rng(seed)
+    sim = SkillSim()
+    sim.add_robot(0, vec(rng.uniform(-5.5, 3.0), rng.uniform(-4.0, 4.0)), rng.uniform(-math.pi, math.pi))
+    sim.add_robot(0, vec(5.8, rng.uniform(-0.5, 0.5)), math.pi, ours=False)
+    for i in range(1, 4):
+        sim.add_robot(i, vec(rng.uniform(1.0, 4.5), rng.uniform(-3.0, 3.0)), math.pi, ours=False)
+    for i in range(4):
+        sim.command(i, RobotCommand(vel_m_s=vec(0.0, 0.0)), ours=False)
+    sim.set_ball(vec(rng.uniform(-4.0, 3.0), rng.uniform(-3.5, 3.5)),
+                 from_angle(rng.uniform(-math.pi, math.pi), rng.uniform(0.0, 3.0)))
+    role = ActiveRole()
+    field = sim.field
+    while sim.t_s < 12.0:
+        sim.command(0, role.step(sim.world(), 0))
+        sim.step()
+        if sim.ball.pos_m[0] > field.half_length_m and abs(sim.ball.pos_m[1]) < field.goal_width_m / 2.0:
+            return "goal", sim.t_s
+        if not field.contains(sim.ball.pos_m) and not sim.holds_ball(0):
+            return "out", sim.t_s
+    return "timeout", sim.t_s
 
 
 def _full_world(seed: int) -> WorldState:
@@ -205,6 +235,15 @@ def main() -> None:
             gain = b["times"][pick] - a["times"][pick]
             cells.append(f"{np.mean(gain):+.2f} s (n={pick.sum()})" if pick.any() else "-")
         print(f"| {cls} | " + " | ".join(cells) + " |")
+    plays = [active_play(seed) for seed in range(ACTIVE_SCENARIOS)]
+    goals = [t for outcome, t in plays if outcome == "goal"]
+    outs = sum(1 for outcome, _ in plays if outcome == "out")
+    print(f"\n### Active role ({ACTIVE_SCENARIOS} seeded plays: one robot vs a still goalkeeper and "
+          "3 still opponents, ball anywhere at 0-3 m/s, 12 s limit)\n")
+    print("| goals | median time to goal | ball left the field first | timeouts |")
+    print("|---|---|---|---|")
+    print(f"| {len(goals)}/{ACTIVE_SCENARIOS} | {np.median(goals):.2f} s | {outs} | "
+          f"{ACTIVE_SCENARIOS - len(goals) - outs} |")
     costs = per_frame_costs()
     print("\n### Per-frame compute (11 v 11)\n")
     print("| step | mean |")

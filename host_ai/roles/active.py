@@ -36,6 +36,8 @@ class Action:
     score: float
     kick_m_s: float = 0.0
     receiver_id: int | None = None
+    aim_tolerance_rad: float = math.radians(4.0)
+    """How far off the target the robot may face when it kicks."""
 
 
 @dataclass(frozen=True)
@@ -57,6 +59,10 @@ class ActiveConfig:
     switch_margin: float = 0.15
     """A new action must beat the current one by this fraction to replace it."""
     kick_facing_tolerance_rad: float = math.radians(4.0)
+    shot_aim_fraction: float = 0.3
+    """A shot may leave at most this fraction of the open angle off its middle."""
+    pass_aim_m: float = 0.1
+    """A pass may arrive at most this far beside the receiver."""
 
 
 class ActiveRole:
@@ -81,7 +87,8 @@ class ActiveRole:
             distance = norm(field.their_goal_m - ball)
             reach = max(0.0, min(1.0, 2.0 - distance / c.shot_range_m))
             score = (shot.open_angle_rad / c.offense.angle_scale_rad + c.shot_bonus) * reach
-            actions.append(Action("shoot", shot.target_m, score, c.shoot_speed_m_s))
+            tolerance = min(c.kick_facing_tolerance_rad, c.shot_aim_fraction * shot.open_angle_rad)
+            actions.append(Action("shoot", shot.target_m, score, c.shoot_speed_m_s, None, tolerance))
         for receiver_id in attackers:
             receiver = world.ours[receiver_id].pos_m
             distance = norm(receiver - ball)
@@ -90,7 +97,8 @@ class ActiveRole:
             others = [i for i in world.ours if i != receiver_id]  # the passer becomes an attacker
             score = c.pass_discount * offense_intensity(world, receiver, others, view, c.offense)
             kick = min(KICK_SPEED_MAX_M_S, c.ball_model.kick_speed_m_s(distance, c.pass_arrival_m_s))
-            actions.append(Action("pass", receiver.copy(), score, kick, receiver_id))
+            tolerance = min(c.kick_facing_tolerance_rad, math.atan2(c.pass_aim_m, distance))
+            actions.append(Action("pass", receiver.copy(), score, kick, receiver_id, tolerance))
         for k in range(c.dribble_directions):
             spot = ball + from_angle(2.0 * math.pi * k / c.dribble_directions, c.dribble_step_m)
             if not field.contains(spot, field.robot_radius_m) or field.in_defense_area(spot, ours=False):
@@ -132,7 +140,7 @@ class ActiveRole:
             return command
         robot = world.robot(robot_id)
         facing_error = abs(wrap_angle(angle_of(action.target_m - robot.pos_m) - robot.heading_rad))
-        if facing_error > self.config.kick_facing_tolerance_rad:
+        if facing_error > action.aim_tolerance_rad:
             return command
         if action.kind == "dribble":
             heading = angle_of(action.target_m - robot.pos_m)

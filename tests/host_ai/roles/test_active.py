@@ -91,3 +91,15 @@ def test_without_a_ball_the_active_robot_stands_still():
     world = WorldState(0.0, None, {0: RobotState(0, vec(0.0, 0.0), 0.0)}, {})
     command = ActiveRole().step(world, 0)
     assert np.allclose(command.vel_m_s, 0.0)
+
+
+def test_a_far_shot_through_a_narrow_gap_waits_for_a_finer_aim():
+    wall = [(5.0, y) for y in (-0.6, -0.4, -0.2, 0.0, 0.2, 0.4)]
+    world = _world((1.0965, 0.0), [(1.0, 0.0)], theirs=wall, has_ball=True)
+    role = ActiveRole()
+    action = role.choose_action(world, 0)
+    assert action.kind == "shoot" and action.aim_tolerance_rad < math.radians(1.0)
+    robot = world.ours[0]
+    robot.heading_rad = angle_of(action.target_m - robot.pos_m) + math.radians(2.0)
+    world.ball.pos_m = robot.pos_m + 0.0965 * np.array([math.cos(robot.heading_rad), math.sin(robot.heading_rad)])
+    assert role.step(world, 0).kick_m_s == 0.0
