@@ -32,6 +32,8 @@ COMMAND_LATENCY_S = 0.03
 SCENARIOS = 100
 TRACKER_SEEDS = 10
 ACTIVE_SCENARIOS = 20
+RELOCK_POS_M = 0.01
+RELOCK_VEL_M_S = 0.1
 
 
 def _rms(values) -> float:
@@ -41,6 +43,7 @@ def _rms(values) -> float:
 def tracker_figures(rate_hz: float) -> dict[str, float]:
     """Errors over TRACKER_SEEDS runs of 8 s, a ball kicked four times in random directions."""
     raw, pos_all, vel_all, pos_steady, vel_steady, comp, uncomp = [], [], [], [], [], [], []
+    relock = []
     for seed in range(TRACKER_SEEDS):
         rng = np.random.default_rng(seed)
         kicks = [(0.5 + 2.0 * k, vec(*(rng.uniform(1.0, 4.0) * np.array([math.cos(a), math.sin(a)]))))
@@ -49,6 +52,7 @@ def tracker_figures(rate_hz: float) -> dict[str, float]:
         vision = SyntheticVision(rng, noise_sigma_m=NOISE_M, dropout=DROPOUT, latency_s=VISION_LATENCY_S)
         tracker = Tracker(TrackerConfig(command_latency_s=COMMAND_LATENCY_S))
         kick_times = [k[0] for k in kicks]
+        last_bad = {kick: kick for kick in kick_times}
         for k in range(int(8.0 * rate_hz)):
             t = k / rate_hz
             truth, truth_vel = path.at(t)
@@ -62,6 +66,9 @@ def tracker_figures(rate_hz: float) -> dict[str, float]:
             e_vel = float(np.hypot(*(now.vel_m_s - truth_vel)))
             pos_all.append(e_pos)
             vel_all.append(e_vel)
+            for kick in kick_times:
+                if kick <= t < kick + 1.0 and (e_pos > RELOCK_POS_M or e_vel > RELOCK_VEL_M_S):
+                    last_bad[kick] = t
             if frame.balls:
                 raw.append(math.hypot(frame.balls[0].x_mm / 1e3 - truth[0], frame.balls[0].y_mm / 1e3 - truth[1]))
             if any(-0.1 <= t - kick < 0.15 for kick in kick_times):
@@ -71,10 +78,12 @@ def tracker_figures(rate_hz: float) -> dict[str, float]:
             truth_ahead, _ = path.at(ahead.t_s)
             comp.append(float(np.hypot(*(ahead.ball.pos_m - truth_ahead))))
             uncomp.append(float(np.hypot(*(now.pos_m - truth_ahead))))
+        relock.extend(last_bad[kick] + 1.0 / rate_hz - kick for kick in kick_times)
     return {
         "raw": _rms(raw), "pos_all": _rms(pos_all), "vel_all": _rms(vel_all),
         "pos_steady": _rms(pos_steady), "vel_steady": _rms(vel_steady),
         "comp": _rms(comp), "uncomp": _rms(uncomp),
+        "relock_median": float(np.median(relock)), "relock_max": float(np.max(relock)),
     }
 
 
@@ -196,9 +205,11 @@ def main() -> None:
         ("velocity error, away from kicks", "vel_steady", 1.0, "m/s"),
         (f"error when the command acts ({total:.0f} ms later), compensated", "comp", 1e3, "mm"),
         ("same, uncompensated (estimate at capture time)", "uncomp", 1e3, "mm"),
+        ("after a kick, back within 10 mm and 0.1 m/s for good: median", "relock_median", 1e3, "ms"),
+        ("same, worst of 40 kicks", "relock_max", 1e3, "ms"),
     )
     for label, key, scale, unit_name in rows:
-        digits = 2 if unit_name == "mm" else 3
+        digits = {"mm": 2, "ms": 0}.get(unit_name, 3)
         print(f"| {label} | " + " | ".join(f"{f[key] * scale:.{digits}f} {unit_name}" for f in figures) + " |")
     print(f"\n### Get Ball ({SCENARIOS} seeded scenarios: ball 0-4 m/s any direction, robot anywhere, "
           "target the goal centre; success = in the dribbler, within 0.12 m, facing within 10 deg; 10 s limit)\n")

@@ -89,6 +89,8 @@ class BallFilter:
         self.t_s = t_s
         self.t_seen_s = t_s
         self.kick_speed_m_s = 0.0
+        self.t_kick_s: float | None = None
+        """When the last kick (restart) happened, while the ball may still be sliding from it."""
         self.carried = False
         """Set by the tracker while one of our robots holds the ball."""
         self._outlier: tuple[float, np.ndarray] | None = None
@@ -137,7 +139,7 @@ class BallFilter:
         self._outlier = None
         self.x, self.p = _kalman_update(self.x, self.p, z, _H_POS, self._r())
         self.t_seen_s = t_s
-        self._follow_kick_speed()
+        self._follow_kick_speed(t_s)
         return True
 
     def _outlier_seen(self, z: np.ndarray, t_s: float) -> bool:
@@ -154,14 +156,27 @@ class BallFilter:
         self.p = np.diag([sigma**2, sigma**2, sigma_v**2, sigma_v**2])
         self.t_s = self.t_seen_s = t_s
         self.kick_speed_m_s = float(np.hypot(*velocity))
+        self.t_kick_s = previous[0] - 0.5 * (t_s - previous[0])
         self._outlier = None
         return True
 
-    def _follow_kick_speed(self) -> None:
+    def _follow_kick_speed(self, t_s: float) -> None:
+        """While the ball is still sliding after a restart, the kick speed is the filtered speed
+        plus the sliding deceleration since the kick (the filter's speed gets better with each
+        frame, the restart's two-point estimate does not); otherwise the highest speed seen."""
         speed = float(np.hypot(self.x[2], self.x[3]))
         if speed < self.config.stopped_speed_m_s:
             self.kick_speed_m_s = 0.0
-        elif speed > self.kick_speed_m_s:
+            self.t_kick_s = None
+            return
+        if self.t_kick_s is not None:
+            since = t_s - self.t_kick_s
+            slide_s = (1.0 - self.model.switch_ratio) * self.kick_speed_m_s / self.model.slide_decel_m_s2
+            if since <= slide_s:
+                self.kick_speed_m_s = speed + self.model.slide_decel_m_s2 * since
+                return
+            self.t_kick_s = None
+        if speed > self.kick_speed_m_s:
             self.kick_speed_m_s = speed
 
     def _r(self) -> np.ndarray:
