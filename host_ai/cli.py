@@ -1,0 +1,117 @@
+"""`host-ai`: the AI's command line. `host-ai replay FILE --png OUT.png` draws a recorded run
+(`python -m host_ai.system --record FILE`) as a picture of the field: every robot's and the
+ball's track, the planned paths at a chosen moment, and the roles then (the paper's Visualizer
+in its simplest useful form). `host-ai run ...` is the end-to-end simulation itself.
+
+It reads JSONL only; a line that is not a recorded frame is a one-line error (exit 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from host_ai.geometry import Field
+
+
+class ReplayError(Exception):
+    pass
+
+
+def load_frames(path: Path) -> list[dict[str, Any]]:
+    frames = []
+    with path.open(encoding="utf-8") as handle:
+        for number, line in enumerate(handle, 1):
+            if not line.strip():
+                continue
+            try:
+                frame = json.loads(line)
+                float(frame["t"])
+                [float(v) for v in frame["ball"]]
+                dict(frame["ours"])
+                dict(frame["theirs"])
+            except (ValueError, KeyError, TypeError) as exc:
+                raise ReplayError(f"{path}:{number}: not a recorded frame ({exc})") from None
+            frames.append(frame)
+    if not frames:
+        raise ReplayError(f"{path}: no frames")
+    return frames
+
+
+def draw(frames: list[dict[str, Any]], out: Path, at_s: float | None = None) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle, Rectangle
+
+    field = Field()
+    hl, hw = field.half_length_m, field.half_width_m
+    fig, ax = plt.subplots(figsize=(12, 9.4))
+    ax.add_patch(Rectangle((-hl - 0.3, -hw - 0.3), 2 * hl + 0.6, 2 * hw + 0.6, color="#2e7d32", zorder=0))
+    ax.add_patch(Rectangle((-hl, -hw), 2 * hl, 2 * hw, fill=False, color="white", lw=1.5))
+    ax.plot([0, 0], [-hw, hw], color="white", lw=1)
+    ax.add_patch(Circle((0, 0), 0.5, fill=False, color="white", lw=1))
+    depth, half = field.defense_depth_m, field.defense_width_m / 2
+    for sign in (-1, 1):
+        x0 = sign * hl - (depth if sign > 0 else 0)
+        ax.add_patch(Rectangle((x0, -half), depth, 2 * half, fill=False, color="white", lw=1))
+        gx = sign * hl + (0 if sign > 0 else -0.18)
+        ax.add_patch(Rectangle((gx, -field.goal_width_m / 2), 0.18, field.goal_width_m, color="#cccccc"))
+    snapshot = frames[-1] if at_s is None else min(frames, key=lambda f: abs(f["t"] - at_s))
+    for team, color in (("ours", "#fdd835"), ("theirs", "#1e88e5")):
+        ids = sorted({i for f in frames for i in f[team]}, key=int)
+        for robot_id in ids:
+            track = [f[team][robot_id] for f in frames if robot_id in f[team]]
+            ax.plot([p[0] for p in track], [p[1] for p in track], color=color, lw=0.8, alpha=0.6)
+            if robot_id in snapshot[team]:
+                x, y = snapshot[team][robot_id][:2]
+                ax.add_patch(Circle((x, y), field.robot_radius_m, color=color, ec="black", lw=0.8, zorder=3))
+                role = snapshot.get("roles", {}).get(robot_id, "") if team == "ours" else ""
+                ax.annotate(f"{robot_id} {role}".strip(), (x, y), xytext=(6, 6), textcoords="offset points",
+                            fontsize=8, color="white", zorder=4)
+    for path in snapshot.get("paths", {}).values():
+        ax.plot([p[0] for p in path], [p[1] for p in path], color="white", lw=1.2, ls="--", zorder=2)
+    ball = [f["ball"] for f in frames]
+    ax.plot([p[0] for p in ball], [p[1] for p in ball], color="#ff6f00", lw=1.5, zorder=2)
+    bx, by = snapshot["ball"]
+    ax.add_patch(Circle((bx, by), 0.06, color="#ff6f00", ec="black", zorder=5))
+    ax.set_xlim(-hl - 0.4, hl + 0.4)
+    ax.set_ylim(-hw - 0.4, hw + 0.4)
+    ax.set_aspect("equal")
+    ax.set_title(f"recorded run, {frames[0]['t']:.2f}-{frames[-1]['t']:.2f} s; robots and paths at {snapshot['t']:.2f} s "
+                 "(yellow: ours, blue: opponents, orange: ball, dashed: planned paths)")
+    fig.tight_layout()
+    fig.savefig(out, dpi=90)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="host-ai", description="the AI's tools")
+    sub = parser.add_subparsers(dest="command", required=True)
+    replay = sub.add_parser("replay", help="draw a recorded run")
+    replay.add_argument("file", type=Path)
+    replay.add_argument("--png", type=Path, required=True)
+    replay.add_argument("--at", type=float, help="the moment (s) whose robots and paths are drawn (default: the last)")
+    sub.add_parser("run", help="the end-to-end simulation (python -m host_ai.system)", add_help=False)
+    args, rest = parser.parse_known_args(argv)
+    if args.command == "run":
+        from host_ai.system import main as run_main
+
+        return run_main(rest)
+    if rest:
+        parser.error(f"unrecognized arguments: {' '.join(rest)}")
+    try:
+        draw(load_frames(args.file), args.png, args.at)
+    except (ReplayError, OSError) as exc:
+        print(f"host-ai: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.png}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
