@@ -98,6 +98,8 @@ class GetBallConfig:
     head_on_gain_s: float = 0.1
     detour_s_per_rad: float = 0.35
     closing_time_s: float = 0.3
+    memory_timeout_s: float = 0.25
+    """A robot not stepped for this long starts afresh (no stale mode, side or PID state)."""
     push_in_m: float = 0.02
     """Closed loop aims this far into the ball so that contact happens at a finite speed."""
 
@@ -148,7 +150,9 @@ class GetBall:
         """The command for robot_id this frame, to get the ball facing target_point_m."""
         robot = world.robot(robot_id)
         ball = world.ball
-        memory = self._memory.setdefault(robot_id, _RobotMemory())
+        memory = self._memory.get(robot_id)
+        if memory is None or not 0.0 <= world.t_s - memory.t_s <= self.config.memory_timeout_s:
+            memory = self._memory[robot_id] = _RobotMemory()
         target = np.asarray(target_point_m, dtype=float)
         if ball is None:
             return self._set_mode(memory, robot_id, "no_ball", world.t_s, RobotCommand(vel_m_s=np.zeros(2)))

@@ -231,3 +231,15 @@ def test_a_moving_ball_is_collected_through_the_tracker_with_latency():
     scenario = _scenario((1.0, 1.0), (-1.5, -1.0), (-2.0, 0.5), 1.0)
     outcome = run_trial(scenario, GetBall(), timeout_s=8.0, vision=vision, command_latency_s=0.03)
     assert outcome.success
+
+
+def test_a_robot_not_stepped_for_a_while_starts_afresh():
+    skill = GetBall()
+    robot = RobotState(0, vec(-0.3, 0.0), 0.0)
+    ball = BallState(vec(0, 0), vec(0, 0))
+    skill.step(_world(robot, ball), 0, TARGET)
+    assert skill.last_mode[0] == "closed_side"
+    far_but_within_exit = RobotState(0, vec(-0.7, 0.0), 0.0)
+    later = WorldState(5.0, ball, {0: far_but_within_exit}, {}, Field())
+    skill.step(later, 0, TARGET)
+    assert skill.last_mode[0] == "open"
