@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 run: $(STAMP)
-	$(PY) -m protocol.demo $(ARGS)
+	$(PY) -m host_ai.system $(ARGS)
 
 test: test-py test-mpy mpy-check
 

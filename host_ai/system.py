@@ -28,7 +28,7 @@ import numpy as np
 
 from basestation.scheduler import CommandTable, make_scheduler
 from basestation.sim_system import SCHEMES, robot_radio_config
-from basestation.stats import LinkStats, percentile, render_markdown, render_rich, summary_line
+from basestation.stats import LinkStats, percentile, render_markdown, render_rich
 from basestation.timing import scheduler_config
 from firmware.sim import SimRobot
 from host_ai.geometry import Field, wrap_angle
@@ -51,6 +51,7 @@ OMEGA_MAX_RAD_S = 8.0
 DRIBBLER_ON = 0.6
 LIMITS = {"v_max": 2.5, "a_max": 3.0}
 FIELD_MARGIN_M = 0.02
+PLAIN_TABLE_EVERY_S = 3.0  # without a terminal the live table is printed this often instead
 
 # Our formation (x, y, heading) attacking +x; the goalie is robot 0. Opponents mirror a part of it.
 OUR_START = [
@@ -472,9 +473,9 @@ class _View:
         title = f"{match.config.scheme} on {match.config.profile}, t = {match.now_s:.1f} s simulated"
         if self.live is not None:
             self.live.update(render_rich(snap, title))
-        elif match.now_s - self.last_plain >= 2.0:
+        elif match.now_s - self.last_plain >= PLAIN_TABLE_EVERY_S:
             self.last_plain = match.now_s
-            print(f"\n{title}\n{summary_line(snap)}", flush=True)
+            print(f"\n{title}\n\n{render_markdown(snap)}", flush=True)
 
     def close(self) -> None:
         if self.live is not None:

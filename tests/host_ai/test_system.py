@@ -1,0 +1,61 @@
+"""The end-to-end simulation: every station wired together, on a short scene."""
+
+import json
+
+import pytest
+
+from host_ai.cli import main as host_ai_main
+from host_ai.system import Match, MatchConfig, render_summary
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    record = tmp_path_factory.mktemp("run") / "run.jsonl"
+    match = Match(MatchConfig(robots=4, opponents=3, duration_s=2.0, loss="bern:0.05", record=record))
+    return match, match.run(), record
+
+
+def test_commands_reach_the_robots_and_move_them(short_run):
+    match, summary, _ = short_run
+    moved = [r for r in match.robots.values() if r.plant.time_s > 1.9 and abs(r.velocity[0]) + abs(r.velocity[1]) > 0]
+    assert moved, "no robot moved"
+    assert all(r.robot.link.stats.commands > 100 for r in match.robots.values())
+
+
+def test_the_radio_accounts_for_every_command(short_run):
+    _, summary, _ = short_run
+    link = summary["link"]
+    pending = sum(r["pending"] for r in link["robots"])
+    assert link["sent"] == link["received"] + link["lost"] + pending
+    assert 0 < link["loss_pct"] < 30
+
+
+def test_the_ai_ran_every_camera_frame_through_the_planner(short_run):
+    _, summary, _ = short_run
+    assert summary["planner"]["frames"] >= 100
+    assert summary["planner"]["errors"] == 0
+    assert "radio (fast" in render_summary(summary)
+
+
+def test_the_record_replays_into_a_picture(short_run, tmp_path):
+    _, _, record = short_run
+    lines = record.read_text().splitlines()
+    assert len(lines) >= 100
+    assert set(json.loads(lines[-1])) >= {"t", "ball", "ours", "theirs", "roles", "paths"}
+    png = tmp_path / "field.png"
+    assert host_ai_main(["replay", str(record), "--png", str(png)]) == 0
+    assert png.stat().st_size > 10_000
+
+
+def test_a_file_that_is_not_a_record_is_a_one_line_error(tmp_path, capsys):
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"t": 1}\n')
+    assert host_ai_main(["replay", str(bad), "--png", str(tmp_path / "x.png")]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_bad_scene_settings_are_refused():
+    with pytest.raises(ValueError, match="robots"):
+        Match(MatchConfig(robots=12))
+    with pytest.raises(ValueError, match="broadcast"):
+        Match(MatchConfig(scheme="broadcast"))
