@@ -159,14 +159,13 @@ class FeedbackAdapter(Adapter):
         return fb
 
     def _encode(self, fb: Feedback, context: Any, path: str) -> dict[str, int]:
+        # Checked in the portable codec's order, so both raise the same error for a bad message.
+        raw = {"header": _header(p.TYPE_FEEDBACK, fb.robot_id), "seq": p.check_int(fb.seq, 0, 255, "seq")}
+        _encode_scaled(fb, raw, FEEDBACK_SCALES, ())
         index = p.check_int(fb.telemetry_index, 0, 7, "telemetry_index")
-        raw = {
-            "header": _header(p.TYPE_FEEDBACK, fb.robot_id),
-            "seq": p.check_int(fb.seq, 0, 255, "seq"),
-            "telemetry_byte": p.check_int(fb.telemetry_byte, 0, 255, "telemetry_byte"),
-            "status": index << p.FB_TELEMETRY_SHIFT,
-        }
-        _encode_scaled(fb, raw, FEEDBACK_SCALES, FEEDBACK_FLAGS)
+        raw["telemetry_byte"] = p.check_int(fb.telemetry_byte, 0, 255, "telemetry_byte")
+        raw["status"] = index << p.FB_TELEMETRY_SHIFT
+        _encode_scaled(fb, raw, (), FEEDBACK_FLAGS)
         return raw
 
 

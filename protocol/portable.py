@@ -144,7 +144,35 @@ def frame_type(buf):
 _MOTION_FMT = "<hhhBBB"  # vx, vy, omega, kick, dribbler, flags: bytes 2..10 of a command, 1..9 of a record
 
 
+def _motion_raw(cmd):
+    """The raw motion fields, each checked by to_raw (raises FieldRangeError naming the field)."""
+    return (
+        to_raw(cmd.vx_m_s, VEL_PER_M_S, -32768, 32767, "vx_m_s"),
+        to_raw(cmd.vy_m_s, VEL_PER_M_S, -32768, 32767, "vy_m_s"),
+        to_raw(cmd.omega_rad_s, OMEGA_CMD_PER_RAD_S, -32768, 32767, "omega_rad_s"),
+        to_raw(cmd.kick_m_s, KICK_PER_M_S, 0, KICK_RAW_MAX, "kick_m_s"),
+        to_raw(cmd.dribbler, DRIBBLER_PER_UNIT, 0, DRIBBLER_RAW_MAX, "dribbler"),
+    )
+
+
 def _pack_motion_into(buf, offset, cmd):
+    # The hot path rounds and range-checks inline; anything it does not accept goes through
+    # _motion_raw, which applies to_raw's rules field by field and raises the precise error.
+    # (MicroPython's struct does not range-check, so the checks here are not optional.)
+    try:
+        vx = round(cmd.vx_m_s * VEL_PER_M_S)
+        vy = round(cmd.vy_m_s * VEL_PER_M_S)
+        omega = round(cmd.omega_rad_s * OMEGA_CMD_PER_RAD_S)
+        kick = round(cmd.kick_m_s * KICK_PER_M_S)
+        dribbler = round(cmd.dribbler * DRIBBLER_PER_UNIT)
+        ok = (
+            -32768 <= vx <= 32767 and -32768 <= vy <= 32767 and -32768 <= omega <= 32767
+            and 0 <= kick <= KICK_RAW_MAX and 0 <= dribbler <= DRIBBLER_RAW_MAX
+        )
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
+        vx, vy, omega, kick, dribbler = _motion_raw(cmd)
     flags = 0
     if cmd.estop:
         flags |= CMD_ESTOP
@@ -152,15 +180,7 @@ def _pack_motion_into(buf, offset, cmd):
         flags |= CMD_KICKER_ARM
     if cmd.chip:
         flags |= CMD_CHIP
-    pack_into(
-        _MOTION_FMT, buf, offset,
-        to_raw(cmd.vx_m_s, VEL_PER_M_S, -32768, 32767, "vx_m_s"),
-        to_raw(cmd.vy_m_s, VEL_PER_M_S, -32768, 32767, "vy_m_s"),
-        to_raw(cmd.omega_rad_s, OMEGA_CMD_PER_RAD_S, -32768, 32767, "omega_rad_s"),
-        to_raw(cmd.kick_m_s, KICK_PER_M_S, 0, KICK_RAW_MAX, "kick_m_s"),
-        to_raw(cmd.dribbler, DRIBBLER_PER_UNIT, 0, DRIBBLER_RAW_MAX, "dribbler"),
-        flags,
-    )
+    pack_into(_MOTION_FMT, buf, offset, vx, vy, omega, kick, dribbler, flags)
 
 
 def _check_motion(buf, offset):
@@ -184,8 +204,14 @@ def _unpack_motion_into(cmd, buf, offset):
 
 def encode_command_into(buf, cmd):
     """Pack `cmd` into the 12-byte `buf` (CRC last). Raises FieldRangeError/BadIdError."""
-    buf[0] = (TYPE_COMMAND << 4) | check_id(cmd.robot_id)
-    buf[1] = check_int(cmd.seq, 0, 255, "seq")
+    robot_id = cmd.robot_id
+    seq = cmd.seq
+    if type(robot_id) is not int or robot_id < 0 or robot_id > 15:
+        check_id(robot_id)  # raises, naming the problem
+    if type(seq) is not int or seq < 0 or seq > 255:
+        seq = check_int(seq, 0, 255, "seq")
+    buf[0] = (TYPE_COMMAND << 4) | robot_id
+    buf[1] = seq
     _pack_motion_into(buf, 2, cmd)
     buf[11] = crc8_short(buf)
     return buf
@@ -211,10 +237,45 @@ def decode_command_into(cmd, buf):
     return cmd
 
 
+def _feedback_raw(fb):
+    """The raw feedback fields, each checked by to_raw / check_int (raises naming the field)."""
+    return (
+        check_int(fb.seq, 0, 255, "seq"),
+        to_raw(fb.battery_v, BATTERY_PER_V, 0, 255, "battery_v"),
+        to_raw(fb.cap_v, CAP_PER_V, 0, 255, "cap_v"),
+        to_raw(fb.vx_m_s, VEL_PER_M_S, -32768, 32767, "vx_m_s"),
+        to_raw(fb.vy_m_s, VEL_PER_M_S, -32768, 32767, "vy_m_s"),
+        to_raw(fb.omega_rad_s, OMEGA_FB_PER_RAD_S, -128, 127, "omega_rad_s"),
+        check_int(fb.telemetry_index, 0, 7, "telemetry_index"),
+        check_int(fb.telemetry_byte, 0, 255, "telemetry_byte"),
+    )
+
+
 def encode_feedback_into(buf, fb):
     """Pack `fb` into the 12-byte `buf` (CRC last). Raises FieldRangeError/BadIdError."""
-    header = (TYPE_FEEDBACK << 4) | check_id(fb.robot_id)
-    status = check_int(fb.telemetry_index, 0, 7, "telemetry_index") << FB_TELEMETRY_SHIFT
+    robot_id = fb.robot_id
+    if type(robot_id) is not int or robot_id < 0 or robot_id > 15:
+        check_id(robot_id)  # raises, naming the problem
+    # Hot path inline, anything else through _feedback_raw's field-by-field rules (as for commands).
+    try:
+        seq = fb.seq
+        battery = round(fb.battery_v * BATTERY_PER_V)
+        cap = round(fb.cap_v * CAP_PER_V)
+        vx = round(fb.vx_m_s * VEL_PER_M_S)
+        vy = round(fb.vy_m_s * VEL_PER_M_S)
+        omega = round(fb.omega_rad_s * OMEGA_FB_PER_RAD_S)
+        index = fb.telemetry_index
+        telemetry = fb.telemetry_byte
+        ok = (
+            type(seq) is int and 0 <= seq <= 255 and 0 <= battery <= 255 and 0 <= cap <= 255
+            and -32768 <= vx <= 32767 and -32768 <= vy <= 32767 and -128 <= omega <= 127
+            and type(index) is int and 0 <= index <= 7 and type(telemetry) is int and 0 <= telemetry <= 255
+        )
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
+        seq, battery, cap, vx, vy, omega, index, telemetry = _feedback_raw(fb)
+    status = index << FB_TELEMETRY_SHIFT
     if fb.ball_in_dribbler:
         status |= FB_BALL
     if fb.wheel_fault:
@@ -226,16 +287,8 @@ def encode_feedback_into(buf, fb):
     if fb.kicker_fault:
         status |= FB_KICKER_FAULT
     pack_into(
-        _FEEDBACK_FMT, buf, 0, header,
-        check_int(fb.seq, 0, 255, "seq"),
-        to_raw(fb.battery_v, BATTERY_PER_V, 0, 255, "battery_v"),
-        to_raw(fb.cap_v, CAP_PER_V, 0, 255, "cap_v"),
-        to_raw(fb.vx_m_s, VEL_PER_M_S, -32768, 32767, "vx_m_s"),
-        to_raw(fb.vy_m_s, VEL_PER_M_S, -32768, 32767, "vy_m_s"),
-        to_raw(fb.omega_rad_s, OMEGA_FB_PER_RAD_S, -128, 127, "omega_rad_s"),
-        status,
-        check_int(fb.telemetry_byte, 0, 255, "telemetry_byte"),
-        0,
+        _FEEDBACK_FMT, buf, 0, (TYPE_FEEDBACK << 4) | robot_id, seq, battery, cap, vx, vy, omega,
+        status, telemetry, 0,
     )
     buf[11] = crc8_short(buf)
     return buf

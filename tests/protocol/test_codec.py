@@ -189,3 +189,35 @@ def test_docs_list_every_golden_vector():
     flat = doc.replace("\n", "").replace(" ", "")
     for name, _message, hex_text in ALL:
         assert hex_text in flat, name
+
+
+anything = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True, width=32), st.integers(-70000, 70000),
+    st.booleans(), st.text(max_size=2), st.none(),
+)
+
+
+def outcome(encode, message):
+    try:
+        return encode(message)
+    except protocol.ProtocolError as exc:
+        return type(exc)
+
+
+@settings(max_examples=300)
+@given(st.builds(
+    Command, robot_id=st.one_of(ids, st.integers(-2, 20)), seq=st.one_of(seqs, anything), vx_m_s=anything,
+    vy_m_s=anything, omega_rad_s=anything, kick_m_s=anything, dribbler=anything,
+))
+def test_both_encoders_accept_and_refuse_the_same_commands(message):
+    assert outcome(portable_encode, message) == outcome(protocol.encode, message)
+
+
+@settings(max_examples=300)
+@given(st.builds(
+    Feedback, robot_id=st.one_of(ids, st.integers(-2, 20)), seq=st.one_of(seqs, anything), battery_v=anything,
+    cap_v=anything, vx_m_s=anything, vy_m_s=anything, omega_rad_s=anything,
+    telemetry_index=st.one_of(st.integers(-1, 9), anything), telemetry_byte=st.one_of(st.integers(-1, 300), anything),
+))
+def test_both_encoders_accept_and_refuse_the_same_feedback(message):
+    assert outcome(portable_encode, message) == outcome(protocol.encode, message)
