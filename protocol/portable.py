@@ -184,9 +184,19 @@ def _pack_motion_into(buf, offset, cmd):
 
 
 def _check_motion(buf, offset):
-    vx, vy, omega, kick, dribbler, flags = unpack_from(_MOTION_FMT, buf, offset)
-    if kick > KICK_RAW_MAX or dribbler > DRIBBLER_RAW_MAX or flags & ~CMD_FLAGS_MASK:
+    # kick, dribbler and flags are bytes 6, 7 and 8 of the motion block
+    if buf[offset + 6] > KICK_RAW_MAX or buf[offset + 7] > DRIBBLER_RAW_MAX or buf[offset + 8] & ~CMD_FLAGS_MASK:
         raise FieldRangeError("kick, dribbler or flag bits out of range")
+
+
+def _check_short_frame(buf, kind):
+    # Length, then the CRC over the raw bytes, and only then any field.
+    if len(buf) != COMMAND_LEN:
+        raise LengthError("frame of " + str(len(buf)) + " bytes, expected 12")
+    if crc8_short(buf) != buf[11]:
+        raise CrcError("CRC-8 mismatch")
+    if buf[0] >> 4 != kind:
+        raise UnknownTypeError("frame type " + str(buf[0] >> 4) + ", expected " + str(kind))
 
 
 def _unpack_motion_into(cmd, buf, offset):
@@ -222,17 +232,10 @@ def decode_command_into(cmd, buf):
 
     On any error it raises a ProtocolError and `cmd` is left as it was.
     """
-    if len(buf) != COMMAND_LEN:
-        raise LengthError("frame of " + str(len(buf)) + " bytes, expected 12")
-    if crc8_short(buf) != buf[11]:
-        raise CrcError("CRC-8 mismatch")
-    header = buf[0]
-    if header >> 4 != TYPE_COMMAND:
-        raise UnknownTypeError("frame type " + str(header >> 4) + ", expected 1")
-    if buf[8] > KICK_RAW_MAX or buf[9] > DRIBBLER_RAW_MAX or buf[10] & ~CMD_FLAGS_MASK:
-        raise FieldRangeError("kick, dribbler or flag bits out of range")
+    _check_short_frame(buf, TYPE_COMMAND)
+    _check_motion(buf, 2)
     _unpack_motion_into(cmd, buf, 2)
-    cmd.robot_id = header & 0x0F
+    cmd.robot_id = buf[0] & 0x0F
     cmd.seq = buf[1]
     return cmd
 
@@ -296,12 +299,7 @@ def encode_feedback_into(buf, fb):
 
 def decode_feedback_into(fb, buf):
     """Check length, type and CRC-8 of a 12-byte feedback frame, then fill `fb` in place."""
-    if len(buf) != FEEDBACK_LEN:
-        raise LengthError("frame of " + str(len(buf)) + " bytes, expected 12")
-    if crc8_short(buf) != buf[11]:
-        raise CrcError("CRC-8 mismatch")
-    if buf[0] >> 4 != TYPE_FEEDBACK:
-        raise UnknownTypeError("frame type " + str(buf[0] >> 4) + ", expected 2")
+    _check_short_frame(buf, TYPE_FEEDBACK)
     header, seq, battery, cap, vx, vy, omega, status, telemetry, _ = unpack_from(
         _FEEDBACK_FMT, buf, 0
     )
