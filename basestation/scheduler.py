@@ -158,6 +158,22 @@ class _Scheduler:
         self.index += 1
         self._exchange(robot_id)
 
+    def _drain(self):
+        """Empty the RX FIFO. While the scheme waits for replies, each packet goes to
+        _on_feedback (decoded into self.feedback) or _on_bad_frame (the error); otherwise, and
+        once a handler has stopped the wait, packets are dropped."""
+        radio = self.radio
+        while radio.any():
+            data = radio.recv()
+            if self.state != _WAITING:
+                continue
+            try:
+                pp.decode_feedback_into(self.feedback, data)
+            except ProtocolError as exc:
+                self._on_bad_frame(exc)
+                continue
+            self._on_feedback(self.feedback)
+
     def _stamp(self, robot_id):
         """Encode robot_id's newest command with its next sequence number into self.tx."""
         seq = (self.seqs[robot_id] + 1) & 0xFF
@@ -204,28 +220,20 @@ class OneByOneScheduler(_Scheduler):
         if flags & RX_DR:
             self._drain()
 
-    def _drain(self):
-        radio = self.radio
-        while radio.any():
-            data = radio.recv()
-            if self.state != _WAITING:
-                continue
-            try:
-                pp.decode_feedback_into(self.feedback, data)
-            except ProtocolError as exc:
-                if isinstance(exc, CrcError):
-                    self.crc_seen = True
-                else:
-                    self.stale_seen = True
-                continue
-            if self.feedback.robot_id != self.robot_id or self.feedback.seq != self.seq:
-                self.stale_seen = True
-                continue
-            self.state = _IDLE
-            self.plan.answered(self.robot_id)
-            latency = ticks_diff(self.clock.ticks_us(), self.sent_at)
-            self.listener.on_reply(self.robot_id, self.seq, latency, self.feedback)
+    def _on_bad_frame(self, exc):
+        if isinstance(exc, CrcError):
+            self.crc_seen = True
+        else:
+            self.stale_seen = True
+
+    def _on_feedback(self, fb):
+        if fb.robot_id != self.robot_id or fb.seq != self.seq:
+            self.stale_seen = True
             return
+        self.state = _IDLE  # the slot still lasts until its window ends
+        self.plan.answered(self.robot_id)
+        latency = ticks_diff(self.clock.ticks_us(), self.sent_at)
+        self.listener.on_reply(self.robot_id, self.seq, latency, fb)
 
     def _on_window_end(self):
         if self.state == _IDLE:
@@ -475,31 +483,22 @@ class SlottedScheduler(_Scheduler):
         if flags & RX_DR:
             self._drain()
 
-    def _drain(self):
-        radio = self.radio
-        while radio.any():
-            data = radio.recv()
-            if self.state != _WAITING:
-                continue
-            try:
-                pp.decode_feedback_into(self.feedback, data)
-            except ProtocolError as exc:
-                if isinstance(exc, CrcError):
-                    self._charge_crc()
-                continue
-            fb = self.feedback
-            if fb.seq != self.frame_seq:
-                continue
-            for position in range(len(self.group)):
-                if self.group[position] == fb.robot_id and not self.answered[position]:
-                    self.answered[position] = True
-                    self.plan.answered(fb.robot_id)
-                    latency = ticks_diff(self.clock.ticks_us(), self.group_start)
-                    self.listener.on_reply(fb.robot_id, fb.seq, latency, fb)
-                    break
+    def _on_feedback(self, fb):
+        if fb.seq != self.frame_seq:
+            return
+        for position in range(len(self.group)):
+            if self.group[position] == fb.robot_id and not self.answered[position]:
+                self.answered[position] = True
+                self.plan.answered(fb.robot_id)
+                latency = ticks_diff(self.clock.ticks_us(), self.group_start)
+                self.listener.on_reply(fb.robot_id, fb.seq, latency, fb)
+                return
 
-    def _charge_crc(self):
-        # A reply's on-air time starts at origin + first + lead + position * slot.
+    def _on_bad_frame(self, exc):
+        if not isinstance(exc, CrcError):
+            return
+        # A corrupted reply is charged to the slot it arrived in: reply p is on air from
+        # origin + first + lead + p * slot.
         offset = ticks_diff(self.clock.ticks_us(), self.slot_origin) - self.first_slot_us - self.slot_lead_us
         position = offset // self.reply_slot_us
         if 0 <= position < len(self.crc_slots):
