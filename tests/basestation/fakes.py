@@ -1,34 +1,36 @@
 # portable: hand-driven hardware for the scheduler tests under MicroPython and CPython
 """A clock, a one-shot timer and a radio that a test drives by hand: it fires the IRQ, the timer
-and sets the time itself, and reads back what the code under test asked the radio to do."""
+and sets the time itself, and reads back what the code under test asked the radio to do. The
+clock and timer are firmware's simulated ones with two conveniences."""
+
+from firmware.sim_hal import ManualClock, ManualTimer
 
 
-class FakeClock:
+class FakeClock(ManualClock):
+    """firmware's ManualClock, starting at 1000 us, with `now` as the tests write it."""
+
     def __init__(self):
-        self.now = 1000
+        super().__init__(1000)
 
-    def ticks_us(self):
-        return self.now
+    @property
+    def now(self):
+        return self.now_us
+
+    @now.setter
+    def now(self, value):
+        self.now_us = value
 
 
-class FakeTimer:
-    def __init__(self):
-        self.deadline = None
-        self.callback = None
+class FakeTimer(ManualTimer):
+    """firmware's ManualTimer; `fire(clock)` jumps the clock to the deadline and fires."""
 
-    def call_at(self, ticks, callback):
-        self.deadline = ticks
-        self.callback = callback
-
-    def cancel(self):
-        self.deadline = None
-        self.callback = None
+    def __init__(self, clock=None):
+        super().__init__(clock)
 
     def fire(self, clock):
-        callback = self.callback
-        clock.now = self.deadline
-        self.cancel()
-        callback()
+        self.clock = clock
+        clock.now_us = self.deadline
+        self.poll()
 
 
 class FakeRadio:
