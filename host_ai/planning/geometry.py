@@ -83,14 +83,26 @@ class Scene:
         rects = np.zeros((0, 4)) if forbidden_rects is None else np.asarray(forbidden_rects, float)
         return cls(field.bounds, centres, radii, rects.reshape(-1, 4))
 
-    def points_free(self, points: np.ndarray) -> np.ndarray:
-        """True where a point (N, 2) is on the field, outside every disc and every rectangle."""
+    def without_discs(self, indices: tuple[int, ...]) -> "Scene":
+        """The same scene without the discs at `indices` (a robot's own body, say)."""
+        keep = np.ones(len(self.radii), dtype=bool)
+        keep[list(indices)] = False
+        return Scene(self.bounds, self.centres[keep], self.radii[keep], self.rects)
+
+    def points_free(self, points: np.ndarray, ignored: np.ndarray | None = None) -> np.ndarray:
+        """True where a point (N, 2) is on the field, outside every disc and every rectangle.
+
+        `ignored` (N, K), optional: True where disc k does not apply to point i.
+        """
         p = np.asarray(points, dtype=float).reshape(-1, 2)
         b = self.bounds
         ok = (p[:, 0] >= b[0]) & (p[:, 0] <= b[2]) & (p[:, 1] >= b[1]) & (p[:, 1] <= b[3])
         if len(self.radii):
             d2 = ((p[:, None, :] - self.centres[None, :, :]) ** 2).sum(-1)
-            ok &= ~(d2 < self.radii**2).any(axis=1)
+            inside = d2 < self.radii**2
+            if ignored is not None:
+                inside &= ~ignored
+            ok &= ~inside.any(axis=1)
         if len(self.rects):
             r = self.rects
             inside = (

@@ -27,7 +27,7 @@ ERROR_CODES = (
     "unknown_op",
     "missing_field",
     "bad_type",  # a field has the wrong JSON type
-    "bad_value",  # NaN/inf, a non-positive limit or size, a negative radius, duplicate robot ids
+    "bad_value",  # NaN/inf, non-positive limit or size, negative radius, duplicate ids, bad ignore
     "out_of_field",  # a robot's start or target lies off the field
     "internal",  # the planner failed (a bug); the server keeps serving
 )
@@ -87,7 +87,22 @@ def _object(value: object, where: str) -> dict:
     return value
 
 
-def _robot(value: object, where: str, field_: Field) -> RobotState:
+def _ignore(value: object, where: str, obstacle_count: int) -> tuple[int, ...]:
+    """Indices into the request's obstacles that do not apply to this robot."""
+    if not isinstance(value, list):
+        raise RequestError("bad_type", f"{where} must be a list of obstacle indices")
+    for k, index in enumerate(value):
+        if isinstance(index, bool) or not isinstance(index, int):
+            raise RequestError("bad_type", f"{where}[{k}] must be an integer")
+        if not 0 <= index < obstacle_count:
+            message = f"{where}[{k}] = {index} is not an index of the {obstacle_count} obstacles"
+            raise RequestError("bad_value", message)
+    if len(set(value)) != len(value):
+        raise RequestError("bad_value", f"{where} lists an obstacle twice")
+    return tuple(value)
+
+
+def _robot(value: object, where: str, field_: Field, obstacle_count: int) -> RobotState:
     obj = _object(value, where)
     robot_id = _get(obj, "id", f"{where}.")
     if isinstance(robot_id, bool) or not isinstance(robot_id, int):
@@ -101,6 +116,7 @@ def _robot(value: object, where: str, field_: Field) -> RobotState:
         _point(_get(obj, "vel", f"{where}."), f"{where}.vel"),
         _point(_get(obj, "target", f"{where}."), f"{where}.target"),
         allow,
+        _ignore(obj.get("ignore", []), f"{where}.ignore", obstacle_count),
     )
     for name in ("pos", "target"):
         if not field_.contains(getattr(state, name)):
@@ -173,12 +189,14 @@ def _parse(message: dict, request_id: object) -> Request:
     )
     dt_s = _number(_get(message, "dt", ""), "dt", positive=True)
     if op == "plan":
-        robots = [_robot(_get(message, "robot", ""), "robot", field_)]
+        robots = [_robot(_get(message, "robot", ""), "robot", field_, len(obstacles))]
     else:
         listed = _get(message, "robots", "")
         if not isinstance(listed, list):
             raise RequestError("bad_type", "robots must be a list")
-        robots = [_robot(item, f"robots[{k}]", field_) for k, item in enumerate(listed)]
+        robots = [
+            _robot(item, f"robots[{k}]", field_, len(obstacles)) for k, item in enumerate(listed)
+        ]
         ids = [robot.robot_id for robot in robots]
         if len(set(ids)) != len(ids):
             raise RequestError("bad_value", "robot ids in one plan_batch must differ")

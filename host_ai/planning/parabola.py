@@ -205,10 +205,12 @@ def arcs_clearance_ok(
     radii: np.ndarray,
     box: np.ndarray | None = None,
     margin_m: np.ndarray | float = 0.0,
+    ignored: np.ndarray | None = None,
 ) -> np.ndarray:
     """(N,) True where arc i keeps at least radii[k] + margin_m[i] from every centres[k] (exact).
 
-    Only (arc, obstacle) pairs whose disc overlaps the arc's bounding box `box` are solved.
+    Only (arc, obstacle) pairs whose disc overlaps the arc's bounding box `box`, and that are not
+    `ignored` (N, K), are solved.
     """
     radii = (
         radii[None, :] + np.broadcast_to(np.asarray(margin_m, dtype=float), (len(arcs),))[:, None]
@@ -223,6 +225,8 @@ def arcs_clearance_ok(
         & (centres[None, :, 1] + radii > box[:, None, 1])
         & (centres[None, :, 1] - radii < box[:, None, 3])
     )
+    if ignored is not None:
+        near &= ~ignored
     arc_i, obstacle_k = np.nonzero(near)
     if not len(arc_i):
         return ok
@@ -266,14 +270,16 @@ def arc_bounding_boxes(arcs: Parabolas) -> np.ndarray:
 def arcs_miss_rects(arcs: Parabolas, rects: np.ndarray) -> np.ndarray:
     """(N,) True where no arc point enters the open interior of any rectangle (exact).
 
+    `rects` is (M, 4), shared by all arcs, or (N, M, 4), each arc's own (grown by its margin).
     An arc whose ends are outside a rectangle enters it only by crossing an edge: each edge line
     meets the arc where a quadratic in X vanishes.
     """
     ok = np.ones(len(arcs), dtype=bool)
-    if not len(rects):
+    rects = rects if rects.ndim == 3 else rects[None]
+    if not rects.shape[1]:
         return ok
     ends = arcs.points(np.stack([np.zeros_like(arcs.x_end), arcs.x_end], axis=1))  # (N, 2, 2)
-    r = rects[None, None, :, :]
+    r = rects[:, None, :, :]
     inside = (
         (ends[..., 0, None] > r[..., 0])
         & (ends[..., 0, None] < r[..., 2])
@@ -286,7 +292,7 @@ def arcs_miss_rects(arcs: Parabolas, rects: np.ndarray) -> np.ndarray:
         a, b, c = quad[axis]
         oa, ob, oc = quad[1 - axis]
         for col in edge_cols:
-            cc = c[:, None] - rects[None, :, col]
+            cc = c[:, None] - rects[:, :, col]
             disc = b[:, None] ** 2 - 4 * a[:, None] * cc
             root_disc = np.sqrt(np.maximum(disc, 0.0))
             qq = -0.5 * (b[:, None] + np.where(b[:, None] >= 0, root_disc, -root_disc))
@@ -295,17 +301,19 @@ def arcs_miss_rects(arcs: Parabolas, rects: np.ndarray) -> np.ndarray:
             roots = np.where((disc >= 0)[..., None] & np.isfinite(roots), roots, np.nan)
             on_arc = (roots >= 0) & (roots <= arcs.x_end[:, None, None])
             other = oa[:, None, None] * roots**2 + ob[:, None, None] * roots + oc[:, None, None]
-            lo = rects[None, :, span_cols[0], None]
-            hi = rects[None, :, span_cols[1], None]
+            lo = rects[:, :, span_cols[0], None]
+            hi = rects[:, :, span_cols[1], None]
             crossing = on_arc & (other > lo) & (other < hi)
             ok &= ~crossing.any(axis=(1, 2))
     return ok
 
 
-def arcs_free(arcs: Parabolas, scene: Scene, chord_m: float = 0.0) -> np.ndarray:
+def arcs_free(
+    arcs: Parabolas, scene: Scene, chord_m: float = 0.0, ignored: np.ndarray | None = None
+) -> np.ndarray:
     """(N,) True where the arc stays on the field, clear of every disc and every rectangle.
 
-    With chord_m > 0 the discs and rectangles are grown by the largest sagitta of a chord that
+    `ignored` (N, K), optional: True where disc k does not apply to arc i. With chord_m > 0 the discs and rectangles are grown by the largest sagitta of a chord that
     long (kappa_max * chord^2 / 8), so the polyline sampled at that spacing is clear as well: each
     chord stays within its sagitta of the arc, and on the field since the field is convex.
     """
@@ -315,20 +323,26 @@ def arcs_free(arcs: Parabolas, scene: Scene, chord_m: float = 0.0) -> np.ndarray
     ok = (box[:, 0] >= bounds[0]) & (box[:, 1] >= bounds[1])
     ok &= (box[:, 2] <= bounds[2]) & (box[:, 3] <= bounds[3])
     if len(scene.rects):
-        r = scene.rects + np.array([-1.0, -1.0, 1.0, 1.0]) * margin.max()
+        # Each arc's own margin, so an arc's verdict does not depend on the others checked with it.
+        r = scene.rects[None] + np.array([-1.0, -1.0, 1.0, 1.0]) * margin[:, None, None]
         overlap = (
-            (box[:, None, 0] < r[:, 2])
-            & (box[:, None, 2] > r[:, 0])
-            & (box[:, None, 1] < r[:, 3])
-            & (box[:, None, 3] > r[:, 1])
+            (box[:, None, 0] < r[:, :, 2])
+            & (box[:, None, 2] > r[:, :, 0])
+            & (box[:, None, 1] < r[:, :, 3])
+            & (box[:, None, 3] > r[:, :, 1])
         ).any(axis=1)
         idx = np.flatnonzero(ok & overlap)
         if len(idx):
-            ok[idx] = arcs_miss_rects(arcs.take(idx), r)
+            ok[idx] = arcs_miss_rects(arcs.take(idx), r[idx])
     idx = np.flatnonzero(ok)
     if len(idx):
         ok[idx] = arcs_clearance_ok(
-            arcs.take(idx), scene.centres, scene.radii, box[idx], margin[idx]
+            arcs.take(idx),
+            scene.centres,
+            scene.radii,
+            box[idx],
+            margin[idx],
+            None if ignored is None else ignored[idx],
         )
     return ok
 
@@ -400,11 +414,14 @@ def best_parabolas(
     scene: Scene,
     settings: ParabolaSettings,
     chord_m: float = 0.0,
+    ignored: np.ndarray | None = None,
 ) -> list[Parabolas | None]:
     """For each robot (rows of starts, targets, velocities), the clear candidate parabola with
     the smallest penalty, or None (then ERRT runs). All robots share `scene`; every stage after
     the candidate grid runs once for all of them (numpy call overhead, not arithmetic, is what a
-    single robot's search costs).
+    single robot's search costs). `ignored` (R, K), optional, is True where disc k does not
+    apply to robot r: it is left out of that robot's grid and masked out of its checks, so
+    robots with different obstacle sets still share one vectorised pass.
 
     Penalty = w_len * arc length + w_curv * max curvature + w_angle * (|v| / v_max) * angle
     between the current velocity and the arc's start tangent; +inf for arcs that leave the
@@ -416,15 +433,23 @@ def best_parabolas(
     targets = np.asarray(targets, dtype=float).reshape(-1, 2)
     velocities = np.asarray(velocities_m_s, dtype=float).reshape(-1, 2)
     result: list[Parabolas | None] = [None] * len(starts)
+    applies = np.ones((len(starts), len(scene.radii)), dtype=bool)
+    if ignored is not None:
+        applies &= ~ignored
     grids = [
         candidate_points(
-            start, target, scene.centres, scene.radii, settings.cell_min_m, settings.band_m
+            start,
+            target,
+            scene.centres[applies[robot]],
+            scene.radii[applies[robot]],
+            settings.cell_min_m,
+            settings.band_m,
         )
-        for start, target in zip(starts, targets, strict=True)
+        for robot, (start, target) in enumerate(zip(starts, targets, strict=True))
     ]
-    free = np.split(
-        scene.points_free(np.concatenate(grids)), np.cumsum([len(g) for g in grids])[:-1]
-    )
+    counts = [len(g) for g in grids]
+    point_ignored = None if ignored is None else np.repeat(ignored, counts, axis=0)
+    free = np.split(scene.points_free(np.concatenate(grids), point_ignored), np.cumsum(counts)[:-1])
     firsts, seconds, owners = [], [], []
     for robot, (start, target) in enumerate(zip(starts, targets, strict=True)):
         points = grids[robot][free[robot]]
@@ -474,7 +499,9 @@ def best_parabolas(
         if not pick.any():
             break
         chosen = order[pick]
-        free = arcs_free(arcs.take(chosen), scene, chord_m)
+        free = arcs_free(
+            arcs.take(chosen), scene, chord_m, None if ignored is None else ignored[owner[chosen]]
+        )
         winners = chosen[free]
         robots, first = np.unique(owner[winners], return_index=True)
         for robot, k in zip(robots.tolist(), winners[first].tolist(), strict=True):

@@ -7,7 +7,8 @@ clear as the polyline that is sent: segments are checked exactly, and a parabola
 with its clearances grown by the sagitta of its chords, so the sampled chords are clear too.
 
 Rules it applies (documented in docs/host_ai.md): an obstacle's `r` is the clearance of the
-robot's centre from the obstacle's centre; defense areas (grown by `defense_margin_m`) are
+robot's centre from the obstacle's centre, except for the obstacles a robot lists in `ignore`
+(its own body when every robot is passed as an obstacle); defense areas (grown by `defense_margin_m`) are
 forbidden unless the robot has `allow_defense_area` (the goalkeeper); a start inside a forbidden
 region first leaves it by the shortest way (flag `escaped`); a target inside one is replaced by
 the nearest free point (flag `target_blocked`; method "none" if there is none).
@@ -52,6 +53,7 @@ class RobotState:
     vel: np.ndarray
     target: np.ndarray
     allow_defense_area: bool = False
+    ignore: tuple[int, ...] = ()  # indices of obstacles that do not apply (its own body, say)
 
 
 @dataclass
@@ -161,8 +163,12 @@ class HybridPlanner:
                 self._errt(task)
         return [self._plan_of(task, limits, dt_s) for task in tasks]
 
-    def _prepare(self, robot: RobotState, scene: Scene) -> _Task:
-        """Escape, target rule and the straight line; leaves `method` None if still unplanned."""
+    def _prepare(self, robot: RobotState, shared: Scene) -> _Task:
+        """Escape, target rule and the straight line; leaves `method` None if still unplanned.
+
+        The task's scene is `shared` without the discs the robot ignores.
+        """
+        scene = shared.without_discs(robot.ignore) if robot.ignore else shared
         pos = np.asarray(robot.pos, dtype=float)
         task = _Task(robot, scene, pos, np.asarray(robot.target, dtype=float))
         if not scene.point_free(*pos):
@@ -196,6 +202,7 @@ class HybridPlanner:
             scene,
             self.settings.parabola,
             spacing,
+            self._ignored(tasks, scene) if any(t.robot.ignore for t in tasks) else None,
         )
         for task, arc in zip(tasks, arcs, strict=True):
             if arc is not None:
@@ -204,6 +211,14 @@ class HybridPlanner:
                 task.method, task.path = "parabola", points
                 task.arc_tangent = arc.tangent_start()[0]
                 task.arc_length_m = float(arc.arc_length()[0])
+
+    @staticmethod
+    def _ignored(tasks: list[_Task], scene: Scene) -> np.ndarray:
+        """(R, K) True where disc k of the shared scene does not apply to task r."""
+        ignored = np.zeros((len(tasks), len(scene.radii)), dtype=bool)
+        for row, task in enumerate(tasks):
+            ignored[row, list(task.robot.ignore)] = True
+        return ignored
 
     def _errt(self, task: _Task) -> None:
         robot_id = task.robot.robot_id
