@@ -101,3 +101,16 @@ def test_escape_from_a_defense_area_takes_the_nearest_edge():
 
 def test_no_escape_needed_for_a_free_point():
     assert escape_point(_scene(), np.array([2.0, 2.0])) is None
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_masked_point_checks_agree_with_the_scene_without_the_ignored_discs(seed):
+    rng = np.random.default_rng(seed)
+    scene = Scene.build(Field(), rng.uniform(-6, 6, (8, 2)), rng.uniform(0.1, 1.5, 8))
+    points = rng.uniform(-6, 6, (20, 2))
+    ignored = rng.random((20, 8)) < 0.4
+    masked = scene.points_free(points, ignored)
+    for i in range(20):
+        alone = scene.without_discs(tuple(np.flatnonzero(ignored[i]).tolist()))
+        assert masked[i] == alone.points_free(points[i])[0] == alone.point_free(*points[i])

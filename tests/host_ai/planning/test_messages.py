@@ -132,3 +132,49 @@ def test_arbitrary_bytes_never_raise_anything_else(data):
         parse_request(data)
     except RequestError as exc:
         assert exc.code in ERROR_CODES
+
+
+def _with_ignore(ignore, op="plan_batch"):
+    robot = {"id": 3, "pos": [-5.0, 0.0], "vel": [0.0, 0.0], "target": [5.0, 0.0]}
+    robot["ignore"] = ignore
+    obstacles = [{"x": 0.5, "y": -1.0, "r": 0.18}, {"x": -5.0, "y": 0.0, "r": 0.18}]
+    if op == "plan":
+        return _request(op="plan", robot=robot, obstacles=obstacles)
+    return _request(robots=[robot], obstacles=obstacles)
+
+
+@pytest.mark.parametrize("op", ["plan_batch", "plan"])
+def test_ignore_lists_obstacle_indices_for_that_robot(op):
+    assert parse_request(_with_ignore([1], op)).robots[0].ignore == (1,)
+    assert parse_request(_with_ignore([], op)).robots[0].ignore == ()
+    assert parse_request(_request()).robots[0].ignore == ()
+
+
+@pytest.mark.parametrize(
+    "ignore, code, words",
+    [
+        (1, "bad_type", "robots[0].ignore must be a list"),
+        (["1"], "bad_type", "robots[0].ignore[0] must be an integer"),
+        ([True], "bad_type", "robots[0].ignore[0] must be an integer"),
+        ([1.0], "bad_type", "robots[0].ignore[0] must be an integer"),
+        ([0, 2], "bad_value", "robots[0].ignore[1] = 2 is not an index"),
+        ([-1], "bad_value", "robots[0].ignore[0] = -1 is not an index"),
+        ([1, 0, 1], "bad_value", "robots[0].ignore lists an obstacle twice"),
+    ],
+)
+def test_bad_ignore_lists_are_refused_naming_the_entry(ignore, code, words):
+    with pytest.raises(RequestError) as caught:
+        parse_request(_with_ignore(ignore))
+    assert caught.value.code == code and words in caught.value.message
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.integers(-3, 5), max_size=6))
+def test_an_ignore_list_is_accepted_exactly_when_it_names_distinct_obstacles(ignore):
+    valid = all(0 <= i < 2 for i in ignore) and len(set(ignore)) == len(ignore)
+    try:
+        parsed = parse_request(_with_ignore(ignore)).robots[0].ignore
+    except RequestError as exc:
+        assert not valid and exc.code == "bad_value"
+    else:
+        assert valid and parsed == tuple(ignore)

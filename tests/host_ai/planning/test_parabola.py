@@ -14,6 +14,7 @@ from host_ai.planning.parabola import (
     arcs_free,
     arcs_miss_rects,
     best_parabola,
+    best_parabolas,
     candidate_points,
     through_four,
 )
@@ -243,3 +244,47 @@ def test_no_parabola_when_every_arc_would_leave_the_field():
         np.array([-2.5, 0.0]), np.array([2.5, 0.0]), np.zeros(2), 3.0, scene, ParabolaSettings()
     )
     assert arc is None
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_masked_arc_checks_agree_with_each_arc_checked_without_its_ignored_discs(seed):
+    rng = np.random.default_rng(seed)
+    arcs = _random_arcs(rng, 12)
+    scene = Scene.build(
+        Field(),
+        rng.uniform(-6, 4.5, (10, 2)),
+        rng.uniform(0.1, 1.0, 10),
+        Field().defense_areas(0.09),
+    )
+    ignored = rng.random((12, 10)) < 0.3
+    masked = arcs_free(arcs, scene, 0.05, ignored)
+    for i in range(12):
+        alone = arcs_free(
+            arcs.take(np.array([i])), scene.without_discs(np.flatnonzero(ignored[i])), 0.05
+        )
+        assert masked[i] == alone[0]
+
+
+def test_an_arc_verdict_does_not_depend_on_the_arcs_checked_with_it():
+    rng = np.random.default_rng(5)
+    arcs = _random_arcs(rng, 40)
+    scene = Scene.build(Field(), np.zeros((0, 2)), np.zeros(0), Field().defense_areas(0.09))
+    together = arcs_free(arcs, scene, 0.05)
+    alone = [arcs_free(arcs.take(np.array([i])), scene, 0.05)[0] for i in range(40)]
+    assert together.tolist() == alone
+
+
+def test_ignored_obstacle_on_the_line_leaves_the_best_parabola_unchanged_by_it():
+    centres = np.array([[0.0, 0.0], [0.0, 0.6]])
+    scene = Scene.build(Field(), centres, np.array([0.18, 0.18]))
+    start, target, still = np.array([-3.0, 0.0]), np.array([3.0, 0.0]), np.zeros(2)
+    ignored = np.array([[False, True]])
+    best = best_parabolas(
+        start[None], target[None], still[None], 3.0, scene, ParabolaSettings(), 0.05, ignored
+    )[0]
+    reference = best_parabola(
+        start, target, still, 3.0, scene.without_discs((1,)), ParabolaSettings(), 0.05
+    )
+    assert best is not None and reference is not None
+    assert np.allclose(best.k2, reference.k2) and np.allclose(best.axis_x, reference.axis_x)

@@ -171,3 +171,73 @@ def test_starts_inside_obstacles_escape_and_then_stay_clear(seed):
         assert plan.escaped
         if plan.method != "none":
             assert _check(plan, scene.obstacles) == []
+
+
+def _team_as_obstacles(scene, body_m=0.18):
+    """The scene's obstacles followed by one disc per robot at its start (the whole team)."""
+    bodies = np.column_stack([scene.starts, np.full(len(scene.starts), body_m)])
+    return np.vstack([scene.obstacles, bodies])
+
+
+def test_a_robot_ignoring_its_own_body_gets_a_normal_plan():
+    obstacles = np.array([[0.0, 3.0, 0.18], [-4.0, 0.0, 0.18]])  # the second is the robot itself
+    robot = _robot([-4.0, 0.0], [4.0, 0.0])
+    own = RobotState(1, robot.pos, robot.vel, robot.target, ignore=(1,))
+    trapped = HybridPlanner().plan(FIELD, obstacles, robot, LIMITS, DT)
+    plan = HybridPlanner().plan(FIELD, obstacles, own, LIMITS, DT)
+    assert trapped.escaped
+    assert plan.method == "straight" and not plan.escaped
+    assert plan.eta_s == pytest.approx(8 / 3 + 1)
+
+
+def test_an_ignored_obstacle_on_the_line_does_not_bend_the_path():
+    obstacles = np.array([[0.0, 0.0, 0.18]])
+    robot = RobotState(1, np.array([-4.0, 0.0]), np.zeros(2), np.array([4.0, 0.0]), ignore=(0,))
+    assert HybridPlanner().plan(FIELD, obstacles, robot, LIMITS, DT).method == "straight"
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_team_batch_with_ignore_lists_stays_clear_of_every_obstacle_it_does_not_ignore(seed):
+    scene = random_scene(seed)
+    obstacles = _team_as_obstacles(scene)
+    own = len(scene.obstacles)
+    rng = np.random.default_rng(seed)
+    robots = [
+        RobotState(k, s, rng.uniform(-2, 2, 2), t, k == 0, (own + k,))
+        for k, (s, t) in enumerate(zip(scene.starts, scene.targets, strict=True))
+    ]
+    plans = HybridPlanner().plan_batch(FIELD, obstacles, robots, LIMITS, DT)
+    for k, (robot, plan) in enumerate(zip(robots, plans, strict=True)):
+        applies = np.delete(obstacles, own + k, axis=0)
+        inside = np.hypot(*(applies[:, :2] - robot.pos).T) < applies[:, 2]
+        assert plan.escaped == bool(inside.any())
+        if plan.method == "none":
+            continue
+        assert _check(plan, applies, allow=robot.allow_defense_area) == []
+        assert np.hypot(*np.diff(plan.path, axis=0).T).max() <= 0.05 + 1e-12
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_a_team_batch_with_ignore_lists_plans_like_one_robot_at_a_time(seed):
+    scene = random_scene(seed)
+    obstacles = _team_as_obstacles(scene)
+    own = len(scene.obstacles)
+    robots = [
+        RobotState(k, s, np.zeros(2), t, False, (own + k,))
+        for k, (s, t) in enumerate(zip(scene.starts, scene.targets, strict=True))
+    ]
+    together = HybridPlanner().plan_batch(FIELD, obstacles, robots, LIMITS, DT)
+    alone = HybridPlanner()
+    for robot, plan in zip(robots, together, strict=True):
+        single = alone.plan(
+            FIELD,
+            np.delete(obstacles, own + robot.robot_id, axis=0),
+            RobotState(robot.robot_id, robot.pos, robot.vel, robot.target),
+            LIMITS,
+            DT,
+        )
+        if "errt" not in (plan.method, single.method):
+            assert plan.method == single.method
+            assert np.allclose(plan.path, single.path)

@@ -151,3 +151,18 @@ def test_subprocess_prints_its_port_first_and_serves():
             assert client.ping()
     finally:
         running.stop()
+
+
+def test_a_robot_ignoring_its_own_body_over_the_socket_is_not_escaped(server):
+    robots = _robots(3)
+    bodies = [{"x": r["pos"][0], "y": r["pos"][1], "r": 0.18} for r in robots]
+    for k, robot in enumerate(robots):
+        robot["ignore"] = [len(OBSTACLES) + k]
+    with PlannerClient(server.host, server.port) as client:
+        plans = client.plan_batch(FIELD, OBSTACLES + bodies, robots, LIMITS, 0.016)
+        with pytest.raises(PlannerError) as caught:
+            client.plan_batch(FIELD, OBSTACLES, robots, LIMITS, 0.016)  # indices out of range
+        assert caught.value.code == "bad_value"
+        assert client.ping()  # the connection stays open
+    assert [plan.get("escaped", False) for plan in plans] == [False] * 3
+    assert all(plan["method"] in ("straight", "parabola", "errt") for plan in plans)
