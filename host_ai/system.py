@@ -36,6 +36,7 @@ from host_ai.planning.client import PlannerClient, PlannerError, RunningServer, 
 from host_ai.roles.team import TeamAI
 from host_ai.skills.command import RobotCommand
 from host_ai.skills.sim import SkillSim
+from host_ai.world.kalman import RobotFilterConfig
 from host_ai.world.synthetic import SyntheticVision
 from host_ai.world.tracker import Tracker, TrackerConfig, VisionFrame
 from protocol.messages import Command, Feedback
@@ -50,7 +51,10 @@ HEADING_GAIN = 5.0  # rad/s per rad of heading error, for target-heading command
 OMEGA_MAX_RAD_S = 8.0
 DRIBBLER_ON = 0.6
 LIMITS = {"v_max": 2.5, "a_max": 3.0}
+BRAKE_M_S2 = 2.4  # the firmware's limiter brakes at 3 m/s^2; the AI counts on less, for margin
+LOOP_LATENCY_S = 0.045  # frame capture to the robot acting on its command (measured, docs/host_ai.md)
 FIELD_MARGIN_M = 0.02
+FEEDBACK_OMEGA_SIGMA_RAD_S = 100.0
 PLAIN_TABLE_EVERY_S = 3.0  # without a terminal the live table is printed this often instead
 
 # Our formation (x, y, heading) attacking +x; the goalie is robot 0. Opponents mirror a part of it.
@@ -165,6 +169,10 @@ class Match:
         self.tracker = Tracker(TrackerConfig(
             our_color="yellow", attack_positive_x=True,
             command_latency_s=config.ai_latency_s + 0.004,
+            # The feedback's omega comes in 0.2 rad/s steps that the firmware floors (its
+            # `// 200`), a -0.1 rad/s bias that tilted the tracked heading by -0.025 rad on
+            # average (measured); vision alone gives the heading rate here.
+            robot=RobotFilterConfig(feedback_omega_sigma_rad_s=FEEDBACK_OMEGA_SIGMA_RAD_S),
         ))
         self.vision = SyntheticVision(self.rng, noise_sigma_m=config.vision_noise_m,
                                       dropout=config.vision_dropout, latency_s=config.vision_latency_s)
@@ -344,7 +352,7 @@ class Match:
             except PlannerError:
                 self.planner_errors += 1
                 continue
-            plans[robot["id"]] = np.array(plan["cmd_vel"], dtype=float)
+            plans[robot["id"]] = stoppable(np.array(plan["cmd_vel"], dtype=float), path_length_m(plan["path"], robot["pos"]))
             self.last_paths[robot["id"]] = plan["path"]
         self.plan_latencies_ms.append((time.perf_counter() - started) * 1e3)
         return plans
@@ -431,6 +439,29 @@ class Match:
             "ai_ms_per_frame": 1e3 * self.ai_wall_s / max(1, self.ai_frames),
             "link": snap,
         }
+
+
+def path_length_m(path: list[list[float]], start_m: list[float]) -> float:
+    """Length of the planner's path from start_m through its points (0 for an empty path)."""
+    if not path:
+        return 0.0
+    points = np.vstack([np.asarray(start_m, dtype=float), np.asarray(path, dtype=float)])
+    return float(np.sum(np.hypot(*np.diff(points, axis=0).T)))
+
+
+def stoppable(vel_m_s: np.ndarray, to_go_m: float, brake_m_s2: float = BRAKE_M_S2,
+              latency_s: float = LOOP_LATENCY_S) -> np.ndarray:
+    """vel_m_s capped to the speed from which the robot still stops within to_go_m, counting the
+    distance it covers during the loop latency before braking starts (v t + v^2 / 2a = d).
+
+    The planner's own phase decision assumes each command acts at once; through vision, radio
+    and the firmware's ramp it acts tens of ms later, and robots arrived at their targets at
+    full speed (Get Ball ran through its meeting point, positional robots circled their spots).
+    """
+    a, t = brake_m_s2, latency_s
+    cap = -a * t + math.sqrt((a * t) ** 2 + 2.0 * a * max(0.0, to_go_m))
+    speed = float(np.hypot(*vel_m_s))
+    return vel_m_s * (cap / speed) if speed > cap else vel_m_s
 
 
 def _clamp(value: float, limit: float) -> float:

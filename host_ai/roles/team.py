@@ -3,15 +3,20 @@ robot its positional command (goalie on its goal mouth, the rest on their role's
 facing the ball.
 
 The positional roles here only stand somewhere; the planner gets them there around obstacles.
+A positional spot that lies in the Active robot's way (near the line from it to the ball, or
+the ball's path over the next moments, where Get Ball meets a rolling ball) is moved sideways
+out of that corridor: a teammate standing there makes the planner detour the Active robot at
+speed past its meeting point (measured in the end-to-end simulation, docs/host_ai.md).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
-from host_ai.geometry import Vec, angle_of, norm, unit
+from host_ai.geometry import Vec, angle_of, closest_point_on_segment, norm, perp, unit
 from host_ai.roles.active import ActiveRole
 from host_ai.roles.assignment import ACTIVE, GOALIE, AssignmentConfig, Role, assign_roles
 from host_ai.skills.command import RobotCommand
@@ -30,21 +35,52 @@ def goalie_spot(world: WorldState, depth_m: float = 0.25) -> Vec:
     return spot
 
 
+def active_corridor(world: WorldState, active_pos_m: Vec, horizon_s: float = 1.5) -> list[tuple[Vec, Vec]]:
+    """The Active robot's way to the ball as segments: robot -> ball -> the ball horizon_s on."""
+    if world.ball is None:
+        return []
+    ball = world.ball
+    ahead, _ = ball.predict(horizon_s)
+    return [(np.asarray(active_pos_m, dtype=float), ball.pos_m), (ball.pos_m, np.asarray(ahead, dtype=float))]
+
+
+def clear_of_corridor(spot_m: Vec, corridor: list[tuple[Vec, Vec]], clearance_m: float, world: WorldState) -> Vec:
+    """spot_m, or the point clearance_m beside the nearest corridor segment on the spot's side."""
+    spot = np.asarray(spot_m, dtype=float)
+    for _ in range(2):  # pushed off one segment it may land near the other
+        moved = False
+        for a, b in corridor:
+            nearest = closest_point_on_segment(spot, a, b)
+            gap = norm(spot - nearest)
+            if gap >= clearance_m:
+                continue
+            side = spot - nearest if gap > 1e-6 else perp(unit(b - a)) if norm(b - a) > 1e-6 else np.array([0.0, 1.0])
+            spot = world.field.clamp(nearest + unit(side) * clearance_m, world.field.robot_radius_m)
+            moved = True
+        if not moved:
+            break
+    return spot
+
+
 class TeamAI:
     def __init__(
         self,
         goalie_id: int | None = None,
         active: ActiveRole | None = None,
         assignment: AssignmentConfig | None = None,
+        corridor_clearance_m: float = 0.5,
     ) -> None:
         self.goalie_id = goalie_id
         self.active = active or ActiveRole()
         self.assignment = assignment or AssignmentConfig()
+        self.corridor_clearance_m = corridor_clearance_m
+        """Positional spots keep this far from the Active robot's corridor (0 turns it off)."""
         self.roles: dict[int, Role] = {}
 
     def step(self, world: WorldState) -> dict[int, RobotCommand]:
         """Every robot of ours in the world -> its command for this frame (roles in `.roles`)."""
         self.roles = assign_roles(world, self.goalie_id, self.roles, self.assignment)
+        self._clear_active_corridor(world)
         commands = {}
         for robot_id, role in self.roles.items():
             if role.name == ACTIVE:
@@ -53,6 +89,18 @@ class TeamAI:
             spot = goalie_spot(world) if role.name == GOALIE else role.position_m
             commands[robot_id] = RobotCommand(target_pos_m=spot, target_heading_rad=self._facing_ball(world, spot))
         return commands
+
+    def _clear_active_corridor(self, world: WorldState) -> None:
+        active = [i for i, role in self.roles.items() if role.name == ACTIVE and i in world.ours]
+        if not active or world.ball is None or self.corridor_clearance_m <= 0.0:
+            return
+        corridor = active_corridor(world, world.ours[active[0]].pos_m)
+        for robot_id, role in self.roles.items():
+            if role.name in (ACTIVE, GOALIE):
+                continue
+            spot = clear_of_corridor(role.position_m, corridor, self.corridor_clearance_m, world)
+            if norm(spot - role.position_m) > 1e-9:
+                self.roles[robot_id] = replace(role, position_m=spot)
 
     @staticmethod
     def _facing_ball(world: WorldState, spot: Vec) -> float:
