@@ -2,7 +2,8 @@
 
 `parse_request(line)` turns one line into a `Request` or raises `RequestError` with a code from
 `ERROR_CODES` and a message naming the offending field; `error_reply` and `ok_reply` build the
-answers. Extra fields are ignored, so clients may send more than this version reads. The format
+answers, `encode` writes one, and `encode_plans` writes a plan reply with all its paths in one
+vectorised pass (`polylines_json`: most of a reply's bytes are path coordinates). Extra fields are ignored, so clients may send more than this version reads. The format
 is documented in docs/host_ai.md ("Planning" -> "Messages").
 
 It does not plan and does no I/O.
@@ -16,7 +17,7 @@ from dataclasses import field as dataclass_field
 import numpy as np
 
 from host_ai.planning.geometry import Field
-from host_ai.planning.planner import Limits, RobotState
+from host_ai.planning.planner import Limits, Plan, RobotState
 
 VERSION = 1
 OPS = ("plan_batch", "plan", "ping", "stats")
@@ -217,4 +218,91 @@ def ok_reply(request_id: object, **fields: object) -> dict:
 
 
 def encode(reply: dict) -> bytes:
-    return json.dumps(reply, separators=(",", ":"), allow_nan=False).encode() + b"\n"
+    return encode_text(reply) + b"\n"
+
+
+_MICROMETRES = 1_000_000
+
+
+def _chunks(rows: list[bytes]) -> np.ndarray:
+    """Byte strings of up to four bytes, zero-padded, each packed as one uint32."""
+    return np.frombuffer(b"".join(row.ljust(4, b"\0") for row in rows), dtype=np.uint32)
+
+
+# Text is built from four-byte chunks (three digits or one character, then padding) and a
+# parallel mask of the bytes that are kept; one boolean compress then yields the text.
+# For 0..999: its three ASCII digits; which are not leading zeros; which are not trailing zeros.
+_DIGITS = _chunks([b"%03d" % k for k in range(1000)])
+_NOT_LEADING = _chunks([bytes([k >= 100, k >= 10, k >= 1]) for k in range(1000)])
+_NOT_TRAILING = _chunks([bytes([k % 1000 > 0, k % 100 > 0, k % 10 > 0]) for k in range(1000)])
+_MINUS, _POINT, _OPEN, _COMMA, _CLOSE = _chunks([b"-", b".", b"[", b",", b"]"])
+_FIRST, _LAST, _ALL = _chunks([b"\1", b"\0\0\1", b"\1\1\1"])
+
+
+def _number_chunks(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`values` (M,) rounded to 1e-6 as (M, C) text chunks and (M, C) kept-byte masks: a sign if
+    negative, the integer digits without leading zeros, '.', and the six decimals without
+    trailing zeros (at least one). Parsed back, each gives `np.round(value, 6)` exactly.
+    """
+    micro = np.rint(values * _MICROMETRES).astype(np.int64)
+    whole, fraction = np.divmod(np.abs(micro), _MICROMETRES)
+    count = max(len(str(int(whole.max(initial=0)))) + 2, 3) // 3
+    text = np.empty((len(values), count + 4), dtype=np.uint32)
+    keep = np.empty_like(text)
+    text[:, 0], keep[:, 0] = _MINUS, np.where(micro < 0, _FIRST, 0)
+    higher = np.zeros(len(values), dtype=bool)  # a more significant group is not zero
+    for column, power in enumerate(range(count - 1, -1, -1), start=1):
+        group = whole // 1000**power % 1000
+        text[:, column] = _DIGITS[group]
+        keep[:, column] = np.where(higher, _ALL, _NOT_LEADING[group])
+        higher |= group > 0
+    keep[:, count] |= _LAST
+    high, low = np.divmod(fraction, 1000)
+    text[:, count + 1], keep[:, count + 1] = _POINT, _FIRST
+    text[:, count + 2] = _DIGITS[high]
+    keep[:, count + 2] = np.where(low > 0, _ALL, _NOT_TRAILING[high]) | _FIRST
+    text[:, count + 3], keep[:, count + 3] = _DIGITS[low], _NOT_TRAILING[low]
+    return text, keep
+
+
+def polylines_json(paths: list[np.ndarray]) -> list[bytes]:
+    """Each (P, 2) path as the JSON text of `np.round(path, 6).tolist()`: one numpy pass for all
+    of them instead of a float repr per coordinate."""
+    if not paths:
+        return []
+    points = np.concatenate(paths).reshape(-1, 2)
+    text, keep = _number_chunks(points.reshape(-1))
+    width = text.shape[1]
+    point_text = np.empty((len(points), 2 * width + 4), dtype=np.uint32)
+    point_keep = np.empty_like(point_text)
+    x, y = slice(1, width + 1), slice(width + 2, 2 * width + 2)
+    point_text[:, x], point_keep[:, x] = text[0::2], keep[0::2]
+    point_text[:, y], point_keep[:, y] = text[1::2], keep[1::2]
+    for column, chunk in ((0, _OPEN), (width + 1, _COMMA), (-2, _CLOSE), (-1, _COMMA)):
+        point_text[:, column], point_keep[:, column] = chunk, _FIRST
+    flat = np.compress(point_keep.view(bool).ravel(), point_text.view(np.uint8).ravel()).tobytes()
+    # Kept bytes per point: each chunk's mask bytes are 0 or 1, so one multiply adds them up.
+    per_point = (point_keep * np.uint32(0x01010101) >> np.uint32(24)).sum(axis=1)
+    ends = np.cumsum(per_point)[np.cumsum([len(p) for p in paths]) - 1].tolist()
+    starts = [0, *ends[:-1]]
+    # Each path's points without the comma after its last one.
+    return [b"[" + flat[a : b - 1] + b"]" for a, b in zip(starts, ends, strict=True)]
+
+
+def encode_plans(request_id: object, plans: list[Plan], elapsed_ms: float, op: str) -> bytes:
+    """The encoded reply to `plan` (one plan) or `plan_batch`: the same JSON as
+    `encode(ok_reply(request_id, plans=[plan.to_dict() ...], elapsed_ms=...))`."""
+    objects = [
+        b'{"path":' + path + b"," + encode_text(plan.summary())[1:]
+        for plan, path in zip(plans, polylines_json([plan.path for plan in plans]), strict=True)
+    ]
+    head = encode_text(ok_reply(request_id))[:-1]
+    if op == "plan":
+        body = b',"plan":' + objects[0]
+    else:
+        body = b',"plans":[' + b",".join(objects) + b"]"
+    return head + body + b',"elapsed_ms":' + encode_text(round(elapsed_ms, 3)) + b"}\n"
+
+
+def encode_text(value: object) -> bytes:
+    return json.dumps(value, separators=(",", ":"), allow_nan=False).encode()

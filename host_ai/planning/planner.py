@@ -69,10 +69,14 @@ class Plan:
     phase: str = "cruise"
 
     def to_dict(self) -> dict:
+        """The reply's plan object (docs/host_ai.md), coordinates rounded to 1e-6 m."""
+        return {"path": np.round(self.path, 6).tolist(), **self.summary()}
+
+    def summary(self) -> dict:
+        """`to_dict()` without the path (the service writes paths in one vectorised pass)."""
         reply = {
             "id": self.robot_id,
             "method": self.method,
-            "path": np.round(self.path, 6).tolist(),
             "length_m": round(self.length_m, 6),
             "eta_s": round(self.eta_s, 6),
             "cmd_vel": np.round(self.cmd_vel, 6).tolist(),

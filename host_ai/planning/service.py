@@ -21,6 +21,7 @@ import numpy as np
 from host_ai.planning.messages import (
     RequestError,
     encode,
+    encode_plans,
     error_reply,
     ok_reply,
     parse_request,
@@ -42,33 +43,31 @@ class PlannerService:
         self.clients = 0
         self.server: asyncio.Server | None = None
 
-    def handle_line(self, line: bytes) -> dict:
-        """One request line -> one reply (never raises for bad input)."""
+    def handle_line(self, line: bytes) -> bytes:
+        """One request line -> one encoded reply line (never raises for bad input)."""
         started = time.perf_counter()
         try:
             request = parse_request(line)
         except RequestError as exc:
             self.errors[exc.code] += 1
-            return error_reply(exc.code, exc.message, exc.request_id)
+            return encode(error_reply(exc.code, exc.message, exc.request_id))
         self.requests[request.op] += 1
         if request.op == "ping":
-            return ok_reply(request.request_id, op="pong")
+            return encode(ok_reply(request.request_id, op="pong"))
         if request.op == "stats":
-            return ok_reply(request.request_id, stats=self.stats())
+            return encode(ok_reply(request.request_id, stats=self.stats()))
         try:
             plans = self.planner.plan_batch(
                 request.field, request.obstacles, request.robots, request.limits, request.dt_s
             )
         except Exception as exc:  # a planner bug must not take the connection down
             self.errors["internal"] += 1
-            return error_reply("internal", f"{type(exc).__name__}: {exc}", request.request_id)
+            message = f"{type(exc).__name__}: {exc}"
+            return encode(error_reply("internal", message, request.request_id))
         self.methods.update(plan.method for plan in plans)
         elapsed_ms = (time.perf_counter() - started) * 1e3
         self.latencies_ms.append(elapsed_ms)
-        planned = [plan.to_dict() for plan in plans]
-        if request.op == "plan":
-            return ok_reply(request.request_id, plan=planned[0], elapsed_ms=round(elapsed_ms, 3))
-        return ok_reply(request.request_id, plans=planned, elapsed_ms=round(elapsed_ms, 3))
+        return encode_plans(request.request_id, plans, elapsed_ms, request.op)
 
     def stats(self) -> dict:
         latencies = np.array(self.latencies_ms) if self.latencies_ms else np.zeros(1)
@@ -104,7 +103,7 @@ class PlannerService:
                     elif len(line) > MAX_LINE_BYTES:
                         writer.write(self._too_large())
                     elif line.strip():
-                        writer.write(encode(self.handle_line(line)))
+                        writer.write(self.handle_line(line))
                 if len(buffer) > MAX_LINE_BYTES:
                     if not discarding:
                         writer.write(self._too_large())

@@ -5,7 +5,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from host_ai.planning.messages import ERROR_CODES, RequestError, parse_request
+from host_ai.planning.evaluation import random_scene
+from host_ai.planning.geometry import Field
+from host_ai.planning.messages import (
+    ERROR_CODES,
+    RequestError,
+    encode_plans,
+    ok_reply,
+    parse_request,
+    polylines_json,
+)
+from host_ai.planning.planner import HybridPlanner, Limits, RobotState
 
 
 def _request(**changes):
@@ -178,3 +188,32 @@ def test_an_ignore_list_is_accepted_exactly_when_it_names_distinct_obstacles(ign
         assert not valid and exc.code == "bad_value"
     else:
         assert valid and parsed == tuple(ignore)
+
+
+coordinates = st.floats(-1e4, 1e4, allow_nan=False) | st.sampled_from(
+    [0.0, -0.0, 5e-7, -5e-7, 4.9999995, -1e-6, 999.9999996, 1000.0, 0.1 + 0.2]
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.lists(st.tuples(coordinates, coordinates), min_size=1, max_size=6), max_size=4))
+def test_paths_are_written_as_the_json_of_their_rounded_coordinates(paths):
+    arrays = [np.array(path, dtype=float).reshape(-1, 2) for path in paths]
+    texts = polylines_json(arrays)
+    assert [json.loads(text) for text in texts] == [np.round(a, 6).tolist() for a in arrays]
+
+
+def test_a_plan_reply_is_the_json_of_the_plans_dicts():
+    planner = HybridPlanner()
+    scene = random_scene(11)
+    robots = [
+        RobotState(k, s, np.zeros(2), t)
+        for k, (s, t) in enumerate(zip(scene.starts, scene.targets, strict=True))
+    ]
+    plans = planner.plan_batch(Field(), scene.obstacles, robots, Limits(3.0, 3.0), 0.016)
+    batch = encode_plans(7, plans, 1.23456, "plan_batch")
+    single = encode_plans("a", plans[:1], 0.5, "plan")
+    assert batch.endswith(b"\n") and batch.count(b"\n") == 1
+    expected = ok_reply(7, plans=[p.to_dict() for p in plans], elapsed_ms=1.235)
+    assert json.loads(batch) == expected
+    assert json.loads(single) == ok_reply("a", plan=plans[0].to_dict(), elapsed_ms=0.5)
