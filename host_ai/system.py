@@ -70,6 +70,18 @@ THEIR_START = [
 BALL_START = ((0.8, 1.6), (-1.1, -0.9))  # a moving ball in midfield, rolling toward our half
 
 
+def ball_start(seed: int) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The ball's start (position, velocity) for a seed: seed 1 is the default scene; any other
+    seed draws, deterministically, a ball in midfield rolling at 0.6..1.6 m/s into our half."""
+    if seed == 1:
+        return BALL_START
+    rng = np.random.default_rng([seed, 0xBA11])
+    x, y = rng.uniform(-0.5, 1.5), rng.uniform(-2.0, 2.0)
+    speed = rng.uniform(0.6, 1.6)
+    angle = math.pi + rng.uniform(-0.9, 0.9) - 0.25 * y  # mostly toward our half, inwards
+    return (round(x, 3), round(y, 3)), (round(speed * math.cos(angle), 3), round(speed * math.sin(angle), 3))
+
+
 @dataclass
 class MatchConfig:
     robots: int = 11
@@ -163,7 +175,8 @@ class Match:
             x, y = THEIR_START[robot_id]
             self.physics.add_robot(robot_id, np.array([x, y]), math.pi, ours=False)
         self.their_spots = {i: np.array(THEIR_START[i]) for i in range(config.opponents)}
-        self.physics.set_ball(np.array(BALL_START[0]), np.array(BALL_START[1]))
+        ball_pos, ball_vel = ball_start(config.seed)
+        self.physics.set_ball(np.array(ball_pos), np.array(ball_vel))
         self.kicks_seen = {robot_id: 0 for robot_id in ids}
 
         self.tracker = Tracker(TrackerConfig(

@@ -58,6 +58,9 @@ class ActiveConfig:
     dribble_speed_m_s: float = 1.0
     switch_margin: float = 0.15
     """A new action must beat the current one by this fraction to replace it."""
+    holding_switch_margin: float = 1.0
+    """...and by this one while the robot holds the ball (it is turning to the current target;
+    in the end-to-end simulation a shot that flickered to a pass there cost the goal)."""
     kick_facing_tolerance_rad: float = math.radians(4.0)
     shot_aim_fraction: float = 0.3
     """A shot may leave at most this fraction of the open angle off its middle."""
@@ -110,14 +113,17 @@ class ActiveRole:
         return actions
 
     def choose_action(self, world: WorldState, robot_id: int) -> Action | None:
-        """The best candidate, keeping the current action unless a new one is clearly better."""
+        """The best candidate, keeping the current action unless a new one is clearly better
+        (by far more while the robot holds the ball)."""
         actions = self.candidate_actions(world, robot_id)
         if not actions:
             self.action = None
             return None
         best = max(actions, key=lambda a: a.score)
         current = self._refreshed_current(actions)
-        if current is not None and best.score <= current.score * (1.0 + self.config.switch_margin):
+        holding = self.get_ball.last_mode.get(robot_id) == "hold"
+        margin = self.config.holding_switch_margin if holding else self.config.switch_margin
+        if current is not None and best.score <= current.score * (1.0 + margin):
             best = current
         self.action = best
         return best
