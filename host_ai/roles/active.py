@@ -83,9 +83,12 @@ class ActiveRole:
         field = world.field
         opponents = [r.pos_m for r in world.theirs.values()]
         attackers = [i for i in world.ours if i != robot_id]
+        # Our own robots stop a kicked ball as well as theirs do (seen end to end: an attacker
+        # crossing the lane took the shot).
+        blockers = opponents + [world.ours[i].pos_m for i in attackers]
         view = offense_view(world, c.offense)
         actions = []
-        shot = open_shot(ball, opponents, field)
+        shot = open_shot(ball, blockers, field)
         if shot.open_angle_rad >= c.min_shot_angle_rad:
             distance = norm(field.their_goal_m - ball)
             reach = max(0.0, min(1.0, 2.0 - distance / c.shot_range_m))
@@ -95,7 +98,8 @@ class ActiveRole:
         for receiver_id in attackers:
             receiver = world.ours[receiver_id].pos_m
             distance = norm(receiver - ball)
-            if distance < c.pass_min_m or not lane_is_free(ball, receiver, opponents, field):
+            in_lane = [world.ours[i].pos_m for i in attackers if i != receiver_id]
+            if distance < c.pass_min_m or not lane_is_free(ball, receiver, opponents + in_lane, field):
                 continue
             others = [i for i in world.ours if i != receiver_id]  # the passer becomes an attacker
             score = c.pass_discount * offense_intensity(world, receiver, others, view, c.offense)

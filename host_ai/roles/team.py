@@ -7,6 +7,9 @@ A positional spot that lies in the Active robot's way (near the line from it to 
 the ball's path over the next moments, where Get Ball meets a rolling ball) is moved sideways
 out of that corridor: a teammate standing there makes the planner detour the Active robot at
 speed past its meeting point (measured in the end-to-end simulation, docs/host_ai.md).
+While a ball rolls into their goal (a shot on its way), nobody goes for it: the Active robot
+and every spot step out of its path (end to end, teammates that became Active right after the
+kick intercepted our own shots).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from host_ai.geometry import Vec, angle_of, closest_point_on_segment, norm, perp
 from host_ai.roles.active import ActiveRole
 from host_ai.roles.assignment import ACTIVE, GOALIE, AssignmentConfig, Role, assign_roles
 from host_ai.skills.command import RobotCommand
+from host_ai.world.ball_model import BallModel
 from host_ai.world.state import WorldState
 
 
@@ -33,6 +37,21 @@ def goalie_spot(world: WorldState, depth_m: float = 0.25) -> Vec:
     spot[1] = max(-half, min(half, float(spot[1])))
     spot[0] = max(float(spot[0]), goal[0] + field.robot_radius_m)
     return spot
+
+
+def shot_crossing(world: WorldState, min_speed_m_s: float = 1.0, model: BallModel | None = None) -> Vec | None:
+    """Where a ball rolling into their goal crosses its goal line between the posts, or None."""
+    ball, field = world.ball, world.field
+    if ball is None or ball.speed_m_s < min_speed_m_s or ball.vel_m_s[0] <= 0.0:
+        return None
+    model = model or BallModel()
+    stop_s = min(4.0, model.stop_time_s(ball.speed_m_s, ball.switch_speed_m_s))
+    points, _ = ball.predict(np.linspace(0.0, stop_s, 80), model)
+    beyond = np.nonzero(points[:, 0] >= field.half_length_m)[0]
+    if len(beyond) == 0:
+        return None
+    crossing = points[beyond[0]]
+    return crossing if abs(float(crossing[1])) <= field.goal_width_m / 2.0 else None
 
 
 def active_corridor(world: WorldState, active_pos_m: Vec, horizon_s: float = 1.5) -> list[tuple[Vec, Vec]]:
@@ -80,9 +99,16 @@ class TeamAI:
     def step(self, world: WorldState) -> dict[int, RobotCommand]:
         """Every robot of ours in the world -> its command for this frame (roles in `.roles`)."""
         self.roles = assign_roles(world, self.goalie_id, self.roles, self.assignment)
-        self._clear_active_corridor(world)
+        crossing = shot_crossing(world)
+        shot_path = [] if crossing is None else [(world.ball.pos_m, crossing)]
+        self._clear_active_corridor(world, shot_path)
         commands = {}
         for robot_id, role in self.roles.items():
+            if role.name == ACTIVE and shot_path:
+                here = world.ours[robot_id].pos_m
+                aside = clear_of_corridor(here, shot_path, self.corridor_clearance_m, world)
+                commands[robot_id] = RobotCommand(target_pos_m=aside, target_heading_rad=self._facing_ball(world, aside))
+                continue
             if role.name == ACTIVE:
                 commands[robot_id] = self.active.step(world, robot_id)
                 continue
@@ -90,11 +116,11 @@ class TeamAI:
             commands[robot_id] = RobotCommand(target_pos_m=spot, target_heading_rad=self._facing_ball(world, spot))
         return commands
 
-    def _clear_active_corridor(self, world: WorldState) -> None:
+    def _clear_active_corridor(self, world: WorldState, shot_path: list[tuple[Vec, Vec]]) -> None:
         active = [i for i, role in self.roles.items() if role.name == ACTIVE and i in world.ours]
         if not active or world.ball is None or self.corridor_clearance_m <= 0.0:
             return
-        corridor = active_corridor(world, world.ours[active[0]].pos_m)
+        corridor = shot_path or active_corridor(world, world.ours[active[0]].pos_m)
         for robot_id, role in self.roles.items():
             if role.name in (ACTIVE, GOALIE):
                 continue
