@@ -9,6 +9,7 @@ rectangle, and the convexity of the field. Nothing samples points along a path.
 It deliberately knows nothing about robots, parabolas or trees; the planners build on it.
 """
 
+import bisect
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -114,8 +115,13 @@ class Scene:
             ok &= ~inside.any(axis=1)
         return ok
 
-    def segments_free(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """True where the segment a[i] -> b[i] keeps out of every forbidden region (exact)."""
+    def segments_free(
+        self, a: np.ndarray, b: np.ndarray, ignored: np.ndarray | None = None
+    ) -> np.ndarray:
+        """True where the segment a[i] -> b[i] keeps out of every forbidden region (exact).
+
+        `ignored` (N, K), optional: True where disc k does not apply to segment i.
+        """
         a = np.asarray(a, dtype=float).reshape(-1, 2)
         b = np.asarray(b, dtype=float).reshape(-1, 2)
         bb = self.bounds
@@ -137,7 +143,10 @@ class Scene:
                 & (c[:, 1] - r < hi[1])
             )
             if near.any():
-                ok &= ~segments_hit_circles(a, b, c[near], r[near]).any(axis=1)
+                hit = segments_hit_circles(a, b, c[near], r[near])
+                if ignored is not None:
+                    hit &= ~ignored[:, near]
+                ok &= ~hit.any(axis=1)
         if len(self.rects):
             r = self.rects
             near = (r[:, 2] > lo[0]) & (r[:, 0] < hi[0]) & (r[:, 3] > lo[1]) & (r[:, 1] < hi[1])
@@ -146,26 +155,38 @@ class Scene:
         return ok
 
     @cached_property
-    def _plain(self) -> tuple[tuple, tuple, tuple]:
-        """Obstacles as Python tuples, for checking one segment at a time without numpy overhead."""
-        discs = tuple(zip(*self.centres.T.tolist(), (self.radii**2).tolist(), strict=True))
-        return tuple(self.bounds.tolist()), discs, tuple(map(tuple, self.rects.tolist()))
+    def _plain(self) -> tuple[tuple, tuple, list, float, tuple]:
+        """Obstacles as Python tuples, for checking one segment at a time without numpy overhead:
+        bounds, discs (cx, cy, r^2) sorted by cx, their cx, the largest r, rectangles."""
+        order = np.argsort(self.centres[:, 0], kind="stable")
+        centres, radii = self.centres[order], self.radii[order]
+        discs = tuple(zip(*centres.T.tolist(), (radii**2).tolist(), strict=True))
+        widest = float(radii.max(initial=0.0))
+        rects = tuple(map(tuple, self.rects.tolist()))
+        return tuple(self.bounds.tolist()), discs, centres[:, 0].tolist(), widest, rects
+
+    def _discs_near(self, x_lo: float, x_hi: float) -> tuple:
+        """The discs whose centre is within the largest radius of [x_lo, x_hi] in x: the only
+        ones that can reach a point or segment spanning that range."""
+        _, discs, xs, widest, _ = self._plain
+        return discs[bisect.bisect_left(xs, x_lo - widest) : bisect.bisect_right(xs, x_hi + widest)]
 
     def point_free(self, x: float, y: float) -> bool:
         """`points_free` for one point in plain Python."""
-        (xmin, ymin, xmax, ymax), discs, rects = self._plain
+        (xmin, ymin, xmax, ymax), _, _, _, rects = self._plain
         if not (xmin <= x <= xmax and ymin <= y <= ymax):
             return False
-        for cx, cy, r2 in discs:
+        for cx, cy, r2 in self._discs_near(x, x):
             if (x - cx) ** 2 + (y - cy) ** 2 < r2:
                 return False
         return not any(x0 < x < x1 and y0 < y < y1 for x0, y0, x1, y1 in rects)
 
     def segment_free(self, ax: float, ay: float, bx: float, by: float) -> bool:
         """`segments_free` for one segment in plain Python (the tree's inner loop)."""
-        (xmin, ymin, xmax, ymax), discs, rects = self._plain
+        (xmin, ymin, xmax, ymax), _, _, _, rects = self._plain
         if min(ax, bx) < xmin or max(ax, bx) > xmax or min(ay, by) < ymin or max(ay, by) > ymax:
             return False
+        discs = self._discs_near(min(ax, bx), max(ax, bx))
         dx, dy = bx - ax, by - ay
         dd = dx * dx + dy * dy
         for cx, cy, r2 in discs:
@@ -280,17 +301,33 @@ def escape_point(scene: Scene, start: np.ndarray, step_out_m: float = 1e-3) -> n
 
 def resample_polyline(path: np.ndarray, spacing_m: float) -> np.ndarray:
     """The same polyline with extra points on its segments so no two neighbours are > spacing_m apart."""
-    path = np.asarray(path, dtype=float).reshape(-1, 2)
-    if len(path) < 2:
-        return path
-    seg = np.diff(path, axis=0)
+    return resample_polylines([path], spacing_m)[0]
+
+
+def resample_polylines(paths: list[np.ndarray], spacing_m: float) -> list[np.ndarray]:
+    """`resample_polyline` for many paths in one vectorised pass.
+
+    The paths are chained end to end; the step from one path's last point to the next path's
+    first is one piece at fraction 0, which emits exactly that last point.
+    """
+    paths = [np.asarray(path, dtype=float).reshape(-1, 2) for path in paths]
+    if not paths:
+        return []
+    chained = np.concatenate(paths)
+    seg = chained[1:] - chained[:-1]
     seg_len = np.hypot(seg[:, 0], seg[:, 1])
     pieces = np.maximum(np.ceil(seg_len / spacing_m * (1 + 1e-12)), 1).astype(int)
+    ends = np.cumsum([len(path) for path in paths])
+    pieces[ends[:-1] - 1] = 1
     owner = np.repeat(np.arange(len(seg)), pieces)
     first = np.cumsum(pieces) - pieces
     frac = (np.arange(pieces.sum()) - first[owner]) / pieces[owner]
-    points = path[owner] + frac[:, None] * seg[owner]
-    return np.vstack([points, path[-1:]])
+    points = np.vstack([chained[owner] + frac[:, None] * seg[owner], chained[-1:]])
+    # Each path's points: the pieces of its own segments, then its last point (emitted by the
+    # step to the next path, or appended at the very end: the 1 added here).
+    starts = ends - [len(path) for path in paths]
+    counts = np.add.reduceat(np.append(pieces, 1), starts)
+    return np.split(points, np.cumsum(counts)[:-1])
 
 
 def polyline_length(path: np.ndarray) -> float:

@@ -17,6 +17,7 @@ It does not validate wire input (see `messages`) and does not avoid moving obsta
 """
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -28,7 +29,7 @@ from host_ai.planning.geometry import (
     Scene,
     escape_point,
     polyline_length,
-    resample_polyline,
+    resample_polylines,
 )
 from host_ai.planning.parabola import ParabolaSettings, best_parabolas
 from host_ai.planning.trajectory import (
@@ -105,7 +106,7 @@ class _Task:
     """One robot's planning state between the stages of a batch."""
 
     robot: RobotState
-    scene: Scene
+    shared: Scene  # the scene of every robot with the same defense-area flag
     start: np.ndarray
     target: np.ndarray
     escaped: bool = False
@@ -114,6 +115,12 @@ class _Task:
     path: np.ndarray | None = None
     arc_tangent: np.ndarray | None = None
     arc_length_m: float | None = None
+
+    @cached_property
+    def scene(self) -> Scene:
+        """This robot's own scene: the shared one without the discs it ignores."""
+        ignore = self.robot.ignore
+        return self.shared.without_discs(ignore) if ignore else self.shared
 
 
 class HybridPlanner:
@@ -154,47 +161,58 @@ class HybridPlanner:
             allow: self.scene_for(field_, obstacles, allow)
             for allow in {robot.allow_defense_area for robot in robots}
         }
-        tasks = [self._prepare(robot, scenes[robot.allow_defense_area]) for robot in robots]
-        if self.settings.use_parabola:
-            for allow, scene in scenes.items():
-                waiting = [
-                    t for t in tasks if t.method is None and t.robot.allow_defense_area == allow
-                ]
-                if waiting:
-                    self._parabolas(waiting, scene, limits)
+        tasks = [
+            _Task(robot, scenes[robot.allow_defense_area], *self._ends(robot)) for robot in robots
+        ]
+        for allow, scene in scenes.items():
+            group = [t for t in tasks if t.robot.allow_defense_area == allow]
+            self._prepare(group, scene)
+            waiting = [t for t in group if t.method is None]
+            if waiting and self.settings.use_parabola:
+                self._parabolas(waiting, scene, limits)
         for task in tasks:
             if task.method is None:
                 self._errt(task)
-        return [self._plan_of(task, limits, dt_s) for task in tasks]
+        return self._plans_of(tasks, limits, dt_s)
 
-    def _prepare(self, robot: RobotState, shared: Scene) -> _Task:
-        """Escape, target rule and the straight line; leaves `method` None if still unplanned.
+    @staticmethod
+    def _ends(robot: RobotState) -> tuple[np.ndarray, np.ndarray]:
+        return np.asarray(robot.pos, dtype=float), np.asarray(robot.target, dtype=float)
 
-        The task's scene is `shared` without the discs the robot ignores.
+    def _prepare(self, tasks: list[_Task], shared: Scene) -> None:
+        """Escape, target rule and the straight line for robots sharing `shared` (one vectorised
+        check of every start, target and start->target segment); leaves `method` None where the
+        robot is still unplanned.
         """
-        scene = shared.without_discs(robot.ignore) if robot.ignore else shared
-        pos = np.asarray(robot.pos, dtype=float)
-        task = _Task(robot, scene, pos, np.asarray(robot.target, dtype=float))
-        if not scene.point_free(*pos):
-            exit_point = escape_point(scene, pos)
-            task.escaped = True
-            if exit_point is None:
-                task.method = "none"
-                return task
-            task.start = exit_point
-        if not scene.point_free(*task.target):
-            task.target_blocked = True
-            moved = escape_point(scene, task.target)
-            if moved is None:
-                task.method = "none"
-                return task
-            task.target = moved
-        start, target = task.start, task.target
-        if np.hypot(*(target - start)) < 1e-9 or (
-            self.settings.use_straight and scene.segment_free(*start, *target)
+        ignored = self._ignored(tasks, shared)
+        ends = np.concatenate([[t.start for t in tasks], [t.target for t in tasks]])
+        free = shared.points_free(ends, None if ignored is None else np.tile(ignored, (2, 1)))
+        for task, start_free, target_free in zip(
+            tasks, free[: len(tasks)].tolist(), free[len(tasks) :].tolist(), strict=True
         ):
-            task.method, task.path = "straight", np.stack([start, target])
-        return task
+            if not start_free:
+                task.escaped = True
+                task.start = escape_point(task.scene, task.start)
+                if task.start is None:
+                    task.method = "none"
+                    continue
+            if not target_free:
+                task.target_blocked = True
+                task.target = escape_point(task.scene, task.target)
+                if task.target is None:
+                    task.method = "none"
+        open_tasks = [t for t in tasks if t.method is None]
+        if not open_tasks:
+            return
+        starts = np.array([t.start for t in open_tasks])
+        targets = np.array([t.target for t in open_tasks])
+        same = np.hypot(*(targets - starts).T) < 1e-9
+        clear = np.zeros(len(open_tasks), dtype=bool)
+        if self.settings.use_straight:
+            clear = shared.segments_free(starts, targets, self._ignored(open_tasks, shared))
+        for task, straight in zip(open_tasks, (same | clear).tolist(), strict=True):
+            if straight:
+                task.method, task.path = "straight", np.stack([task.start, task.target])
 
     def _parabolas(self, tasks: list[_Task], scene: Scene, limits: Limits) -> None:
         spacing = self._sample_spacing_m
@@ -206,7 +224,7 @@ class HybridPlanner:
             scene,
             self.settings.parabola,
             spacing,
-            self._ignored(tasks, scene) if any(t.robot.ignore for t in tasks) else None,
+            self._ignored(tasks, scene),
         )
         for task, arc in zip(tasks, arcs, strict=True):
             if arc is not None:
@@ -217,8 +235,10 @@ class HybridPlanner:
                 task.arc_length_m = float(arc.arc_length()[0])
 
     @staticmethod
-    def _ignored(tasks: list[_Task], scene: Scene) -> np.ndarray:
-        """(R, K) True where disc k of the shared scene does not apply to task r."""
+    def _ignored(tasks: list[_Task], scene: Scene) -> np.ndarray | None:
+        """(R, K) True where disc k of the shared scene does not apply to task r (None: none)."""
+        if not any(task.robot.ignore for task in tasks):
+            return None
         ignored = np.zeros((len(tasks), len(scene.radii)), dtype=bool)
         for row, task in enumerate(tasks):
             ignored[row, list(task.robot.ignore)] = True
@@ -241,18 +261,28 @@ class HybridPlanner:
         self.cache.add(robot_id, raw[1:-1])
         task.method, task.path = "errt", path
 
-    def _plan_of(self, task: _Task, limits: Limits, dt_s: float) -> Plan:
-        robot = task.robot
-        if task.method == "none":
-            return self._stay(robot, limits, dt_s, task.escaped, task.target_blocked)
-        path, arc_tangent, arc_length = task.path, task.arc_tangent, task.arc_length_m
-        if task.escaped:
-            path = np.vstack([np.asarray(robot.pos, dtype=float), path])
-            arc_tangent = arc_length = None
-        dense = resample_polyline(path, self._sample_spacing_m)
-        plan = self._finish(task, dense, arc_tangent, arc_length, limits, dt_s)
-        plan.target_blocked = task.target_blocked
-        return plan
+    def _plans_of(self, tasks: list[_Task], limits: Limits, dt_s: float) -> list[Plan]:
+        """Every task's plan; the paths of the whole batch are resampled in one pass."""
+        moving = [task for task in tasks if task.method != "none"]
+        paths = [
+            np.vstack([task.robot.pos, task.path]) if task.escaped else task.path for task in moving
+        ]
+        dense = dict(
+            zip(map(id, moving), resample_polylines(paths, self._sample_spacing_m), strict=True)
+        )
+        plans = []
+        for task in tasks:
+            if task.method == "none":
+                robot = task.robot
+                plans.append(self._stay(robot, limits, dt_s, task.escaped, task.target_blocked))
+                continue
+            # An escape segment in front of an arc: the command follows the polyline instead.
+            arc_tangent = None if task.escaped else task.arc_tangent
+            arc_length = None if task.escaped else task.arc_length_m
+            plan = self._finish(task, dense[id(task)], arc_tangent, arc_length, limits, dt_s)
+            plan.target_blocked = task.target_blocked
+            plans.append(plan)
+        return plans
 
     def _finish(
         self,

@@ -9,6 +9,7 @@ from host_ai.planning.geometry import (
     escape_point,
     polyline_length,
     resample_polyline,
+    resample_polylines,
 )
 
 from .exact import point_segment_distance, segment_enters_rect
@@ -114,3 +115,23 @@ def test_masked_point_checks_agree_with_the_scene_without_the_ignored_discs(seed
     for i in range(20):
         alone = scene.without_discs(tuple(np.flatnonzero(ignored[i]).tolist()))
         assert masked[i] == alone.points_free(points[i])[0] == alone.point_free(*points[i])
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.lists(
+        st.lists(st.tuples(st.floats(-6, 6), st.floats(-4.5, 4.5)), min_size=1, max_size=6),
+        min_size=1,
+        max_size=5,
+    ),
+    st.floats(0.01, 1.0),
+)
+def test_many_paths_resample_as_each_one_alone(paths, spacing):
+    arrays = [np.array(path) for path in paths]
+    together = resample_polylines(arrays, spacing)
+    assert len(together) == len(arrays)
+    for path, dense in zip(arrays, together, strict=True):
+        assert np.array_equal(dense, resample_polylines([path], spacing)[0])
+        assert np.array_equal(dense[[0, -1]], path[[0, -1]])
+        if len(path) > 1:
+            assert np.hypot(*np.diff(dense, axis=0).T).max() <= spacing * (1 + 1e-9)
