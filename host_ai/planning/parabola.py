@@ -68,13 +68,27 @@ class Parabolas:
         slope = self.k1 + 2 * self.k2 * x_near
         return 2 * np.abs(self.k2) / (1 + slope * slope) ** 1.5
 
-    def polyline(self, index: int, spacing_m: float) -> np.ndarray:
-        """Points along arc `index`, consecutive ones at most `spacing_m` apart (chord <= arc)."""
-        end = self.x_end[index]
-        steepest = np.abs(self.k1[index]) + 2 * abs(self.k2[index]) * end
-        pieces = max(int(np.ceil(end * np.sqrt(1 + steepest**2) / spacing_m * (1 + 1e-9))), 1)
-        x = np.linspace(0.0, end, pieces + 1)[None, :]
-        return self.take(np.array([index])).points(x)[0]
+    def polylines(self, spacing_m: float) -> list[np.ndarray]:
+        """Points along each arc, consecutive ones at most `spacing_m` apart (chord <= arc), all
+        arcs sampled in one pass: uniform in X, as many pieces as the steepest slope needs."""
+        steepest = np.abs(self.k1) + 2 * np.abs(self.k2) * self.x_end
+        bound = self.x_end * np.sqrt(1 + steepest**2) / spacing_m * (1 + 1e-9)
+        pieces = np.maximum(np.ceil(bound), 1).astype(int)
+        owner = np.repeat(np.arange(len(self)), pieces + 1)
+        first = np.cumsum(pieces + 1) - (pieces + 1)
+        step = np.arange(len(owner)) - first[owner]
+        x = step * (self.x_end / pieces)[owner]
+        x[first + pieces] = self.x_end  # each arc ends exactly at its end
+        y = self.k1[owner] * x + self.k2[owner] * x * x
+        points = (
+            self.origin[owner] + x[:, None] * self.axis_x[owner] + y[:, None] * self.axis_y[owner]
+        )
+        return np.split(points, np.cumsum(pieces + 1)[:-1])
+
+    @classmethod
+    def concatenate(cls, parts: list["Parabolas"]) -> "Parabolas":
+        names = cls.__dataclass_fields__
+        return cls(*(np.concatenate([getattr(p, name) for p in parts]) for name in names))
 
 
 def _antiderivative(k1: np.ndarray, k2: np.ndarray, x: np.ndarray) -> np.ndarray:

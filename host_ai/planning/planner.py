@@ -31,7 +31,7 @@ from host_ai.planning.geometry import (
     polyline_length,
     resample_polylines,
 )
-from host_ai.planning.parabola import ParabolaSettings, best_parabolas
+from host_ai.planning.parabola import Parabolas, ParabolaSettings, best_parabolas
 from host_ai.planning.trajectory import (
     bang_bang_time_s,
     profile_time_s,
@@ -226,13 +226,17 @@ class HybridPlanner:
             spacing,
             self._ignored(tasks, scene),
         )
-        for task, arc in zip(tasks, arcs, strict=True):
-            if arc is not None:
-                points = arc.polyline(0, spacing)
-                self.cache.add(task.robot.robot_id, points[:: max(len(points) // 8, 1)])
-                task.method, task.path = "parabola", points
-                task.arc_tangent = arc.tangent_start()[0]
-                task.arc_length_m = float(arc.arc_length()[0])
+        found = [(task, arc) for task, arc in zip(tasks, arcs, strict=True) if arc is not None]
+        if not found:
+            return
+        chosen = Parabolas.concatenate([arc for _, arc in found])
+        tangents, lengths = chosen.tangent_start(), chosen.arc_length().tolist()
+        polylines = chosen.polylines(spacing)
+        for k, (task, _) in enumerate(found):
+            points = polylines[k]
+            self.cache.add(task.robot.robot_id, points[:: max(len(points) // 8, 1)])
+            task.method, task.path = "parabola", points
+            task.arc_tangent, task.arc_length_m = tangents[k], lengths[k]
 
     @staticmethod
     def _ignored(tasks: list[_Task], scene: Scene) -> np.ndarray | None:

@@ -223,7 +223,7 @@ def test_best_parabola_goes_round_an_obstacle_on_the_line():
     start, target = np.array([-3.0, 0.0]), np.array([3.0, 0.0])
     arc = best_parabola(start, target, np.zeros(2), 3.0, scene, ParabolaSettings())
     assert arc is not None
-    points = arc.polyline(0, 0.05)
+    points = arc.polylines(0.05)[0]
     assert np.allclose(points[0], start) and np.allclose(points[-1], target, atol=1e-9)
     assert np.hypot(*points.T).min() >= 0.5
     assert arcs_free(arc, scene)[0]
@@ -288,3 +288,13 @@ def test_ignored_obstacle_on_the_line_leaves_the_best_parabola_unchanged_by_it()
     )
     assert best is not None and reference is not None
     assert np.allclose(best.k2, reference.k2) and np.allclose(best.axis_x, reference.axis_x)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.floats(0.01, 0.5))
+def test_polylines_of_many_arcs_keep_the_spacing_and_end_at_the_arc_ends(seed, spacing):
+    arcs = _random_arcs(np.random.default_rng(seed), 6)
+    ends = arcs.points(np.stack([np.zeros(6), arcs.x_end], axis=1))
+    for k, points in enumerate(arcs.polylines(spacing)):
+        assert np.hypot(*np.diff(points, axis=0).T).max() <= spacing
+        assert np.array_equal(points[[0, -1]], ends[k])
