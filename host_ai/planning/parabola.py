@@ -369,35 +369,67 @@ def candidate_points(
     cell_min_m: float,
     band_m: float,
 ) -> np.ndarray:
-    """Middle-point candidates (M, 2): centres of large enough cells of the obstacle grid.
+    """Middle-point candidates (M, 2) for one robot: `candidate_grids` for a batch of one."""
+    points, valid = candidate_grids(
+        start[None],
+        target[None],
+        centres,
+        radii,
+        np.ones((1, len(radii)), bool),
+        cell_min_m,
+        band_m,
+    )
+    return points[0][valid[0]]
+
+
+def candidate_grids(
+    starts: np.ndarray,
+    targets: np.ndarray,
+    centres: np.ndarray,
+    radii: np.ndarray,
+    applies: np.ndarray,
+    cell_min_m: float,
+    band_m: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Middle-point candidates of R robots at once: cell centres (R, G, 2) and which are
+    candidates (R, G); obstacle k counts for robot r where applies[r, k].
 
     Paper eqs. 2-5: obstacles go to the start->target frame (start at the origin, target on +x);
     those with 0 <= x <= x_t (and |y| <= band_m) give the vertical grid lines x = 0, their xs,
     x_t and the horizontal lines y = 0, their ys and one line beyond the outermost on each side.
     A cell is a candidate when both its sides are at least C = cell_min_m long. The paper leaves
     the outer lines' offset free; here it is 2 r + C, so the outer cells' centres clear the
-    outermost obstacles by C / 2 beyond their clearance r.
+    outermost obstacles by C / 2 beyond their clearance r. Robots have different numbers of
+    lines: unused ones are NaN, sort last and make no cell. A robot's valid cells come in the
+    order of its grid (x lines, then y lines).
     """
-    chord = target - start
-    length = float(np.hypot(*chord))
-    u = chord / length
-    n = np.array([-u[1], u[0]])
-    rel = centres - start
-    xs, ys = rel @ u, rel @ n
-    chosen = (xs >= 0) & (xs <= length) & (np.abs(ys) <= band_m)
-    xs, ys = xs[chosen], ys[chosen]
-    outer = 2 * radii[chosen].max(initial=0.0) + cell_min_m
+    chord = targets - starts
+    length = np.hypot(chord[:, 0], chord[:, 1])
+    u = chord / length[:, None]
+    n = np.stack([-u[:, 1], u[:, 0]], axis=1)
+    rel = centres[None, :, :] - starts[:, None, :]
+    xs = (rel * u[:, None, :]).sum(-1)
+    ys = (rel * n[:, None, :]).sum(-1)
+    chosen = applies & (xs >= 0) & (xs <= length[:, None]) & (np.abs(ys) <= band_m)
+    outer = 2 * np.where(chosen, radii[None, :], 0.0).max(axis=1, initial=0.0) + cell_min_m
+    ys_chosen = np.where(chosen, ys, np.nan)
+    with np.errstate(invalid="ignore"):
+        low = np.minimum(np.fmin.reduce(ys_chosen, axis=1, initial=0.0), 0.0) - outer
+        high = np.maximum(np.fmax.reduce(ys_chosen, axis=1, initial=0.0), 0.0) + outer
+    zeros = np.zeros((len(starts), 1))
     # Repeated lines make empty cells, which the size test drops: no need to deduplicate.
-    rx = np.sort(np.concatenate([[0.0, length], xs]))
-    low = min(ys.min(initial=0.0), 0.0) - outer
-    high = max(ys.max(initial=0.0), 0.0) + outer
-    ry = np.sort(np.concatenate([[low, 0.0, high], ys]))
-    wide = np.flatnonzero(np.diff(rx) >= cell_min_m)
-    tall = np.flatnonzero(np.diff(ry) >= cell_min_m)
-    cx = (rx[wide] + rx[wide + 1]) / 2
-    cy = (ry[tall] + ry[tall + 1]) / 2
-    gx, gy = np.repeat(cx, len(cy)), np.tile(cy, len(cx))
-    return start + gx[:, None] * u + gy[:, None] * n
+    rx = np.sort(np.concatenate([zeros, length[:, None], np.where(chosen, xs, np.nan)], 1), 1)
+    ry = np.sort(np.concatenate([low[:, None], zeros, high[:, None], ys_chosen], 1), 1)
+    with np.errstate(invalid="ignore"):
+        wide = np.diff(rx, axis=1) >= cell_min_m
+        tall = np.diff(ry, axis=1) >= cell_min_m
+    cx = (rx[:, :-1] + rx[:, 1:]) / 2
+    cy = (ry[:, :-1] + ry[:, 1:]) / 2
+    valid = (wide[:, :, None] & tall[:, None, :]).reshape(len(starts), -1)
+    gx = np.repeat(cx, cy.shape[1], axis=1)
+    gy = np.tile(cy, (1, cx.shape[1]))
+    points = starts[:, None, :] + gx[..., None] * u[:, None, :] + gy[..., None] * n[:, None, :]
+    return np.where(valid[..., None], points, 0.0), valid
 
 
 @dataclass(frozen=True)
@@ -450,35 +482,29 @@ def best_parabolas(
     applies = np.ones((len(starts), len(scene.radii)), dtype=bool)
     if ignored is not None:
         applies &= ~ignored
-    grids = [
-        candidate_points(
-            start,
-            target,
-            scene.centres[applies[robot]],
-            scene.radii[applies[robot]],
-            settings.cell_min_m,
-            settings.band_m,
-        )
-        for robot, (start, target) in enumerate(zip(starts, targets, strict=True))
-    ]
-    counts = [len(g) for g in grids]
-    point_ignored = None if ignored is None else np.repeat(ignored, counts, axis=0)
-    free = np.split(scene.points_free(np.concatenate(grids), point_ignored), np.cumsum(counts)[:-1])
-    firsts, seconds, owners = [], [], []
-    for robot, (start, target) in enumerate(zip(starts, targets, strict=True)):
-        points = grids[robot][free[robot]]
-        if len(points) > settings.max_candidates:
-            chord, rel = target - start, points - start
-            offset = np.abs(chord[0] * rel[:, 1] - chord[1] * rel[:, 0])
-            points = points[np.argsort(offset, kind="stable")[: settings.max_candidates]]
-        i, j = _pairs(len(points))
-        firsts.append(points[i])
-        seconds.append(points[j])
-        owners.append(np.full(len(i), robot))
-    owner = np.concatenate(owners)
+    cells, valid_cell = candidate_grids(
+        starts, targets, scene.centres, scene.radii, applies, settings.cell_min_m, settings.band_m
+    )
+    robot_of_cell, cell = np.nonzero(valid_cell)
+    free = np.zeros(valid_cell.shape, dtype=bool)
+    free[robot_of_cell, cell] = scene.points_free(
+        cells[robot_of_cell, cell], None if ignored is None else ignored[robot_of_cell]
+    )
+    # Keep the max_candidates free cells nearest the start->target line (grid order if fewer).
+    chord, rel = targets - starts, cells - starts[:, None, :]
+    offset = np.abs(chord[:, None, 0] * rel[..., 1] - chord[:, None, 1] * rel[..., 0])
+    crowded = free.sum(axis=1) > settings.max_candidates
+    key = np.where(crowded[:, None], offset, np.arange(free.shape[1])[None, :])
+    order = np.argsort(np.where(free, key, np.inf), axis=1, kind="stable")
+    kept = order[:, : settings.max_candidates]
+    kept_free = np.take_along_axis(free, kept, axis=1)
+    kept_points = np.take_along_axis(cells, kept[..., None], axis=1)
+    i, j = _pairs(kept.shape[1])
+    robot_of_pair, pair = np.nonzero(kept_free[:, i] & kept_free[:, j])
+    owner = robot_of_pair
     if not len(owner):
         return result
-    p1, p2 = np.concatenate(firsts), np.concatenate(seconds)
+    p1, p2 = kept_points[owner, i[pair]], kept_points[owner, j[pair]]
     arcs, valid = through_four(p1, p2, starts[owner], targets[owner])
     owner = np.tile(owner, 2)
     middle_x = np.stack(
