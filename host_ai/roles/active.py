@@ -58,6 +58,8 @@ class ActiveConfig:
     dribble_speed_m_s: float = 1.0
     switch_margin: float = 0.15
     """A new action must beat the current one by this fraction to replace it."""
+    teammate_lookahead_s: float = 0.4
+    """Teammates block a lane where they are and where their velocity takes them this soon."""
     holding_switch_margin: float = 1.0
     """...and by this one while the robot holds the ball (it is turning to the current target;
     in the end-to-end simulation a shot that flickered to a pass there cost the goal)."""
@@ -83,9 +85,11 @@ class ActiveRole:
         field = world.field
         opponents = [r.pos_m for r in world.theirs.values()]
         attackers = [i for i in world.ours if i != robot_id]
-        # Our own robots stop a kicked ball as well as theirs do (seen end to end: an attacker
-        # crossing the lane took the shot).
-        blockers = opponents + [world.ours[i].pos_m for i in attackers]
+        # Our own robots stop a kicked ball as well as theirs do (seen end to end: attackers
+        # crossing the lane took the shot), where they are and where they are heading.
+        mates = [world.ours[i].pos_m for i in attackers]
+        mates += [world.ours[i].pos_m + world.ours[i].vel_m_s * c.teammate_lookahead_s for i in attackers]
+        blockers = opponents + mates
         view = offense_view(world, c.offense)
         actions = []
         shot = open_shot(ball, blockers, field)
@@ -98,7 +102,7 @@ class ActiveRole:
         for receiver_id in attackers:
             receiver = world.ours[receiver_id].pos_m
             distance = norm(receiver - ball)
-            in_lane = [world.ours[i].pos_m for i in attackers if i != receiver_id]
+            in_lane = [p for i, p in zip(attackers + attackers, mates, strict=True) if i != receiver_id]
             if distance < c.pass_min_m or not lane_is_free(ball, receiver, opponents + in_lane, field):
                 continue
             others = [i for i in world.ours if i != receiver_id]  # the passer becomes an attacker

@@ -3,8 +3,9 @@ robot its positional command (goalie on its goal mouth, the rest on their role's
 facing the ball.
 
 The positional roles here only stand somewhere; the planner gets them there around obstacles.
-A positional spot that lies in the Active robot's way (near the line from it to the ball, or
-the ball's path over the next moments, where Get Ball meets a rolling ball) is moved sideways
+A positional spot that lies in the Active robot's way (near the line from it to the ball, the
+ball's path over the next moments, where Get Ball meets a rolling ball, or the lane of the
+shot or pass it is preparing) is moved sideways
 out of that corridor: a teammate standing there makes the planner detour the Active robot at
 speed past its meeting point (measured in the end-to-end simulation, docs/host_ai.md).
 While a ball rolls into their goal (a shot on its way), nobody goes for it: the Active robot
@@ -121,6 +122,12 @@ class TeamAI:
         if not active or world.ball is None or self.corridor_clearance_m <= 0.0:
             return
         corridor = shot_path or active_corridor(world, world.ours[active[0]].pos_m)
+        action = self.active.action
+        if not shot_path and action is not None and action.kind in ("shoot", "pass"):
+            # the lane the kick will take, short of its end where a pass's receiver stands
+            lane = action.target_m - world.ball.pos_m
+            reach = max(0.0, norm(lane) - (self.corridor_clearance_m + world.field.robot_radius_m))
+            corridor.append((world.ball.pos_m, world.ball.pos_m + unit(lane) * reach))
         for robot_id, role in self.roles.items():
             if role.name in (ACTIVE, GOALIE):
                 continue
