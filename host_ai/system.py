@@ -337,6 +337,8 @@ class Match:
             return {}
         bodies = [(("o", i), s.pos_m) for i, s in world.ours.items()]
         bodies += [(("t", i), s.pos_m) for i, s in world.theirs.items()]
+        index = {key: k for k, (key, _) in enumerate(bodies)}
+        obstacles = [{"x": float(p[0]), "y": float(p[1]), "r": OBSTACLE_CLEARANCE_M} for _, p in bodies]
         half = np.array([self.field.half_length_m - FIELD_MARGIN_M, self.field.half_width_m - FIELD_MARGIN_M])
         request = []
         for robot_id, command in wanted.items():
@@ -347,26 +349,27 @@ class Match:
                 # the paper's v_last is the previous command, not the (lagging) measured velocity
                 "vel": [float(v) for v in self.last_cmd_vel.get(robot_id, state.vel_m_s)],
                 "target": [float(v) for v in np.clip(command.target_pos_m, -half, half)],
-                "obstacles": [
-                    {"x": float(p[0]), "y": float(p[1]), "r": OBSTACLE_CLEARANCE_M}
-                    for key, p in bodies if key != ("o", robot_id)
-                ],
+                "ignore": [index[("o", robot_id)]],  # its own body
                 "allow_defense_area": robot_id == self.team.goalie_id,
             })
         started = time.perf_counter()
+        field_size = {"length": 2 * self.field.half_length_m, "width": 2 * self.field.half_width_m}
+        try:
+            replies = self.planner.plan_batch(field_size, obstacles, request, LIMITS, 1.0 / VISION_HZ)
+        except PlannerError:
+            replies = []  # one robot's bad request fails the batch: plan the others one by one
+            for robot in request:
+                try:
+                    replies += self.planner.plan_batch(field_size, obstacles, [robot], LIMITS, 1.0 / VISION_HZ)
+                except PlannerError:
+                    self.planner_errors += 1
         plans: dict[int, np.ndarray] = {}
-        for robot in request:
-            obstacles = robot.pop("obstacles")
-            try:
-                (plan,) = self.planner.plan_batch(
-                    {"length": 2 * self.field.half_length_m, "width": 2 * self.field.half_width_m},
-                    obstacles, [robot], LIMITS, 1.0 / VISION_HZ,
-                )
-            except PlannerError:
-                self.planner_errors += 1
-                continue
-            plans[robot["id"]] = stoppable(np.array(plan["cmd_vel"], dtype=float), path_length_m(plan["path"], robot["pos"]))
-            self.last_paths[robot["id"]] = plan["path"]
+        positions = {robot["id"]: robot["pos"] for robot in request}
+        for plan in replies:
+            robot_id = plan["id"]
+            cmd = np.array(plan["cmd_vel"], dtype=float)
+            plans[robot_id] = stoppable(cmd, path_length_m(plan["path"], positions[robot_id]))
+            self.last_paths[robot_id] = plan["path"]
         self.plan_latencies_ms.append((time.perf_counter() - started) * 1e3)
         return plans
 
