@@ -119,8 +119,10 @@ def _robot(value: object, where: str, field_: Field, obstacle_count: int) -> Rob
         allow,
         _ignore(obj.get("ignore", []), f"{where}.ignore", obstacle_count),
     )
+    half_x, half_y = field_.length_m / 2, field_.width_m / 2
     for name in ("pos", "target"):
-        if not field_.contains(getattr(state, name)):
+        x, y = getattr(state, name).tolist()
+        if not (-half_x <= x <= half_x and -half_y <= y <= half_y):  # Field.contains, scalar
             raise RequestError("out_of_field", f"{where}.{name} is off the field")
     return state
 

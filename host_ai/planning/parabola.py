@@ -301,24 +301,29 @@ def arcs_miss_rects(arcs: Parabolas, rects: np.ndarray) -> np.ndarray:
         & (ends[..., 1, None] < r[..., 3])
     )
     ok &= ~inside.any(axis=(1, 2))
-    quad = [_coordinate_quadratic(arcs, axis) for axis in (0, 1)]
-    for axis, edge_cols, span_cols in ((0, (0, 2), (1, 3)), (1, (1, 3), (0, 2))):
-        a, b, c = quad[axis]
-        oa, ob, oc = quad[1 - axis]
-        for col in edge_cols:
-            cc = c[:, None] - rects[:, :, col]
-            disc = b[:, None] ** 2 - 4 * a[:, None] * cc
-            root_disc = np.sqrt(np.maximum(disc, 0.0))
-            qq = -0.5 * (b[:, None] + np.where(b[:, None] >= 0, root_disc, -root_disc))
-            with np.errstate(divide="ignore", invalid="ignore"):
-                roots = np.stack([qq / a[:, None], cc / qq], axis=-1)
-            roots = np.where((disc >= 0)[..., None] & np.isfinite(roots), roots, np.nan)
-            on_arc = (roots >= 0) & (roots <= arcs.x_end[:, None, None])
-            other = oa[:, None, None] * roots**2 + ob[:, None, None] * roots + oc[:, None, None]
-            lo = rects[:, :, span_cols[0], None]
-            hi = rects[:, :, span_cols[1], None]
-            crossing = on_arc & (other > lo) & (other < hi)
-            ok &= ~crossing.any(axis=(1, 2))
+    # The four edge lines at once: x = xmin, x = xmax (crossed where the x quadratic meets them,
+    # inside the y span), y = ymin, y = ymax (the same with the axes swapped).
+    (ax, bx, cx), (ay, by, cy) = (_coordinate_quadratic(arcs, axis) for axis in (0, 1))
+    a, b, c = (
+        np.stack([u, u, v, v], axis=1)[:, None, :] for u, v in ((ax, ay), (bx, by), (cx, cy))
+    )
+    oa, ob, oc = (
+        np.stack([v, v, u, u], axis=1)[:, None, :, None] for u, v in ((ax, ay), (bx, by), (cx, cy))
+    )
+    edge = rects[:, :, [0, 2, 1, 3]]
+    lo = rects[:, :, [1, 1, 0, 0], None]
+    hi = rects[:, :, [3, 3, 2, 2], None]
+    cc = c - edge
+    disc = b * b - 4 * a * cc
+    root_disc = np.sqrt(np.maximum(disc, 0.0))
+    qq = -0.5 * (b + np.where(b >= 0, root_disc, -root_disc))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        roots = np.stack([qq / a, cc / qq], axis=-1)
+    roots = np.where((disc >= 0)[..., None] & np.isfinite(roots), roots, np.nan)
+    on_arc = (roots >= 0) & (roots <= arcs.x_end[:, None, None, None])
+    other = oa * roots**2 + ob * roots + oc
+    crossing = on_arc & (other > lo) & (other < hi)
+    ok &= ~crossing.any(axis=(1, 2, 3))
     return ok
 
 

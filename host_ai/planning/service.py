@@ -13,6 +13,7 @@ thread-safe, so they are served one at a time in arrival order. It does not auth
 import argparse
 import asyncio
 import collections
+import gc
 import sys
 import time
 
@@ -141,6 +142,9 @@ class PlannerService:
 async def _run(host: str, port: int, settings: PlannerSettings) -> None:
     service = PlannerService(HybridPlanner(settings))
     bound = await service.start(host, port)
+    # Everything alive now (modules, the loop) lives as long as the process: keep it out of the
+    # collector's full passes, which would otherwise stall a request for milliseconds.
+    gc.freeze()
     print(f"listening on {host}:{bound}", flush=True)
     async with service.server:
         await service.server.serve_forever()
