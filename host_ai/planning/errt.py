@@ -37,6 +37,9 @@ PLAIN_RRT = ERRTSettings(
 )
 
 
+_NEAREST_BLOCK = 16  # draws whose nearest nodes are found in one numpy call
+
+
 class WaypointCache:
     """The newest `size` path nodes per robot id (older ones drop out first)."""
 
@@ -67,45 +70,60 @@ def grow_tree(
     nodes = np.empty((limit + 1, 2))
     parent = np.zeros(limit + 1, dtype=int)
     nodes[0] = start
+    nodes_list = [tuple(nodes[0].tolist())]
     count = 1
-    lo, span = scene.bounds[:2], scene.bounds[2:] - scene.bounds[:2]
+    lo, span = scene.bounds[:2].tolist(), (scene.bounds[2:] - scene.bounds[:2]).tolist()
     draws = rng.random((2 * limit, 3)).tolist()
     cached = waypoints.tolist()
     tx, ty = float(target[0]), float(target[1])
     step = settings.step_m
     nearest_goal_gap = math.inf
     found = -1
-    for r, p, q in draws:
-        if r < settings.goal_bias:
-            sx, sy = tx, ty
-        elif cached and r < settings.goal_bias + settings.waypoint_bias:
-            sx, sy = cached[int(p * len(cached)) % len(cached)]
-        else:
-            sx, sy = lo[0] + p * span[0], lo[1] + q * span[1]
-        gx = nodes[:count, 0] - sx
-        gy = nodes[:count, 1] - sy
-        near = int(np.argmin(gx * gx + gy * gy))
-        px, py = nodes[near].tolist()
-        dist = math.hypot(sx - px, sy - py)
-        if dist < 1e-9:
-            continue
-        scale = min(1.0, step / dist)
-        nx, ny = px + (sx - px) * scale, py + (sy - py) * scale
-        if not scene.segment_free(px, py, nx, ny):
-            continue
-        nodes[count] = nx, ny
-        parent[count] = near
-        count += 1
-        goal_gap = math.hypot(tx - nx, ty - ny)
-        # Try the straight run to the target from nodes that come nearer to it than any before,
-        # and from every fourth node.
-        tries = settings.connect_goal and (goal_gap < nearest_goal_gap or count % 4 == 0)
-        if goal_gap <= step or tries:
-            nearest_goal_gap = min(nearest_goal_gap, goal_gap)
-            if scene.segment_free(nx, ny, tx, ty):
-                found = count - 1
+    # Where each draw samples does not depend on the tree, so a block of samples is measured
+    # against the nodes grown before the block in one numpy call; the few nodes added within the
+    # block are compared in Python. Same nearest node as one search per draw (ties: lowest index).
+    for first in range(0, len(draws), _NEAREST_BLOCK):
+        block = [
+            _sample(r, p, q, settings, cached, tx, ty, lo, span)
+            for r, p, q in draws[first : first + _NEAREST_BLOCK]
+        ]
+        grown = count
+        points = np.array(block)
+        gx = nodes[None, :grown, 0] - points[:, 0, None]
+        gy = nodes[None, :grown, 1] - points[:, 1, None]
+        gap2 = gx * gx + gy * gy
+        nearest = np.argmin(gap2, axis=1)
+        nearest_gap2 = gap2[np.arange(len(block)), nearest].tolist()
+        for (sx, sy), near, best in zip(block, nearest.tolist(), nearest_gap2, strict=True):
+            for k in range(grown, count):
+                kx, ky = nodes_list[k]
+                gap = (kx - sx) * (kx - sx) + (ky - sy) * (ky - sy)
+                if gap < best:
+                    near, best = k, gap
+            px, py = nodes_list[near]
+            dist = math.hypot(sx - px, sy - py)
+            if dist < 1e-9:
+                continue
+            scale = min(1.0, step / dist)
+            nx, ny = px + (sx - px) * scale, py + (sy - py) * scale
+            if not scene.segment_free(px, py, nx, ny):
+                continue
+            nodes[count] = nx, ny
+            nodes_list.append((nx, ny))
+            parent[count] = near
+            count += 1
+            goal_gap = math.hypot(tx - nx, ty - ny)
+            # Try the straight run to the target from nodes that come nearer to it than any
+            # before, and from every fourth node.
+            tries = settings.connect_goal and (goal_gap < nearest_goal_gap or count % 4 == 0)
+            if goal_gap <= step or tries:
+                nearest_goal_gap = min(nearest_goal_gap, goal_gap)
+                if scene.segment_free(nx, ny, tx, ty):
+                    found = count - 1
+                    break
+            if count > limit:
                 break
-        if count > limit:
+        if found >= 0 or count > limit:
             break
     if found < 0:
         return None
@@ -113,6 +131,26 @@ def grow_tree(
     while chain[-1] != 0:
         chain.append(parent[chain[-1]])
     return np.vstack([nodes[chain[::-1]], target])
+
+
+def _sample(
+    r: float,
+    p: float,
+    q: float,
+    settings: ERRTSettings,
+    cached: list,
+    tx: float,
+    ty: float,
+    lo: list[float],
+    span: list[float],
+) -> tuple[float, float]:
+    """Where one draw (r, p, q) samples: the target, a cached waypoint or uniform on the field."""
+    if r < settings.goal_bias:
+        return tx, ty
+    if cached and r < settings.goal_bias + settings.waypoint_bias:
+        x, y = cached[int(p * len(cached)) % len(cached)]
+        return x, y
+    return lo[0] + p * span[0], lo[1] + q * span[1]
 
 
 def shortcut(path: np.ndarray, scene: Scene) -> np.ndarray:
