@@ -4,13 +4,15 @@
 Prints per-robot plan time (median, p99), the share solved straight / parabola / ERRT, failures,
 paths that collide under an exact check, path length over the visibility-graph shortest length,
 eta over the bang-bang time of the straight distance, and the 11-robot `plan_batch` time in
-process and as a round trip through the socket (a `python -m host_ai.planning` subprocess). `--figure PATH` instead draws the
-Fig. 3 comparison (plain RRT and parabola on one scene).
+process and as a round trip through the socket (a `python -m host_ai.planning` subprocess), the
+latter once as is and once with the client's start-up objects frozen out of its collector.
+`--figure PATH` instead draws the Fig. 3 comparison (plain RRT and parabola on one scene).
 
 Run: `.venv/bin/python -m benchmarks planning` (part of `make bench`).
 """
 
 import argparse
+import gc
 import os
 import time
 
@@ -103,12 +105,24 @@ def batch_times(scene_count: int) -> tuple[np.ndarray, np.ndarray]:
     return np.array(times), np.array(cpu)
 
 
-def socket_round_trips(scene_count: int) -> tuple[np.ndarray, np.ndarray]:
-    """(round trip, server's elapsed_ms) per 11-robot plan_batch to a subprocess server."""
+def socket_round_trips(
+    scene_count: int, freeze_client: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """(round trip, server's elapsed_ms) per 11-robot plan_batch to a fresh subprocess server.
+
+    The round trip includes this (client) process's own garbage collector: a full pass over its
+    heap of imports takes 10-20 ms and falls into about one request in a hundred (decoding a
+    reply makes ~2000 lists). With `freeze_client` the objects alive before the loop are moved
+    out of the collector's reach (`gc.freeze()`, what a latency-sensitive caller does after
+    start-up), and put back afterwards.
+    """
     server = spawn_subprocess()
     field = {"length": FIELD.length_m, "width": FIELD.width_m}
     limits = {"v_max": LIMITS.v_max_m_s, "a_max": LIMITS.a_max_m_s2}
     trips, served = [], []
+    if freeze_client:
+        gc.collect()
+        gc.freeze()
     try:
         with PlannerClient(server.host, server.port) as client:
             for index in range(scene_count):
@@ -126,6 +140,7 @@ def socket_round_trips(scene_count: int) -> tuple[np.ndarray, np.ndarray]:
                 served.append(reply["elapsed_ms"])
     finally:
         server.stop()
+        gc.unfreeze()
     return np.array(trips), np.array(served)
 
 
@@ -148,6 +163,7 @@ def main() -> None:
     )
     batches, batches_cpu = batch_times(SCENES)
     trips, served = socket_round_trips(SCENES)
+    frozen_trips, frozen_served = socket_round_trips(SCENES, freeze_client=True)
     print(
         "| planner | scenes | plans | straight | parabola | ERRT | failures | colliding | "
         "median ms/robot | p99 ms/robot | length / shortest (mean) | length / shortest (p95) | "
@@ -170,6 +186,8 @@ def main() -> None:
         ("in-process planning, CPU time", batches_cpu),
         ("server planning (elapsed_ms)", served),
         ("round trip through the socket, wall", trips),
+        ("server planning (elapsed_ms), 2nd server", frozen_served),
+        ("round trip, client after gc.freeze(), wall", frozen_trips),
     )
     for name, ms in rows:
         print(
