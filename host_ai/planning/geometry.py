@@ -323,11 +323,11 @@ def resample_polylines(paths: list[np.ndarray], spacing_m: float) -> list[np.nda
     first = np.cumsum(pieces) - pieces
     frac = (np.arange(pieces.sum()) - first[owner]) / pieces[owner]
     points = np.vstack([chained[owner] + frac[:, None] * seg[owner], chained[-1:]])
-    # Each path's points: the pieces of its own segments, then its last point (emitted by the
-    # step to the next path, or appended at the very end: the 1 added here).
-    starts = ends - [len(path) for path in paths]
-    counts = np.add.reduceat(np.append(pieces, 1), starts)
-    return np.split(points, np.cumsum(counts)[:-1])
+    # Path k's points start where the pieces of its first segment do; its last point is emitted
+    # by the step to the next path (or appended at the very end).
+    emitted = np.concatenate([[0], np.cumsum(pieces)])  # points emitted before each point's step
+    offsets = [0, *emitted[ends[:-1]].tolist(), len(points)]
+    return [points[a:b] for a, b in zip(offsets[:-1], offsets[1:], strict=True)]
 
 
 def polyline_length(path: np.ndarray) -> float:

@@ -164,10 +164,10 @@ class HybridPlanner:
         tasks = [
             _Task(robot, scenes[robot.allow_defense_area], *self._ends(robot)) for robot in robots
         ]
+        for task in tasks:
+            self._prepare(task)
         for allow, scene in scenes.items():
-            group = [t for t in tasks if t.robot.allow_defense_area == allow]
-            self._prepare(group, scene)
-            waiting = [t for t in group if t.method is None]
+            waiting = [t for t in tasks if t.method is None and t.robot.allow_defense_area == allow]
             if waiting and self.settings.use_parabola:
                 self._parabolas(waiting, scene, limits)
         for task in tasks:
@@ -179,40 +179,30 @@ class HybridPlanner:
     def _ends(robot: RobotState) -> tuple[np.ndarray, np.ndarray]:
         return np.asarray(robot.pos, dtype=float), np.asarray(robot.target, dtype=float)
 
-    def _prepare(self, tasks: list[_Task], shared: Scene) -> None:
-        """Escape, target rule and the straight line for robots sharing `shared` (one vectorised
-        check of every start, target and start->target segment); leaves `method` None where the
-        robot is still unplanned.
+    def _prepare(self, task: _Task) -> None:
+        """Escape, target rule and the straight line; leaves `method` None if still unplanned.
+
+        Scalar checks against the robot's own scene: a few microseconds each (only discs within
+        reach in x are visited), cheaper than any numpy call.
         """
-        ignored = self._ignored(tasks, shared)
-        ends = np.concatenate([[t.start for t in tasks], [t.target for t in tasks]])
-        free = shared.points_free(ends, None if ignored is None else np.tile(ignored, (2, 1)))
-        for task, start_free, target_free in zip(
-            tasks, free[: len(tasks)].tolist(), free[len(tasks) :].tolist(), strict=True
+        scene = task.scene
+        if not scene.point_free(*task.start):
+            task.escaped = True
+            task.start = escape_point(scene, task.start)
+            if task.start is None:
+                task.method = "none"
+                return
+        if not scene.point_free(*task.target):
+            task.target_blocked = True
+            task.target = escape_point(scene, task.target)
+            if task.target is None:
+                task.method = "none"
+                return
+        start, target = task.start, task.target
+        if np.hypot(*(target - start)) < 1e-9 or (
+            self.settings.use_straight and scene.segment_free(*start, *target)
         ):
-            if not start_free:
-                task.escaped = True
-                task.start = escape_point(task.scene, task.start)
-                if task.start is None:
-                    task.method = "none"
-                    continue
-            if not target_free:
-                task.target_blocked = True
-                task.target = escape_point(task.scene, task.target)
-                if task.target is None:
-                    task.method = "none"
-        open_tasks = [t for t in tasks if t.method is None]
-        if not open_tasks:
-            return
-        starts = np.array([t.start for t in open_tasks])
-        targets = np.array([t.target for t in open_tasks])
-        same = np.hypot(*(targets - starts).T) < 1e-9
-        clear = np.zeros(len(open_tasks), dtype=bool)
-        if self.settings.use_straight:
-            clear = shared.segments_free(starts, targets, self._ignored(open_tasks, shared))
-        for task, straight in zip(open_tasks, (same | clear).tolist(), strict=True):
-            if straight:
-                task.method, task.path = "straight", np.stack([task.start, task.target])
+            task.method, task.path = "straight", np.stack([start, target])
 
     def _parabolas(self, tasks: list[_Task], scene: Scene, limits: Limits) -> None:
         spacing = self._sample_spacing_m
