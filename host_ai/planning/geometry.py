@@ -115,13 +115,8 @@ class Scene:
             ok &= ~inside.any(axis=1)
         return ok
 
-    def segments_free(
-        self, a: np.ndarray, b: np.ndarray, ignored: np.ndarray | None = None
-    ) -> np.ndarray:
-        """True where the segment a[i] -> b[i] keeps out of every forbidden region (exact).
-
-        `ignored` (N, K), optional: True where disc k does not apply to segment i.
-        """
+    def segments_free(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """True where the segment a[i] -> b[i] keeps out of every forbidden region (exact)."""
         a = np.asarray(a, dtype=float).reshape(-1, 2)
         b = np.asarray(b, dtype=float).reshape(-1, 2)
         bb = self.bounds
@@ -143,10 +138,7 @@ class Scene:
                 & (c[:, 1] - r < hi[1])
             )
             if near.any():
-                hit = segments_hit_circles(a, b, c[near], r[near])
-                if ignored is not None:
-                    hit &= ~ignored[:, near]
-                ok &= ~hit.any(axis=1)
+                ok &= ~segments_hit_circles(a, b, c[near], r[near]).any(axis=1)
         if len(self.rects):
             r = self.rects
             near = (r[:, 2] > lo[0]) & (r[:, 0] < hi[0]) & (r[:, 3] > lo[1]) & (r[:, 1] < hi[1])
