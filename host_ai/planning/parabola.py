@@ -18,6 +18,8 @@ import numpy as np
 
 from host_ai.planning.geometry import Scene
 
+_NEWTON_STEPS = 6  # inverting the arc length: plenty from the even-in-X first guess
+
 
 @dataclass(frozen=True)
 class Parabolas:
@@ -69,17 +71,24 @@ class Parabolas:
         return 2 * np.abs(self.k2) / (1 + slope * slope) ** 1.5
 
     def polylines(self, spacing_m: float) -> list[np.ndarray]:
-        """Points along each arc, consecutive ones at most `spacing_m` apart (chord <= arc), all
-        arcs sampled in one pass: uniform in X, as many pieces as the steepest slope needs."""
-        steepest = np.abs(self.k1) + 2 * np.abs(self.k2) * self.x_end
-        bound = self.x_end * np.sqrt(1 + steepest**2) / spacing_m * (1 + 1e-9)
-        pieces = np.maximum(np.ceil(bound), 1).astype(int)
+        """Points along each arc, consecutive ones at most `spacing_m` apart, all arcs in one pass.
+
+        The points are spaced evenly in arc length (as few as the spacing allows: a chord is
+        never longer than its arc), by inverting the closed-form length (`_x_at_arc_length`).
+        """
+        length = self.arc_length()
+        # The margin covers the inversion error (~1e-9 m on extreme arcs).
+        pieces = np.maximum(np.ceil(length / spacing_m * (1 + 1e-7)), 1).astype(int)
         owner = np.repeat(np.arange(len(self)), pieces + 1)
         first = np.cumsum(pieces + 1) - (pieces + 1)
-        step = np.arange(len(owner)) - first[owner]
-        x = step * (self.x_end / pieces)[owner]
+        fraction = (np.arange(len(owner)) - first[owner]) / pieces[owner]
+        k1, k2, end = self.k1[owner], self.k2[owner], self.x_end[owner]
+        wanted = fraction * length[owner]
+        x = _x_at_arc_length(k1, k2, _antiderivative(k1, k2, np.zeros_like(end)) + wanted)
+        x = np.clip(x, 0.0, end)
+        x[first] = 0.0
         x[first + pieces] = self.x_end  # each arc ends exactly at its end
-        y = self.k1[owner] * x + self.k2[owner] * x * x
+        y = k1 * x + k2 * x * x
         points = (
             self.origin[owner] + x[:, None] * self.axis_x[owner] + y[:, None] * self.axis_y[owner]
         )
@@ -101,6 +110,25 @@ def _antiderivative(k1: np.ndarray, k2: np.ndarray, x: np.ndarray) -> np.ndarray
     z = np.where(flat, x, x + k1 / np.where(flat, 1.0, 2 * k2))
     curved = 0.5 * z * np.sqrt(1 + (c * z) ** 2) + np.arcsinh(c * z) / (2 * c)
     return np.where(flat, x * np.sqrt(1 + k1 * k1), curved)
+
+
+def _x_at_arc_length(k1: np.ndarray, k2: np.ndarray, from_vertex_m: np.ndarray) -> np.ndarray:
+    """X where the signed arc length from the vertex (`_antiderivative`) is `from_vertex_m`.
+
+    S(Z) = Z/2 sqrt(1 + (cZ)^2) + asinh(cZ) / (2c) is odd and, for Z > 0, increasing and convex,
+    with S(Z) >= Z and S(Z) >= c Z^2 / 2. So min(|s|, sqrt(2 |s| / c)) is at or above the root,
+    and Newton steps from there descend monotonically onto it (quadratically near it).
+    """
+    flat = k2 == 0
+    c = 2 * np.abs(np.where(flat, 1.0, k2))
+    target = np.abs(from_vertex_m)
+    z = np.minimum(target, np.sqrt(2 * target / c))
+    for _ in range(_NEWTON_STEPS):
+        cz = c * z
+        root = np.sqrt(1 + cz * cz)
+        z = z - (0.5 * z * root + np.arcsinh(cz) / (2 * c) - target) / root
+    curved = np.sign(from_vertex_m) * z - k1 / np.where(flat, 1.0, 2 * k2)
+    return np.where(flat, from_vertex_m / np.sqrt(1 + k1 * k1), curved)
 
 
 def through_four(
