@@ -33,8 +33,12 @@ from basestation.timing import scheduler_config
 from firmware.sim import SimRobot
 from host_ai.geometry import Field, wrap_angle
 from host_ai.planning.client import PlannerClient, PlannerError, RunningServer, spawn_subprocess
+from host_ai.roles.active import ActiveRole
+from host_ai.roles.assignment import ACTIVE
 from host_ai.roles.team import TeamAI
 from host_ai.skills.command import RobotCommand
+from host_ai.skills.get_ball import GetBall, GetBallConfig
+from host_ai.skills.motion import MotionLimits
 from host_ai.skills.sim import SkillSim
 from host_ai.world.kalman import RobotFilterConfig
 from host_ai.world.synthetic import SyntheticVision
@@ -47,6 +51,7 @@ from sim_radio.profiles import get_profile
 PHYSICS_HZ = 120  # ball, opponents and contacts; our robots' own physics runs at 1 kHz
 VISION_HZ = 60
 OBSTACLE_CLEARANCE_M = 0.20  # two robot radii and a margin, centre to centre
+BALL_CLEARANCE_M = 0.30  # a robot radius, the ball's and a margin for a moving ball and a fast robot
 HEADING_GAIN = 5.0  # rad/s per rad of heading error, for target-heading commands
 OMEGA_MAX_RAD_S = 8.0
 DRIBBLER_ON = 0.6
@@ -189,7 +194,7 @@ class Match:
         ))
         self.vision = SyntheticVision(self.rng, noise_sigma_m=config.vision_noise_m,
                                       dropout=config.vision_dropout, latency_s=config.vision_latency_s)
-        self.team = TeamAI(goalie_id=0 if 0 in ids else None)
+        self.team = TeamAI(goalie_id=0 if 0 in ids else None, active=ActiveRole(get_ball=GetBall(loop_get_ball_config())))
         self.server: RunningServer | None = None
         if planner_port is None:
             self.server = spawn_subprocess()
@@ -339,6 +344,10 @@ class Match:
         bodies += [(("t", i), s.pos_m) for i, s in world.theirs.items()]
         index = {key: k for k, (key, _) in enumerate(bodies)}
         obstacles = [{"x": float(p[0]), "y": float(p[1]), "r": OBSTACLE_CLEARANCE_M} for _, p in bodies]
+        if world.ball is not None:  # only the Active robot may touch it (teammates ran through it)
+            index[("ball",)] = len(obstacles)
+            obstacles.append({"x": float(world.ball.pos_m[0]), "y": float(world.ball.pos_m[1]), "r": BALL_CLEARANCE_M})
+        active = {i for i, role in self.team.roles.items() if role.name == ACTIVE}
         half = np.array([self.field.half_length_m - FIELD_MARGIN_M, self.field.half_width_m - FIELD_MARGIN_M])
         request = []
         for robot_id, command in wanted.items():
@@ -349,7 +358,7 @@ class Match:
                 # the paper's v_last is the previous command, not the (lagging) measured velocity
                 "vel": [float(v) for v in self.last_cmd_vel.get(robot_id, state.vel_m_s)],
                 "target": [float(v) for v in np.clip(command.target_pos_m, -half, half)],
-                "ignore": [index[("o", robot_id)]],  # its own body
+                "ignore": [index[("o", robot_id)]] + ([index[("ball",)]] if robot_id in active and ("ball",) in index else []),
                 "allow_defense_area": robot_id == self.team.goalie_id,
             })
         started = time.perf_counter()
@@ -455,6 +464,16 @@ class Match:
             "ai_ms_per_frame": 1e3 * self.ai_wall_s / max(1, self.ai_frames),
             "link": snap,
         }
+
+
+def loop_get_ball_config() -> GetBallConfig:
+    """Get Ball's estimates made with what this loop delivers: the planner's top speed, the
+    braking the AI counts on, and the loop latency added to the intercept margin (its defaults,
+    3 m/s and 3 m/s^2 with no latency, suit the skill simulator and sent robots to meeting
+    points they could not reach in time)."""
+    default = GetBallConfig()
+    limits = MotionLimits(LIMITS["v_max"], BRAKE_M_S2, default.limits.omega_max_rad_s, default.limits.alpha_max_rad_s2)
+    return GetBallConfig(limits=limits, intercept_margin_s=default.intercept_margin_s + LOOP_LATENCY_S)
 
 
 def path_length_m(path: list[list[float]], start_m: list[float]) -> float:
