@@ -105,6 +105,34 @@ def batch_times(scene_count: int) -> tuple[np.ndarray, np.ndarray]:
     return np.array(times), np.array(cpu)
 
 
+def team_batch_times(scene_count: int) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """(wall, CPU) ms per in-process 11-robot `plan_batch` where every robot's body (a 0.18 m
+    disc at its start) is an obstacle too and each robot ignores its own; also the number of
+    escaped plans (a start inside an obstacle it does not ignore) and of colliding paths."""
+    planner = HybridPlanner()
+    times, cpu = [], []
+    escaped = colliding = 0
+    for index in range(scene_count):
+        scene = random_scene(SEED_BASE + index)
+        own = len(scene.obstacles)
+        bodies = np.column_stack([scene.starts, np.full(len(scene.starts), 0.18)])
+        obstacles = np.vstack([scene.obstacles, bodies])
+        robots = [
+            RobotState(k, s, np.zeros(2), t, ignore=(own + k,))
+            for k, (s, t) in enumerate(zip(scene.starts, scene.targets, strict=True))
+        ]
+        began, began_cpu = time.perf_counter(), time.thread_time()
+        plans = planner.plan_batch(FIELD, obstacles, robots, LIMITS, DT_S)
+        times.append((time.perf_counter() - began) * 1e3)
+        cpu.append((time.thread_time() - began_cpu) * 1e3)
+        for k, plan in enumerate(plans):
+            escaped += plan.escaped
+            if plan.method != "none" and not plan.escaped:
+                applies = np.delete(obstacles, own + k, axis=0)
+                colliding += not _exact_scene(applies).polyline_free(plan.path)
+    return np.array(times), np.array(cpu), escaped, colliding
+
+
 def socket_round_trips(
     scene_count: int, freeze_client: bool = False
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -162,6 +190,7 @@ def main() -> None:
         RRT_SCENES,
     )
     batches, batches_cpu = batch_times(SCENES)
+    team, team_cpu, team_escaped, team_colliding = team_batch_times(SCENES)
     trips, served = socket_round_trips(SCENES)
     frozen_trips, frozen_served = socket_round_trips(SCENES, freeze_client=True)
     print(
@@ -184,6 +213,8 @@ def main() -> None:
     rows = (
         ("in-process planning, wall", batches),
         ("in-process planning, CPU time", batches_cpu),
+        ("in-process, robots as obstacles (ignore own), wall", team),
+        ("in-process, robots as obstacles (ignore own), CPU", team_cpu),
         ("server planning (elapsed_ms)", served),
         ("round trip through the socket, wall", trips),
         ("server planning (elapsed_ms), 2nd server", frozen_served),
@@ -194,6 +225,10 @@ def main() -> None:
             f"| {name} | {len(ms)} | {np.median(ms):.2f} | {np.percentile(ms, 99):.2f} | "
             f"{ms.max():.2f} |"
         )
+    print(
+        f"\nrobots as obstacles: {team_escaped} of {len(team) * 11} plans escaped (a start inside "
+        f"another robot's or an obstacle's clearance), {team_colliding} colliding paths"
+    )
     print(
         "\ntargets: median <= 0.5 ms, p99 <= 5 ms per robot; round trip p99 <= 10 ms; "
         "0 colliding; mean length <= 1.10 x shortest"
