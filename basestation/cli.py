@@ -252,7 +252,9 @@ def _run_on_port(args: argparse.Namespace, view: _View) -> dict[str, Any]:
             client.send_commands([Command(robot_id=i) for i in range(args.robots)])
             now = time.monotonic()
             if now >= next_refresh:
-                view.show(stats.snapshot(broadcast=args.scheme == "broadcast"))
+                with client.events_lock:
+                    snap = stats.snapshot(broadcast=args.scheme == "broadcast")
+                view.show(snap)
                 next_refresh = now + REFRESH_S
             time.sleep(1 / COMMAND_RATE_HZ)
         time.sleep(0.1)

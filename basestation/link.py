@@ -65,6 +65,8 @@ class BoardClient:
         self.counters = LinkCounters()
         self._lock = threading.Lock()
         self._write_lock = threading.Lock()
+        self.events_lock = threading.Lock()
+        """Held while the reader thread calls the listener: hold it to read the listener's state."""
         self._framer = Framer()
         self._deframer = Deframer(self._on_frame)
         self._outstanding: dict[int, float] = {}
@@ -179,7 +181,8 @@ class BoardClient:
                 self._lost_port()
                 continue
             if data:
-                self._deframer.feed(data)
+                with self.events_lock:
+                    self._deframer.feed(data)
                 self.counters.bad_frames = self._deframer.bad_frames
             self.expire()
 
