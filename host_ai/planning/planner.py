@@ -8,10 +8,11 @@ with its clearances grown by the sagitta of its chords, so the sampled chords ar
 
 Rules it applies (documented in docs/host_ai.md): an obstacle's `r` is the clearance of the
 robot's centre from the obstacle's centre, except for the obstacles a robot lists in `ignore`
-(its own body when every robot is passed as an obstacle); defense areas (grown by `defense_margin_m`) are
-forbidden unless the robot has `allow_defense_area` (the goalkeeper); a start inside a forbidden
-region first leaves it by the shortest way (flag `escaped`); a target inside one is replaced by
-the nearest free point (flag `target_blocked`; method "none" if there is none).
+(its own body when every robot is passed as an obstacle), which do not exist for it; defense
+areas (grown by `defense_margin_m`) are forbidden unless the robot has `allow_defense_area` (the
+goalkeeper); a start inside a forbidden region first leaves it by the shortest way (flag
+`escaped`); a target inside one is replaced by the nearest free point (flag `target_blocked`;
+method "none" if there is none).
 
 It does not validate wire input (see `messages`) and does not avoid moving obstacles in time.
 """
@@ -161,11 +162,11 @@ class HybridPlanner:
             allow: self.scene_for(field_, obstacles, allow)
             for allow in {robot.allow_defense_area for robot in robots}
         }
-        tasks = [
-            _Task(robot, scenes[robot.allow_defense_area], *self._ends(robot)) for robot in robots
-        ]
-        for task in tasks:
-            self._prepare(task)
+        tasks = []
+        for robot in robots:
+            pos, target = np.asarray(robot.pos, float), np.asarray(robot.target, float)
+            tasks.append(_Task(robot, scenes[robot.allow_defense_area], pos, target))
+            self._prepare(tasks[-1])
         for allow, scene in scenes.items():
             waiting = [t for t in tasks if t.method is None and t.robot.allow_defense_area == allow]
             if waiting and self.settings.use_parabola:
@@ -174,10 +175,6 @@ class HybridPlanner:
             if task.method is None:
                 self._errt(task)
         return self._plans_of(tasks, limits, dt_s)
-
-    @staticmethod
-    def _ends(robot: RobotState) -> tuple[np.ndarray, np.ndarray]:
-        return np.asarray(robot.pos, dtype=float), np.asarray(robot.target, dtype=float)
 
     def _prepare(self, task: _Task) -> None:
         """Escape, target rule and the straight line; leaves `method` None if still unplanned.
@@ -261,9 +258,7 @@ class HybridPlanner:
         paths = [
             np.vstack([task.robot.pos, task.path]) if task.escaped else task.path for task in moving
         ]
-        dense = dict(
-            zip(map(id, moving), resample_polylines(paths, self._sample_spacing_m), strict=True)
-        )
+        dense = iter(resample_polylines(paths, self._sample_spacing_m))  # in `moving` order
         plans = []
         for task in tasks:
             if task.method == "none":
@@ -273,7 +268,7 @@ class HybridPlanner:
             # An escape segment in front of an arc: the command follows the polyline instead.
             arc_tangent = None if task.escaped else task.arc_tangent
             arc_length = None if task.escaped else task.arc_length_m
-            plan = self._finish(task, dense[id(task)], arc_tangent, arc_length, limits, dt_s)
+            plan = self._finish(task, next(dense), arc_tangent, arc_length, limits, dt_s)
             plan.target_blocked = task.target_blocked
             plans.append(plan)
         return plans
