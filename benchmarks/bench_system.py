@@ -10,6 +10,7 @@ two cores; a scene stops 0.3 s after a goal. Every figure is measured on each ru
 
 from __future__ import annotations
 
+import os
 import statistics
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -17,7 +18,7 @@ from typing import Any
 
 from host_ai.system import Match, MatchConfig, ball_start
 
-SEEDS = tuple(range(1, 11))
+SEEDS = tuple(int(s) for s in os.environ.get("BENCH_SEEDS", "").split(",") if s) or tuple(range(1, 11))
 DURATION_S = 10.0
 WORKERS = 2
 

@@ -33,7 +33,7 @@ from basestation.timing import scheduler_config
 from firmware.sim import SimRobot
 from host_ai.geometry import Field, wrap_angle
 from host_ai.planning.client import PlannerClient, PlannerError, RunningServer, spawn_subprocess
-from host_ai.roles.active import ActiveRole
+from host_ai.roles.active import ActiveConfig, ActiveRole
 from host_ai.roles.assignment import ACTIVE
 from host_ai.roles.team import TeamAI
 from host_ai.skills.command import RobotCommand
@@ -51,6 +51,7 @@ from sim_radio.profiles import get_profile
 PHYSICS_HZ = 120  # ball, opponents and contacts; our robots' own physics runs at 1 kHz
 VISION_HZ = 60
 OBSTACLE_CLEARANCE_M = 0.20  # two robot radii and a margin, centre to centre
+PASS_DISCOUNT = 0.5  # no attacker here runs to meet a pass, so passes must be clearly better than a shot
 BALL_CLEARANCE_M = 0.30  # a robot radius, the ball's and a margin for a moving ball and a fast robot
 HEADING_GAIN = 5.0  # rad/s per rad of heading error, for target-heading commands
 OMEGA_MAX_RAD_S = 8.0
@@ -194,7 +195,8 @@ class Match:
         ))
         self.vision = SyntheticVision(self.rng, noise_sigma_m=config.vision_noise_m,
                                       dropout=config.vision_dropout, latency_s=config.vision_latency_s)
-        self.team = TeamAI(goalie_id=0 if 0 in ids else None, active=ActiveRole(get_ball=GetBall(loop_get_ball_config())))
+        self.team = TeamAI(goalie_id=0 if 0 in ids else None, active=ActiveRole(
+            ActiveConfig(pass_discount=PASS_DISCOUNT), GetBall(loop_get_ball_config())))
         self.server: RunningServer | None = None
         if planner_port is None:
             self.server = spawn_subprocess()

@@ -61,7 +61,7 @@ class ActiveConfig:
     teammate_lookahead_s: float = 0.4
     """Teammates block a lane where they are and where their velocity takes them this soon."""
     holding_switch_margin: float = 1.0
-    """...and by this one while the robot holds the ball (it is turning to the current target;
+    """...and by this one while the robot holds the ball for a kick (it is turning to the target;
     in the end-to-end simulation a shot that flickered to a pass there cost the goal)."""
     kick_facing_tolerance_rad: float = math.radians(4.0)
     shot_aim_fraction: float = 0.3
@@ -122,15 +122,15 @@ class ActiveRole:
 
     def choose_action(self, world: WorldState, robot_id: int) -> Action | None:
         """The best candidate, keeping the current action unless a new one is clearly better
-        (by far more while the robot holds the ball)."""
+        (by far more while the robot holds the ball to kick it)."""
         actions = self.candidate_actions(world, robot_id)
         if not actions:
             self.action = None
             return None
         best = max(actions, key=lambda a: a.score)
         current = self._refreshed_current(actions)
-        holding = self.get_ball.last_mode.get(robot_id) == "hold"
-        margin = self.config.holding_switch_margin if holding else self.config.switch_margin
+        aiming = self.get_ball.last_mode.get(robot_id) == "hold" and current is not None and current.kind != "dribble"
+        margin = self.config.holding_switch_margin if aiming else self.config.switch_margin
         if current is not None and best.score <= current.score * (1.0 + margin):
             best = current
         self.action = best
