@@ -1,11 +1,23 @@
 """The end-to-end simulation: every station wired together, on a short scene."""
 
 import json
+import math
 
+import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from host_ai.cli import main as host_ai_main
-from host_ai.system import Match, MatchConfig, render_summary
+from host_ai.system import (
+    BALL_START,
+    BRAKE_M_S2,
+    Match,
+    MatchConfig,
+    ball_start,
+    render_summary,
+    stoppable,
+)
 
 
 @pytest.fixture(scope="module")
@@ -59,3 +71,37 @@ def test_bad_scene_settings_are_refused():
         Match(MatchConfig(robots=12))
     with pytest.raises(ValueError, match="broadcast"):
         Match(MatchConfig(scheme="broadcast"))
+
+
+def test_the_active_robot_collects_the_default_scenes_moving_ball_itself():
+    # Before the fix robot 1 ran through its meeting point at 2.4 m/s, hit the ball with its side
+    # and another robot got it only at about 9 s.
+    match = Match(MatchConfig(duration_s=3.3))
+    summary = match.run()
+    assert summary["outcome"]["collected_by"] == 1
+    assert summary["outcome"]["ball_collected_s"] < 3.3
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    speed=st.floats(0.0, 4.0),
+    angle=st.floats(-math.pi, math.pi),
+    to_go=st.floats(0.0, 5.0),
+    latency=st.floats(0.0, 0.1),
+)
+def test_a_capped_command_stops_within_the_distance_to_go(speed, angle, to_go, latency):
+    vel = np.array([math.cos(angle), math.sin(angle)]) * speed
+    capped = stoppable(vel, to_go, BRAKE_M_S2, latency)
+    v = float(np.hypot(*capped))
+    assert v <= speed + 1e-9
+    assert v * latency + v * v / (2.0 * BRAKE_M_S2) <= to_go + 1e-9
+    if v < float(np.hypot(*vel)) - 1e-9:  # capped: exactly the stopping speed, same direction
+        assert math.isclose(v * latency + v * v / (2.0 * BRAKE_M_S2), to_go, rel_tol=1e-6, abs_tol=1e-9)
+        assert float(capped @ vel) >= 0.0
+
+
+def test_the_seeded_scenes_are_deterministic_and_seed_1_is_the_default():
+    assert ball_start(1) == BALL_START
+    assert ball_start(7) == ball_start(7) and ball_start(7) != ball_start(8)
+    (x, y), (vx, _) = ball_start(5)
+    assert abs(x) < 2.0 and abs(y) < 2.5 and vx < 0.0

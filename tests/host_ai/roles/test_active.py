@@ -103,3 +103,27 @@ def test_a_far_shot_through_a_narrow_gap_waits_for_a_finer_aim():
     robot.heading_rad = angle_of(action.target_m - robot.pos_m) + math.radians(2.0)
     world.ball.pos_m = robot.pos_m + 0.0965 * np.array([math.cos(robot.heading_rad), math.sin(robot.heading_rad)])
     assert role.step(world, 0).kick_m_s == 0.0
+
+
+def test_a_teammate_in_front_of_the_goal_blocks_the_shot_like_an_opponent():
+    def shot(world):
+        return next(a for a in ActiveRole().candidate_actions(world, 0) if a.kind == "shoot")
+
+    alone = shot(_world((3.0, 0.0), [(2.8, 0.0)]))
+    blocker = (5.0, float(alone.target_m[1]) * 2.0 / 3.0)
+    ours = shot(_world((3.0, 0.0), [(2.8, 0.0), blocker]))
+    theirs = shot(_world((3.0, 0.0), [(2.8, 0.0)], theirs=[blocker]))
+    assert abs(ours.target_m[1] - alone.target_m[1]) > 0.1
+    assert np.allclose(ours.target_m, theirs.target_m)
+
+
+def test_holding_the_ball_for_a_shot_it_keeps_the_shot_against_a_somewhat_better_pass():
+    role = ActiveRole()
+    world = _world((3.0965, 0.0), [(3.0, 0.0)], has_ball=True, heading=math.pi / 2)
+    best = role.choose_action(world, 0)
+    role.get_ball.last_mode[0] = "hold"
+    role.action = Action(best.kind, best.target_m, best.score / 1.5, best.kick_m_s)
+    assert role.choose_action(world, 0).kind == best.kind  # 1.5x better is not enough while aiming
+    role.get_ball.last_mode[0] = "open"
+    role.action = Action("dribble", vec(4.0, 0.0), best.score / 1.5)
+    assert role.choose_action(world, 0).kind == "shoot"

@@ -6,9 +6,15 @@ import math
 
 import numpy as np
 
-from host_ai.geometry import norm, vec
+from host_ai.geometry import norm, point_segment_distance, vec
 from host_ai.roles.assignment import ACTIVE, GOALIE
-from host_ai.roles.team import TeamAI, goalie_spot
+from host_ai.roles.team import (
+    TeamAI,
+    active_corridor,
+    clear_of_corridor,
+    goalie_spot,
+    shot_crossing,
+)
 from host_ai.skills.command import RobotCommand
 from host_ai.skills.sim import SkillSim
 from host_ai.world.state import BallState, RobotState, WorldState
@@ -72,3 +78,33 @@ def test_the_other_roles_settle_on_their_spots():
         if role.name != ACTIVE
     ]
     assert len(placed) == 10 and all(placed)
+
+
+def test_a_spot_in_the_active_robots_way_moves_out_of_its_corridor():
+    world = WorldState(0.0, BallState(vec(1.0, 0.0), vec(-1.0, 0.0)), {}, {})
+    corridor = active_corridor(world, vec(-3.0, 0.1))
+    in_the_way = clear_of_corridor(vec(-1.0, 0.2), corridor, 0.5, world)
+    assert min(point_segment_distance(in_the_way, a, b) for a, b in corridor) >= 0.5 - 1e-9
+    assert in_the_way[1] > 0.2  # pushed to the side it was on
+    aside = vec(-1.0, 2.0)
+    assert np.allclose(clear_of_corridor(aside, corridor, 0.5, world), aside)
+
+
+def test_nobody_goes_for_a_ball_rolling_into_their_goal():
+    ours = {i: RobotState(i, vec(-5.0 + 1.5 * i, 0.3 * (-1.0) ** i), 0.0) for i in range(5)}
+    ours[3] = RobotState(3, vec(4.0, 0.05), math.pi)  # right on the ball's way, facing it
+    world = WorldState(0.0, BallState(vec(2.0, 0.0), vec(5.0, 0.0)), ours, {})
+    assert shot_crossing(world) is not None
+    team = TeamAI(goalie_id=0)
+    commands = team.step(world)
+    active = next(i for i, role in team.roles.items() if role.name == ACTIVE)
+    command = commands[active]
+    assert command.target_pos_m is not None and command.kick_m_s == 0.0 and not command.dribbler
+    assert abs(command.target_pos_m[1]) >= 0.5 - 1e-9  # out of the ball's path, not onto it
+
+
+def test_a_ball_rolling_wide_of_their_goal_is_no_shot():
+    world = WorldState(0.0, BallState(vec(2.0, 2.0), vec(5.0, 0.0)), {}, {})
+    assert shot_crossing(world) is None
+    world = WorldState(0.0, BallState(vec(2.0, 0.0), vec(-5.0, 0.0)), {}, {})
+    assert shot_crossing(world) is None
