@@ -58,7 +58,11 @@ OMEGA_MAX_RAD_S = 8.0
 DRIBBLER_ON = 0.6
 LIMITS = {"v_max": 2.5, "a_max": 3.0}
 BRAKE_M_S2 = 2.4  # the firmware's limiter brakes at 3 m/s^2; the AI counts on less, for margin
-LOOP_LATENCY_S = 0.045  # frame capture to the robot acting on its command (measured, docs/host_ai.md)
+# A command acts about 10 ms after its frame arrives (the wheels start 6 ms after the AI writes the
+# table, measured, docs/host_ai.md) and holds until the next frame's, 16.7 ms on (33 ms when vision
+# drops a frame): braking asked for later starts this much later than the tracked state shows.
+LOOP_LATENCY_S = 0.045
+RADIO_FIRMWARE_DELAY_S = 0.004  # table -> command acting: kick 2.3 ms, wheels 6 ms (measured)
 FIELD_MARGIN_M = 0.02
 FEEDBACK_OMEGA_SIGMA_RAD_S = 100.0
 PLAIN_TABLE_EVERY_S = 3.0  # without a terminal the live table is printed this often instead
@@ -187,7 +191,7 @@ class Match:
 
         self.tracker = Tracker(TrackerConfig(
             our_color="yellow", attack_positive_x=True,
-            command_latency_s=config.ai_latency_s + 0.004,
+            command_latency_s=config.ai_latency_s + RADIO_FIRMWARE_DELAY_S,
             # The feedback's omega comes in 0.2 rad/s steps that the firmware floors (its
             # `// 200`), a -0.1 rad/s bias that tilted the tracked heading by -0.025 rad on
             # average (measured); vision alone gives the heading rate here.
