@@ -53,7 +53,7 @@ def main() -> None:
     bench_wall_s = time.perf_counter() - started
 
     print(f"{len(runs)} scenes, 11 v 11, up to {DURATION_S:.0f} simulated s each, no radio loss\n")
-    print("| seed | ball start (m, m/s) | collected | shot | goal | cycle Hz | loss % | plan p50 / p99 ms | wall s / sim s |")
+    print("| seed | ball start (m, m/s) | collected | first shot at goal (kicks) | goal | cycle Hz | loss % | plan p50 / p99 ms | wall s / sim s |")
     print("|---|---|---|---|---|---|---|---|---|")
     for r in runs:
         o, radio = r["outcome"], r["radio"]
@@ -64,7 +64,7 @@ def main() -> None:
 
         print(
             f"| {r['seed']} | ({x:+.2f}, {y:+.2f}) at ({vx:+.2f}, {vy:+.2f}) | {at(o['ball_collected_s'])} "
-            f"(robot {o['collected_by']}) | {at(o['shot_s'])} | {at(o['goal_s'])} | {radio['cycle_hz']:.1f} "
+            f"(robot {o['collected_by']}) | {at(o['shot_s'])} ({o['kicks']}) | {at(o['goal_s'])} | {radio['cycle_hz']:.1f} "
             f"| {radio['loss_pct']:.2f} | {_percentile(r['plan_ms'], 0.5):.1f} / {_percentile(r['plan_ms'], 0.99):.1f} "
             f"| {r['wall_s'] / r['simulated_s']:.2f} |"
         )
@@ -79,7 +79,7 @@ def main() -> None:
     print("| figure | value |")
     print("|---|---|")
     print(f"| ball collected | {_share(len(collected), n)}, median {_median(collected)} |")
-    print(f"| shot | {_share(len(shots), n)}, median {_median(shots)} |")
+    print(f"| shot at their goal | {_share(len(shots), n)}, median {_median(shots)} |")
     print(f"| goal | {_share(len(goals), n)}, median {_median(goals)} |")
     print(f"| radio cycle rate | median {statistics.median(r['radio']['cycle_hz'] for r in runs):.1f} Hz, "
           f"slowest robot {min(r['radio']['slowest_robot_hz'] for r in runs):.1f} Hz |")

@@ -116,6 +116,8 @@ class Outcome:
     shot_by: int | None = None
     shot_speed_m_s: float | None = None
     goal_s: float | None = None
+    kicks: int = 0
+    """Every kick, passes included; shot_* is the first kick aimed at their goal mouth."""
     events: list[str] = field(default_factory=list)
 
 
@@ -267,10 +269,19 @@ class Match:
             ball.held_by = None
             ball.no_capture_until_s = self.physics.t_s + self.physics.capture.kick_cooldown_s
             robot.take_ball()
-            if self.outcome.shot_s is None:
+            on_goal = self._aims_at_their_goal(ball.pos_m, ball.vel_m_s)
+            if on_goal and self.outcome.shot_s is None:
                 self.outcome.shot_s, self.outcome.shot_by = self.now_s, robot_id
                 self.outcome.shot_speed_m_s = kick.ball_speed_m_s
-            self._event(f"robot {robot_id} kicked at {kick.ball_speed_m_s:.2f} m/s")
+            self.outcome.kicks += 1
+            self._event(f"robot {robot_id} {'shot' if on_goal else 'kicked'} at {kick.ball_speed_m_s:.2f} m/s")
+
+    def _aims_at_their_goal(self, pos_m: np.ndarray, vel_m_s: np.ndarray) -> bool:
+        """The ball's straight line reaches their goal line between the posts."""
+        if vel_m_s[0] <= 0.0:
+            return False
+        y = pos_m[1] + vel_m_s[1] * (self.field.half_length_m - pos_m[0]) / vel_m_s[0]
+        return abs(float(y)) < self.field.goal_width_m / 2.0
 
     def _move_opponents(self) -> None:
         ball = self.physics.ball.pos_m
@@ -449,6 +460,7 @@ class Match:
                 "shot_s": self.outcome.shot_s,
                 "shot_by": self.outcome.shot_by,
                 "shot_speed_m_s": self.outcome.shot_speed_m_s,
+                "kicks": self.outcome.kicks,
                 "goal": self.outcome.goal_s is not None,
                 "goal_s": self.outcome.goal_s,
                 "events": self.outcome.events,
@@ -519,7 +531,9 @@ def render_summary(summary: dict[str, Any]) -> str:
         f"simulated {summary['simulated_s']:.2f} s in {summary['wall_s']:.1f} s of wall time",
         f"ball collected: {at(o['ball_collected_s'])}"
         + (f" by robot {o['collected_by']}" if o["collected_by"] is not None else ""),
-        f"shot: {at(o['shot_s'])}" + (f" by robot {o['shot_by']} at {o['shot_speed_m_s']:.2f} m/s" if o["shot_s"] else ""),
+        f"shot at the goal: {at(o['shot_s'])}"
+        + (f" by robot {o['shot_by']} at {o['shot_speed_m_s']:.2f} m/s" if o["shot_s"] else "")
+        + f" ({o['kicks']} kicks in all)",
         f"goal: {'yes, ' + at(o['goal_s']) if o['goal'] else 'no'}",
         f"radio ({r['scheme']}, {r['profile']}, loss {r['loss_spec']}): cycle {r['cycle_hz']:.1f} Hz, "
         f"slowest robot {r['slowest_robot_hz']:.1f} Hz, loss "
