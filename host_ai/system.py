@@ -533,7 +533,7 @@ def render_summary(summary: dict[str, Any]) -> str:
         + (f" by robot {o['collected_by']}" if o["collected_by"] is not None else ""),
         f"shot at the goal: {at(o['shot_s'])}"
         + (f" by robot {o['shot_by']} at {o['shot_speed_m_s']:.2f} m/s" if o["shot_s"] else "")
-        + f" ({o['kicks']} kicks in all)",
+        + f" ({o['kicks']} kick{'' if o['kicks'] == 1 else 's'} in all)",
         f"goal: {'yes, ' + at(o['goal_s']) if o['goal'] else 'no'}",
         f"radio ({r['scheme']}, {r['profile']}, loss {r['loss_spec']}): cycle {r['cycle_hz']:.1f} Hz, "
         f"slowest robot {r['slowest_robot_hz']:.1f} Hz, loss "
