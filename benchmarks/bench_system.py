@@ -68,6 +68,11 @@ def main() -> None:
             f"| {radio['loss_pct']:.2f} | {_percentile(r['plan_ms'], 0.5):.1f} / {_percentile(r['plan_ms'], 0.99):.1f} "
             f"| {r['wall_s'] / r['simulated_s']:.2f} |"
         )
+    print()
+    for r in runs:
+        if not r["outcome"]["goal"]:
+            events = "; ".join(e.strip() for e in r["outcome"]["events"]) or "none"
+            print(f"- seed {r['seed']}, no goal; events: {events}")
     n = len(runs)
     collected = [r["outcome"]["ball_collected_s"] for r in runs if r["outcome"]["ball_collected_s"] is not None]
     shots = [r["outcome"]["shot_s"] for r in runs if r["outcome"]["shot_s"] is not None]
