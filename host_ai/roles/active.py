@@ -56,6 +56,8 @@ class ActiveConfig:
     dribble_directions: int = 8
     dribble_discount: float = 0.6
     dribble_speed_m_s: float = 1.0
+    dribble_reached_m: float = 0.25
+    """A dribble is done (and the action chosen afresh) once the ball is this near its spot."""
     switch_margin: float = 0.15
     """A new action must beat the current one by this fraction to replace it."""
     teammate_lookahead_s: float = 0.4
@@ -128,7 +130,7 @@ class ActiveRole:
             self.action = None
             return None
         best = max(actions, key=lambda a: a.score)
-        current = self._refreshed_current(actions)
+        current = self._refreshed_current(actions, world.ball.pos_m if world.ball is not None else None)
         aiming = self.get_ball.last_mode.get(robot_id) == "hold" and current is not None and current.kind != "dribble"
         margin = self.config.holding_switch_margin if aiming else self.config.switch_margin
         if current is not None and best.score <= current.score * (1.0 + margin):
@@ -136,13 +138,22 @@ class ActiveRole:
         self.action = best
         return best
 
-    def _refreshed_current(self, actions: list[Action]) -> Action | None:
+    def _refreshed_current(self, actions: list[Action], ball_m: Vec | None = None) -> Action | None:
+        """This frame's version of the current action, or None once it is done or gone. A
+        dribble keeps its spot until the ball gets there (its candidates move with the ball, and
+        a dribble refreshed to the nearest one went on for good, end to end, seed 7); then the
+        choice is free again."""
         if self.action is None:
             return None
         same = [a for a in actions if a.kind == self.action.kind and a.receiver_id == self.action.receiver_id]
         if not same:
             return None
-        return min(same, key=lambda a: norm(a.target_m - self.action.target_m))
+        nearest = min(same, key=lambda a: norm(a.target_m - self.action.target_m))
+        if self.action.kind != "dribble":
+            return nearest
+        if ball_m is not None and norm(ball_m - self.action.target_m) <= self.config.dribble_reached_m:
+            return None
+        return Action("dribble", self.action.target_m, nearest.score)
 
     def step(self, world: WorldState, robot_id: int) -> RobotCommand:
         """This frame's command for the Active robot robot_id."""

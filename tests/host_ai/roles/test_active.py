@@ -127,3 +127,13 @@ def test_holding_the_ball_for_a_shot_it_keeps_the_shot_against_a_somewhat_better
     role.get_ball.last_mode[0] = "open"
     role.action = Action("dribble", vec(4.0, 0.0), best.score / 1.5)
     assert role.choose_action(world, 0).kind == "shoot"
+
+
+def test_a_dribble_keeps_its_spot_until_the_ball_gets_there():
+    role = ActiveRole()
+    role.action = Action("dribble", vec(1.0, 0.0), 0.5)
+    halfway = _world((0.5, 0.0), [(0.4035, 0.0)], has_ball=True)
+    kept = role._refreshed_current(role.candidate_actions(halfway, 0), halfway.ball.pos_m)
+    assert kept is not None and np.allclose(kept.target_m, (1.0, 0.0))  # not 1 m ahead of the ball again
+    there = _world((0.9, 0.0), [(0.8035, 0.0)], has_ball=True)
+    assert role._refreshed_current(role.candidate_actions(there, 0), there.ball.pos_m) is None
