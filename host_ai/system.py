@@ -512,7 +512,8 @@ def stoppable(vel_m_s: np.ndarray, to_go_m: float, brake_m_s2: float = BRAKE_M_S
     full speed (Get Ball ran through its meeting point, positional robots circled their spots).
     """
     a, t = brake_m_s2, latency_s
-    cap = -a * t + math.sqrt((a * t) ** 2 + 2.0 * a * max(0.0, to_go_m))
+    # max(0, .): at to_go = 0 rounding can leave the root a hair below a t
+    cap = max(0.0, -a * t + math.sqrt((a * t) ** 2 + 2.0 * a * max(0.0, to_go_m)))
     speed = float(np.hypot(*vel_m_s))
     return vel_m_s * (cap / speed) if speed > cap else vel_m_s
 
