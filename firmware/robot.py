@@ -106,12 +106,14 @@ class Robot:
 
     def _fill_feedback(self, fb):
         fusion = self.fusion
-        fb.battery_v = min(self.vbus_mv, 25500) // 100 / 10
-        fb.cap_v = min(self.kicker.cap_dv // 10, 255)
+        # Integer rounding to the frame's steps ((x + step/2) // step, nearest for either sign):
+        # a floor would bias every reading by half a step (omega by -0.1 rad/s).
+        fb.battery_v = (min(self.vbus_mv, 25500) + 50) // 100 / 10
+        fb.cap_v = min((self.kicker.cap_dv + 5) // 10, 255)
         fb.ball_in_dribbler = self.dribbler.ball
         fb.vx_m_s = _clamp(fusion.vx_mm_s, 32767) / 1000
         fb.vy_m_s = _clamp(fusion.vy_mm_s, 32767) / 1000
-        fb.omega_rad_s = _clamp(fusion.omega_mrad_s // 200, 127) / 5
+        fb.omega_rad_s = _clamp((fusion.omega_mrad_s + 100) // 200, 127) / 5
         fb.wheel_fault = self.wheel_fault
         fb.dribbler_fault = self.dribbler.fault
         fb.low_battery = self.low_battery

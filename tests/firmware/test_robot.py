@@ -157,3 +157,12 @@ def test_failsafe_stays_latched_when_the_tick_counter_wraps_around():
     radio.deliver(command_frame(seq=2, vx_m_s=1.0))
     tick(robot, clock)
     assert not robot.failsafe
+
+
+def test_feedback_rounds_to_the_frames_steps_instead_of_flooring():
+    robot, hal, clock, radio = make_robot()
+    fb = Feedback()
+    for omega_mrad_s, expected in ((-150, -0.2), (-50, 0.0), (99, 0.0), (100, 0.2), (290, 0.2), (310, 0.4)):
+        robot.fusion.omega_mrad_s = omega_mrad_s
+        robot._fill_feedback(fb)
+        assert abs(fb.omega_rad_s - expected) < 1e-9, (omega_mrad_s, fb.omega_rad_s)
