@@ -16,6 +16,7 @@ only their goalie moves; the ball and the capture/kick rules are host_ai.skills.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import sys
@@ -424,6 +425,10 @@ class Match:
         self.scheduler.start()
         self._every(round(1e6 / PHYSICS_HZ), self._physics_frame, self.sim.now_us)
         self._every(round(1e6 / VISION_HZ), self._camera, self.sim.now_us)
+        # Everything built so far lives as long as the scene: keep the collector's full passes
+        # off it, or one of them lands in a planner round trip now and then (docs/host_ai.md).
+        gc.collect()
+        gc.freeze()
         wall_started = time.perf_counter()
         end_us = round(self.config.duration_s * 1e6)
         step_us = round(progress_every_s * 1e6)

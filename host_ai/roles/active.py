@@ -66,6 +66,9 @@ class ActiveConfig:
     """...and by this one while the robot holds the ball for a kick (it is turning to the target;
     in the end-to-end simulation a shot that flickered to a pass there cost the goal)."""
     kick_facing_tolerance_rad: float = math.radians(4.0)
+    kick_turn_rate_max_rad_s: float = 0.6
+    """No kick while the robot still turns faster than this: the ball leaves along the heading
+    of the moment the kicker fires, which a turning robot has already left."""
     shot_aim_fraction: float = 0.3
     """A shot may leave at most this fraction of the open angle off its middle."""
     pass_aim_m: float = 0.1
@@ -167,6 +170,9 @@ class ActiveRole:
         facing_error = abs(wrap_angle(angle_of(action.target_m - robot.pos_m) - robot.heading_rad))
         if facing_error > action.aim_tolerance_rad:
             return command
+        if action.kind != "dribble" and abs(robot.omega_rad_s) > self.config.kick_turn_rate_max_rad_s:
+            return RobotCommand(vel_m_s=np.zeros(2), target_heading_rad=angle_of(action.target_m - robot.pos_m),
+                                dribbler=True)
         if action.kind == "dribble":
             heading = angle_of(action.target_m - robot.pos_m)
             speed = min(self.config.dribble_speed_m_s, 2.0 * norm(action.target_m - robot.pos_m))
