@@ -3,17 +3,18 @@
 ball's track, the planned paths at a chosen moment, and the roles then (the paper's Visualizer
 in its simplest useful form). `host-ai run ...` is the end-to-end simulation itself.
 
-It reads JSONL only; a line that is not a recorded frame is a one-line error (exit 2).
+It reads JSONL only; a line that is not a recorded frame, like a bad argument, is a one-line
+error (exit 2).
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 from typing import Any
 
+from basestation.cli import OneLineParser, UsageError
 from host_ai.geometry import Field
 
 
@@ -90,20 +91,24 @@ def draw(frames: list[dict[str, Any]], out: Path, at_s: float | None = None) -> 
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="host-ai", description="the AI's tools")
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = OneLineParser(prog="host-ai", description="the AI's tools")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     replay = sub.add_parser("replay", help="draw a recorded run")
     replay.add_argument("file", type=Path)
     replay.add_argument("--png", type=Path, required=True)
     replay.add_argument("--at", type=float, help="the moment (s) whose robots and paths are drawn (default: the last)")
     sub.add_parser("run", help="the end-to-end simulation (python -m host_ai.system)", add_help=False)
-    args, rest = parser.parse_known_args(argv)
+    try:
+        args, rest = parser.parse_known_args(argv)
+        if args.command != "run" and rest:
+            parser.error(f"unrecognized arguments: {' '.join(rest)}")
+    except UsageError as exc:
+        print(f"host-ai: {exc}", file=sys.stderr)
+        return 2
     if args.command == "run":
         from host_ai.system import main as run_main
 
         return run_main(rest)
-    if rest:
-        parser.error(f"unrecognized arguments: {' '.join(rest)}")
     try:
         draw(load_frames(args.file), args.png, args.at)
     except (ReplayError, OSError) as exc:

@@ -27,6 +27,7 @@ from typing import IO, Any
 
 import numpy as np
 
+from basestation.cli import OneLineParser, UsageError
 from basestation.scheduler import CommandTable, make_scheduler
 from basestation.sim_system import SCHEMES, robot_radio_config
 from basestation.stats import LinkStats, percentile, render_markdown, render_rich
@@ -575,7 +576,7 @@ class _View:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="host_ai.system", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="host_ai.system", description=__doc__.splitlines()[0])
     parser.add_argument("--robots", type=int, default=11)
     parser.add_argument("--opponents", type=int, default=11)
     parser.add_argument("--scheme", default="fast", choices=[s for s in SCHEMES if s != "broadcast"])
@@ -591,7 +592,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except UsageError as exc:
+        print(f"host_ai.system: {exc}", file=sys.stderr)
+        return 2
     config = MatchConfig(robots=args.robots, opponents=args.opponents, scheme=args.scheme,
                          profile=args.profile, loss=args.loss, seed=args.seed,
                          duration_s=args.duration, record=args.record)

@@ -105,3 +105,17 @@ def test_the_seeded_scenes_are_deterministic_and_seed_1_is_the_default():
     assert ball_start(7) == ball_start(7) and ball_start(7) != ball_start(8)
     (x, y), (vx, _) = ball_start(5)
     assert abs(x) < 2.0 and abs(y) < 2.5 and vx < 0.0
+
+
+@pytest.mark.parametrize("argv", [["--robots", "abc"], ["--robots", "12"], ["--profile", "wifi"], ["--loss", "ge:2"]])
+def test_bad_run_arguments_are_one_line_and_exit_2(argv, capsys):
+    from host_ai.system import main as system_main
+
+    assert system_main(argv) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("argv", [["replay"], ["fly"], ["replay", "x.jsonl", "--png", "x.png", "--bogus"]])
+def test_bad_replay_arguments_are_one_line_and_exit_2(argv, capsys):
+    assert host_ai_main(argv) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
