@@ -9,8 +9,11 @@ dicts; `render_markdown` and `render_rich` only read a snapshot. Nothing here ta
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from itertools import accumulate
 from typing import Any
 
 from protocol.compat import ticks_diff
@@ -20,14 +23,28 @@ from protocol.telemetry import LogAssembler, LogRecord
 LOSS_CAUSES = ("timeout", "crc", "gap")
 
 
-def percentile(sorted_values: list[int], q: float) -> float | None:
-    """The q-quantile (0..1) by linear interpolation, or None for no values."""
-    if not sorted_values:
+def _interpolated(n: int, q: float, value_at: Callable[[int], float]) -> float | None:
+    """The q-quantile (0..1) of n sorted values read through value_at(i), linear interpolation."""
+    if n == 0:
         return None
-    pos = q * (len(sorted_values) - 1)
+    pos = q * (n - 1)
     lo = math.floor(pos)
-    hi = min(lo + 1, len(sorted_values) - 1)
-    return sorted_values[lo] + (sorted_values[hi] - sorted_values[lo]) * (pos - lo)
+    hi = min(lo + 1, n - 1)
+    low = value_at(lo)
+    return low + (value_at(hi) - low) * (pos - lo)
+
+
+def percentile(sorted_values: list[int] | list[float], q: float) -> float | None:
+    """The q-quantile (0..1) of a sorted list by linear interpolation, or None for no values."""
+    return _interpolated(len(sorted_values), q, sorted_values.__getitem__)
+
+
+def counted_percentile(counts: dict[int, int], q: float) -> float | None:
+    """The same quantile of a multiset kept as value -> count (the same result as percentile()
+    over the expanded sorted list, without keeping or sorting every sample)."""
+    values = sorted(counts)
+    ends = list(accumulate(counts[v] for v in values))  # ends[j]: samples up to and with values[j]
+    return _interpolated(ends[-1] if ends else 0, q, lambda i: values[bisect_right(ends, i)])
 
 
 @dataclass
@@ -41,7 +58,8 @@ class RobotCounters:
     pending: int = 0
     burst: int = 0
     burst_max: int = 0
-    latencies_us: list[int] = field(default_factory=list)
+    latency_counts_us: dict[int, int] = field(default_factory=dict)  # latency -> replies
+    latency_sum_us: int = 0
     last_feedback: Feedback | None = None
     log: LogAssembler = field(default_factory=LogAssembler)
     last_log: LogRecord | None = None
@@ -106,7 +124,8 @@ class LinkStats:
             return
         robot.received += 1
         robot.burst = 0
-        robot.latencies_us.append(latency_us)
+        robot.latency_counts_us[latency_us] = robot.latency_counts_us.get(latency_us, 0) + 1
+        robot.latency_sum_us += latency_us
         if self.track_feedback:
             robot.last_feedback = Feedback().copy_from(feedback)
             record = robot.log.feed(feedback.telemetry_index, feedback.telemetry_byte)
@@ -136,7 +155,7 @@ class LinkStats:
         for robot in self.robots.values():
             lost = sum(robot.lost.values())
             settled = robot.received + lost
-            latencies = sorted(robot.latencies_us)
+            counts = robot.latency_counts_us
             recent_ok = sum(1 for _, ok in robot.recent if ok)
             fb = robot.last_feedback
             rows.append({
@@ -151,10 +170,10 @@ class LinkStats:
                 else 100.0 * (len(robot.recent) - recent_ok) / len(robot.recent),
                 "burst_max": None if broadcast else robot.burst_max,
                 "latency_us": {
-                    "mean": sum(latencies) / len(latencies) if latencies else None,
-                    "p50": percentile(latencies, 0.50),
-                    "p95": percentile(latencies, 0.95),
-                    "p99": percentile(latencies, 0.99),
+                    "mean": robot.latency_sum_us / robot.received if robot.received else None,
+                    "p50": counted_percentile(counts, 0.50),
+                    "p95": counted_percentile(counts, 0.95),
+                    "p99": counted_percentile(counts, 0.99),
                 },
                 "rate_hz": (robot.sent if broadcast else robot.received) / elapsed,
                 "window_rate_hz": None if broadcast else recent_ok / window,

@@ -29,7 +29,7 @@ import numpy as np
 
 from basestation.cli import OneLineParser, UsageError
 from basestation.scheduler import CommandTable, make_scheduler
-from basestation.sim_system import SCHEMES, robot_radio_config
+from basestation.sim_system import ROBOTS_READY_US, SCHEMES, robot_radio_config
 from basestation.stats import LinkStats, percentile, render_markdown, render_rich
 from basestation.timing import scheduler_config
 from firmware.sim import SimRobot
@@ -422,7 +422,7 @@ class Match:
     # ----- running -----
     def run(self, on_progress: Any = None, progress_every_s: float = 0.5) -> dict[str, Any]:
         """Play the scene until a goal (and 0.3 s more) or the duration; returns the summary."""
-        self.sim.run_for(1000)  # robots booted and listening before the board starts
+        self.sim.run_for(ROBOTS_READY_US)  # robots booted and listening before the board starts
         self.scheduler.start()
         self._every(round(1e6 / PHYSICS_HZ), self._physics_frame, self.sim.now_us)
         self._every(round(1e6 / VISION_HZ), self._camera, self.sim.now_us)
