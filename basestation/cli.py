@@ -20,11 +20,11 @@ import time
 from pathlib import Path
 from typing import Any, NoReturn
 
-from basestation.sim_system import SCHEMES, SimSystem
+from basestation.profiles import PROFILES, get_profile
 from basestation.stats import LinkStats, render_markdown, render_rich
 from protocol.messages import Command
+from sim.board import SCHEMES, SimSystem
 from sim_radio.loss import parse_loss_spec
-from sim_radio.profiles import PROFILES, get_profile
 
 # The paper's Table 1 (MRL 2020, section 3.2): update frame rate, frames per second.
 PAPER_TABLE_1 = {
@@ -283,7 +283,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_emulate(args: argparse.Namespace) -> int:
-    from basestation.emulator import Emulator
+    from sim.emulator import Emulator
 
     emulator = Emulator(args.path, args.scheme, args.robots, args.profile, args.loss, args.seed)
     print(f"board emulator on {args.path} ({args.scheme}, {args.robots} robots, {args.profile})", flush=True)

@@ -7,14 +7,14 @@ come from, so the formula is written once and the docs quote it. It does not sch
 from math import ceil
 from typing import Any
 
-from protocol.addresses import DEFAULT_CHANNEL
-from sim_radio.profiles import (
+from basestation.profiles import (
     Profile,
     get_profile,
     one_by_one_exchange_us,
     spi_call_us,
     time_on_air_us,
 )
+from protocol.addresses import DEFAULT_CHANNEL
 
 FRAME_LEN = 12
 
@@ -25,7 +25,7 @@ def reply_window_us(profile: str | Profile) -> int:
     window = base SPI (stop_listening + open_tx_pipe + send_start) + settling + command on air
            + robot IRQ + robot SPI recv + robot MCU + robot SPI stop_listening/send_start
            + settling + reply on air + base IRQ + base SPI recv + base MCU + guard
-    (sim_radio.profiles.one_by_one_exchange_us is every term but the guard).
+    (basestation.profiles.one_by_one_exchange_us is every term but the guard).
     """
     p = get_profile(profile)
     return ceil(one_by_one_exchange_us(p, FRAME_LEN, FRAME_LEN) + p.reply_guard_us)

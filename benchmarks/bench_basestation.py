@@ -8,7 +8,7 @@ firmware's radio handler on sim_radio, 2 simulated seconds per row.
 import time
 
 from basestation.cli import bench_markdown, bench_rows
-from basestation.sim_system import SimSystem
+from sim.board import SimSystem
 
 ROBOTS = [8, 11, 14, 16]
 SECONDS = 2.0

@@ -1,13 +1,13 @@
 """Cost of one firmware control tick (us) and bytes allocated per tick, under MicroPython and CPython.
 
-The MicroPython figure runs the real `micropython` (unix port) on firmware.tick_bench and parses its
+The MicroPython figure runs the real `micropython` (unix port) on sim.tick_bench and parses its
 one-line output; allocation there is `gc.mem_alloc()` deltas with the collector off. The CPython
 figure runs the same function in-process; its allocation is tracemalloc's growth per tick of
 memory held by firmware code (the slope between a 1000- and a 3000-tick window). CPython boxes
 every int above 256 and frees it at once by reference counting, so its transient allocation is
 not a collector concern and is not what this counts. A third row times the CPython
 plant + firmware together (simulated seconds per wall second), which bounds the end-to-end demo;
-last comes the table of closed-loop figures measured on the plant (firmware.closed_loop).
+last comes the table of closed-loop figures measured on the plant (sim.closed_loop).
 It does not assert anything: the target (<= 200 us per tick under MicroPython) is compared in the
 printed table and in docs/firmware.md.
 """
@@ -28,7 +28,7 @@ TARGET_TICK_US = 200.0
 
 
 def micropython_figures(ticks: int = TICKS) -> dict[str, float]:
-    script = f"import sys; sys.path.insert(0, {str(ROOT)!r}); from firmware.tick_bench import main; main({ticks})"
+    script = f"import sys; sys.path.insert(0, {str(ROOT)!r}); from sim.tick_bench import main; main({ticks})"
     out = subprocess.run(
         [str(MICROPYTHON), "-c", script], capture_output=True, text=True, timeout=120, check=True
     ).stdout
@@ -38,7 +38,7 @@ def micropython_figures(ticks: int = TICKS) -> dict[str, float]:
 
 def _retained_growth(ticks: int) -> int:
     """Bytes more held by objects allocated in firmware code after `ticks` ticks than before."""
-    from firmware import tick_bench
+    from sim import tick_bench
 
     robot, hal, clock = tick_bench.build_robot()
     # Warm up past a log record (struct caches its format on first use) before measuring.
@@ -65,7 +65,7 @@ def _retained_growth(ticks: int) -> int:
 
 
 def cpython_figures(ticks: int = TICKS) -> dict[str, float]:
-    from firmware import tick_bench
+    from sim import tick_bench
 
     tick_us, _ = tick_bench.run(ticks)
     frame_us = tick_bench.run_frames(ticks // 4)
@@ -76,8 +76,8 @@ def cpython_figures(ticks: int = TICKS) -> dict[str, float]:
 
 
 def plant_speed(sim_s: float = 1.0) -> float:
-    from firmware.sim import SimRobot
     from protocol.messages import Command
+    from sim.robot import SimRobot
 
     sim = SimRobot(1)
     sim.start()
@@ -108,7 +108,7 @@ def main() -> None:
 
 def closed_loop_table() -> None:
     """The issue's closed-loop figures, measured on the plant (the tests assert the targets)."""
-    from firmware import closed_loop
+    from sim import closed_loop
 
     print("| closed loop (plant) | measured | target |")
     print("|---|---|---|")

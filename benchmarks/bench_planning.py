@@ -18,10 +18,11 @@ import time
 
 import numpy as np
 
+from host_ai.field import ROBOT_RADIUS_M, Field
 from host_ai.planning.client import PlannerClient, spawn_subprocess
 from host_ai.planning.errt import PLAIN_RRT
 from host_ai.planning.evaluation import VisibilityGraph, random_scene
-from host_ai.planning.geometry import ROBOT_RADIUS_M, Field, Scene
+from host_ai.planning.geometry import Scene
 from host_ai.planning.planner import HybridPlanner, Limits, PlannerSettings, RobotState
 from host_ai.planning.trajectory import rest_to_rest_time_s
 

@@ -13,8 +13,8 @@ from pathlib import Path
 import protocol
 from protocol import codec
 from protocol import portable as pp
+from protocol.golden import BROADCASTS, COMMANDS, FEEDBACKS
 from protocol.messages import Broadcast, Command, Feedback
-from tests.protocol.golden import BROADCASTS, COMMANDS, FEEDBACKS
 
 ROOT = Path(__file__).resolve().parent.parent
 MICROPYTHON = Path(sys.executable).parent / "micropython"
@@ -30,7 +30,7 @@ import sys, time
 sys.path.insert(0, {root!r})
 from protocol import portable as pp
 from protocol.messages import Command, Feedback
-from tests.protocol.golden import COMMANDS, FEEDBACKS
+from protocol.golden import COMMANDS, FEEDBACKS
 def rate(fn, n):
     t0 = time.ticks_us()
     for _ in range(n):

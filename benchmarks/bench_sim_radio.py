@@ -15,9 +15,9 @@ import tempfile
 import time
 from math import ceil
 
+from basestation.profiles import Profile
 from protocol.compat import ticks_add
 from sim_radio import RX_DR, TX_DS, Simulator, get_profile, one_by_one_exchange_us
-from sim_radio.profiles import Profile
 
 COMMAND_LEN = 12
 REPLY_LEN = 12

@@ -18,11 +18,11 @@ from host_ai.roles.active import ActiveRole
 from host_ai.roles.assignment import assign_roles
 from host_ai.skills.command import RobotCommand
 from host_ai.skills.get_ball import DriveToBall, GetBall, is_outgoing
-from host_ai.skills.sim import SkillSim
-from host_ai.skills.trial import random_scenario, run_trial
 from host_ai.world.state import BallState, RobotState, WorldState
-from host_ai.world.synthetic import KickedBallPath, SyntheticVision
 from host_ai.world.tracker import Tracker, TrackerConfig
+from sim.physics import SkillSim
+from sim.trial import random_scenario, run_trial
+from sim.vision import KickedBallPath, SyntheticVision
 
 RATE_HZ = 60.0
 NOISE_M = 0.003

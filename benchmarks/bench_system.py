@@ -1,9 +1,9 @@
-"""The end-to-end simulation (host_ai.system) over seeded scenes: how often the Active robot
+"""The end-to-end simulation (sim.match) over seeded scenes: how often the Active robot
 collects the moving ball, shoots and scores, how soon, the radio's cycle rate and loss, the
 planner's per-frame latency, and the wall time per simulated second.
 
 `python -m benchmarks system` (`make bench` runs it with the others). Seed 1 is `make run`'s
-default scene; every other seed moves the ball's start and velocity (host_ai.system.ball_start).
+default scene; every other seed moves the ball's start and velocity (sim.match.ball_start).
 Scenes run two at a time (each with its own planner subprocess) to keep the whole run short on
 two cores; a scene stops 0.3 s after a goal. Every figure is measured on each run.
 """
@@ -16,7 +16,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
-from host_ai.system import Match, MatchConfig, ball_start
+from sim.match import Match, MatchConfig, ball_start
 
 SEEDS = tuple(int(s) for s in os.environ.get("BENCH_SEEDS", "").split(",") if s) or tuple(range(1, 11))
 DURATION_S = 10.0

@@ -12,7 +12,7 @@ MicroPython's `machine` API so that on the STM32F7 board the real peripherals fi
 - imu: `read_into(buf)` fills `buf[0..2]` with raw signed gyro z, accel x, accel y counts.
 - radio, clock, timer: as in docs/radio_interface.md.
 
-This module only names and groups them; simulated implementations live in firmware.sim_hal.
+This module only names and groups them; simulated implementations live in sim.hal.
 """
 
 

@@ -40,10 +40,7 @@ from protocol.portable import (
     encode_feedback_into,
     is_broadcast_start,
 )
-
-RX_DR = const(0x40)
-TX_DS = const(0x20)
-MAX_RT = const(0x10)
+from protocol.radio import MAX_RT, RX_DR, TX_DS
 
 ROBOT_PIPE = const(1)
 BROADCAST_PIPE = const(2)

@@ -1,5 +1,5 @@
 """`host-ai`: the AI's command line. `host-ai replay FILE --png OUT.png` draws a recorded run
-(`python -m host_ai.system --record FILE`) as a picture of the field: every robot's and the
+(`python -m sim.match --record FILE`) as a picture of the field: every robot's and the
 ball's track, the planned paths at a chosen moment, and the roles then (the paper's Visualizer
 in its simplest useful form). `host-ai run ...` is the end-to-end simulation itself.
 
@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from basestation.cli import OneLineParser, UsageError
-from host_ai.geometry import Field
+from host_ai.field import Field
 
 
 class ReplayError(Exception):
@@ -97,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     replay.add_argument("file", type=Path)
     replay.add_argument("--png", type=Path, required=True)
     replay.add_argument("--at", type=float, help="the moment (s) whose robots and paths are drawn (default: the last)")
-    sub.add_parser("run", help="the end-to-end simulation (python -m host_ai.system)", add_help=False)
+    sub.add_parser("run", help="the end-to-end simulation (python -m sim.match)", add_help=False)
     try:
         args, rest = parser.parse_known_args(argv)
         if args.command != "run" and rest:
@@ -106,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"host-ai: {exc}", file=sys.stderr)
         return 2
     if args.command == "run":
-        from host_ai.system import main as run_main
+        from sim.match import main as run_main
 
         return run_main(rest)
     try:

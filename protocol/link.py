@@ -13,7 +13,7 @@ A frame on the wire is COBS(type, body..., CRC-16/CCITT-FALSE little-endian) fol
     up    CYCLE     0x85  t_us u32, polled u8
     up    BOARD     0x86  bad_frames u32, commands u32 (the board's own link counters)
 
-The up messages are exactly the scheduler-listener calls (basestation.scheduler), so the PC
+The up messages are exactly the scheduler-listener calls (basestation.board.scheduler), so the PC
 feeds them to the same statistics as the simulator does. This module frames and packs; it does
 not open ports or retry.
 """

@@ -4,11 +4,7 @@ behind the same radio interface a real driver offers, so schedulers and firmware
 CPython only. The model, its parameters and what it leaves out: docs/sim_radio.md.
 """
 
-from sim_radio.engine import DROP_CAUSES, EVENT_KINDS, Clock, Event, Node, Simulator, Timer
-from sim_radio.faults import Delivery, Packet, flip_byte
-from sim_radio.interface import MAX_RT, RX_DR, SEND_FAILED, SEND_OK, TX_DS
-from sim_radio.loss import parse_loss_spec
-from sim_radio.profiles import (
+from basestation.profiles import (
     PROFILES,
     Profile,
     get_profile,
@@ -16,6 +12,10 @@ from sim_radio.profiles import (
     spi_call_us,
     time_on_air_us,
 )
+from protocol.radio import MAX_RT, RX_DR, SEND_FAILED, SEND_OK, TX_DS
+from sim_radio.engine import DROP_CAUSES, EVENT_KINDS, Clock, Event, Node, Simulator, Timer
+from sim_radio.faults import Delivery, Packet, flip_byte
+from sim_radio.loss import parse_loss_spec
 from sim_radio.radio import SimRadio
 
 __all__ = [

@@ -22,11 +22,11 @@ from collections.abc import Callable
 from math import ceil
 from typing import IO, Any
 
+from basestation.profiles import Profile, get_profile, time_on_air_us
 from protocol.compat import ticks_diff, wrap_ticks
+from protocol.radio import CHANNEL_MAX, FIFO_DEPTH, RX_DR
 from sim_radio.faults import Delivery, Packet
-from sim_radio.interface import CHANNEL_MAX, FIFO_DEPTH, RX_DR
 from sim_radio.loss import LossModel, NoLoss, parse_loss_spec
-from sim_radio.profiles import Profile, get_profile, time_on_air_us
 from sim_radio.radio import RX, SimRadio
 
 EVENT_KINDS = (

@@ -18,7 +18,8 @@ from collections.abc import Callable
 from math import ceil
 from typing import TYPE_CHECKING
 
-from sim_radio.interface import (
+from basestation.profiles import CALL_SPI_TRANSFERS, check_retries, spi_call_us
+from protocol.radio import (
     CHANNEL_MAX,
     FIFO_DEPTH,
     MAX_PAYLOAD_BYTES,
@@ -30,7 +31,6 @@ from sim_radio.interface import (
     SEND_OK,
     TX_DS,
 )
-from sim_radio.profiles import CALL_SPI_TRANSFERS, check_retries, spi_call_us
 
 if TYPE_CHECKING:
     from sim_radio.engine import Node, Simulator, Transmission

@@ -16,7 +16,8 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from host_ai.planning.geometry import ROBOT_RADIUS_M, Field, Scene, segments_hit_rects
+from host_ai.field import ROBOT_RADIUS_M, Field
+from host_ai.planning.geometry import Scene, segments_hit_rects
 
 OBSTACLE_COUNT = 21
 OBSTACLE_CLEARANCE_M = 0.18

@@ -15,50 +15,10 @@ from functools import cached_property
 
 import numpy as np
 
-FIELD_LENGTH_M = 12.0
-FIELD_WIDTH_M = 9.0
-DEFENSE_DEPTH_M = 1.8
-DEFENSE_WIDTH_M = 3.6
-ROBOT_RADIUS_M = 0.09
+from host_ai.field import Field
+
 # Touching a clearance circle exactly is allowed; the planner keeps this much more.
 PLANNER_SLACK_M = 1e-6
-
-
-@dataclass(frozen=True)
-class Field:
-    """The playing area, origin at the centre, x along the length."""
-
-    length_m: float = FIELD_LENGTH_M
-    width_m: float = FIELD_WIDTH_M
-    defense_depth_m: float = DEFENSE_DEPTH_M
-    defense_width_m: float = DEFENSE_WIDTH_M
-
-    @property
-    def bounds(self) -> np.ndarray:
-        """[xmin, ymin, xmax, ymax] of the area a robot's centre may use."""
-        half_x, half_y = self.length_m / 2, self.width_m / 2
-        return np.array([-half_x, -half_y, half_x, half_y])
-
-    def defense_areas(self, margin_m: float) -> np.ndarray:
-        """Both defense areas as rows [xmin, ymin, xmax, ymax], grown by `margin_m` on every side.
-
-        Row 0 is the area at the negative goal line, row 1 the one at the positive goal line.
-        """
-        half_x = self.length_m / 2
-        half_w = self.defense_width_m / 2
-        inner = half_x - self.defense_depth_m
-        return np.array(
-            [
-                [-half_x - margin_m, -half_w - margin_m, -inner + margin_m, half_w + margin_m],
-                [inner - margin_m, -half_w - margin_m, half_x + margin_m, half_w + margin_m],
-            ]
-        )
-
-    def contains(self, points: np.ndarray) -> np.ndarray:
-        """True where a point (..., 2) lies on the field (boundary included)."""
-        b = self.bounds
-        p = np.asarray(points, dtype=float)
-        return (p[..., 0] >= b[0]) & (p[..., 0] <= b[2]) & (p[..., 1] >= b[1]) & (p[..., 1] <= b[3])
 
 
 @dataclass(frozen=True)

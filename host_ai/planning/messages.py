@@ -16,7 +16,7 @@ from dataclasses import field as dataclass_field
 
 import numpy as np
 
-from host_ai.planning.geometry import Field
+from host_ai.field import Field
 from host_ai.planning.planner import Limits, Plan, RobotState
 
 VERSION = 1

@@ -22,11 +22,10 @@ from functools import cached_property
 
 import numpy as np
 
+from host_ai.field import ROBOT_RADIUS_M, Field
 from host_ai.planning.errt import ERRTSettings, WaypointCache, errt_path
 from host_ai.planning.geometry import (
     PLANNER_SLACK_M,
-    ROBOT_RADIUS_M,
-    Field,
     Scene,
     escape_point,
     polyline_length,

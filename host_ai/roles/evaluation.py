@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from host_ai.geometry import Field, Vec, angle_of, norm, point_segment_distance, vec, wrap_angle
+from host_ai.field import Field
+from host_ai.geometry import Vec, angle_of, norm, point_segment_distance, vec, wrap_angle
 from host_ai.skills.motion import MotionLimits, rest_to_rest_time
 from host_ai.world.state import WorldState
 

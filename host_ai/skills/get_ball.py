@@ -21,10 +21,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from host_ai.geometry import Field, Vec, angle_between, angle_of, norm, perp, unit, wrap_angle
+from host_ai.field import Field, RobotShape
+from host_ai.geometry import Vec, angle_between, angle_of, norm, perp, unit, wrap_angle
 from host_ai.skills.command import RobotCommand
 from host_ai.skills.motion import MotionLimits, approach_speed, omega_toward, time_to_reach
-from host_ai.skills.sim import RobotShape
 from host_ai.world.ball_model import BallModel
 from host_ai.world.state import BallState, RobotState, WorldState
 

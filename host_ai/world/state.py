@@ -11,7 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from host_ai.geometry import Field, Vec
+from host_ai.field import Field
+from host_ai.geometry import Vec
 from host_ai.world.ball_model import BallModel
 
 

@@ -18,7 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from host_ai.geometry import Field, vec, wrap_angle
+from host_ai.field import Field
+from host_ai.geometry import vec, wrap_angle
 from host_ai.world.ball_model import BallModel
 from host_ai.world.kalman import BallFilter, BallFilterConfig, RobotFilter, RobotFilterConfig
 from host_ai.world.state import BallState, RobotState, WorldState

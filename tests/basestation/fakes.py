@@ -3,7 +3,7 @@
 and sets the time itself, and reads back what the code under test asked the radio to do. The
 clock and timer are firmware's simulated ones with two conveniences."""
 
-from firmware.sim_hal import ManualClock, ManualTimer
+from sim.hal import ManualClock, ManualTimer
 
 
 class FakeClock(ManualClock):

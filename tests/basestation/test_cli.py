@@ -5,7 +5,7 @@ import json
 import pytest
 
 from basestation.cli import main
-from basestation.emulator import Emulator
+from sim.emulator import Emulator
 
 
 def test_bench_writes_the_rows_with_the_papers_figures(tmp_path, capsys):

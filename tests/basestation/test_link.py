@@ -6,13 +6,13 @@ import tty
 
 import pytest
 
-from basestation.board import BoardLink, UplinkListener
-from basestation.emulator import Emulator, PtyPort
+from basestation.board.pc_link import BoardLink, UplinkListener
+from basestation.board.scheduler import CommandTable
 from basestation.link import BoardClient, LinkError
-from basestation.scheduler import CommandTable
 from basestation.stats import LinkStats
 from protocol.link import Framer
 from protocol.messages import Command, Feedback
+from sim.emulator import Emulator, PtyPort
 
 
 def wait_for(predicate, timeout_s=3.0):

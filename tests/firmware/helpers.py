@@ -2,9 +2,9 @@
 """Builders for a Robot on simulated peripherals and for radio frames, used by the portable tests."""
 
 from firmware.robot import Robot
-from firmware.sim_hal import LoopbackRadio, ManualClock, ManualTimer, make_sim_hal
 from protocol.messages import Command
 from protocol.portable import COMMAND_LEN, encode_command_into
+from sim.hal import LoopbackRadio, ManualClock, ManualTimer, make_sim_hal
 
 ROBOT_ID = 4
 

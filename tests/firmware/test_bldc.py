@@ -9,7 +9,7 @@ from firmware.bldc import (
     fault_name,
 )
 from firmware.config import RobotConfig
-from firmware.sim_hal import make_wheel_hal
+from sim.hal import make_wheel_hal
 
 VBUS_MV = 16000
 

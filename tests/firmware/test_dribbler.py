@@ -2,7 +2,7 @@
 from firmware.config import RobotConfig
 from firmware.dribbler import DribblerDriver
 from firmware.hal import DribblerHal
-from firmware.sim_hal import SimAdc, SimPin, SimPwm
+from sim.hal import SimAdc, SimPin, SimPwm
 
 VBUS_MV = 16000
 A_PER_COUNT = 20.0 / 65536

@@ -2,7 +2,7 @@
 from firmware.config import RobotConfig
 from firmware.hal import KickerHal
 from firmware.kicker import STATE_DISCHARGING, STATE_IDLE, KickerDriver
-from firmware.sim_hal import SimAdc, SimPin, SimPulse
+from sim.hal import SimAdc, SimPin, SimPulse
 
 V_PER_COUNT = 255.0 / 65536
 

@@ -13,7 +13,7 @@ def portable_files():
 
 def test_the_portable_set_is_what_runs_on_the_board():
     names = {p.stem for p in portable_files()}
-    assert {"robot", "bldc", "dribbler", "kicker", "kinematics", "fusion", "radio_link", "telemetry_log", "hal", "sim_hal", "config", "current_loop"} <= names
+    assert {"robot", "bldc", "dribbler", "kicker", "kinematics", "fusion", "radio_link", "telemetry_log", "hal", "config", "current_loop"} <= names
     assert not names & {"plant", "sim", "closed_loop"}
 
 
@@ -28,7 +28,7 @@ def test_portable_files_import_nothing_cpython_only():
             else:
                 continue
             assert not set(mods) & FORBIDDEN_MODULES, (path.name, mods)
-            assert not set(mods) & {"firmware.plant", "firmware.sim"}, path.name
+            assert not set(mods) & {"sim.plant", "sim.robot"}, path.name
 
 
 def test_portable_files_use_no_match_positional_only_or_annotations():

@@ -7,8 +7,8 @@ from hypothesis import strategies as st
 import protocol
 from protocol import codec
 from protocol import portable as pp
+from protocol.golden import ALL
 from protocol.messages import BROADCAST_SLOTS, Broadcast, Command, Feedback
-from tests.protocol.golden import ALL
 
 
 def grid(per_unit: int, lo: int, hi: int) -> st.SearchStrategy[float]:

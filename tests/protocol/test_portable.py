@@ -10,8 +10,8 @@ from protocol.errors import (
     ProtocolError,
     UnknownTypeError,
 )
+from protocol.golden import BROADCASTS, COMMANDS, FEEDBACKS
 from protocol.messages import Broadcast, Command, Feedback
-from tests.protocol.golden import BROADCASTS, COMMANDS, FEEDBACKS
 
 
 def _hex(buf):

@@ -2,8 +2,9 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from host_ai.field import Field
 from host_ai.planning.errt import PLAIN_RRT, ERRTSettings, WaypointCache, errt_path, shortcut
-from host_ai.planning.geometry import Field, Scene
+from host_ai.planning.geometry import Scene
 
 from .exact import path_violations
 

@@ -3,8 +3,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from host_ai.field import Field
 from host_ai.planning.geometry import (
-    Field,
     Scene,
     escape_point,
     polyline_length,

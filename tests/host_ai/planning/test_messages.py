@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from host_ai.field import Field
 from host_ai.planning.evaluation import random_scene
-from host_ai.planning.geometry import Field
 from host_ai.planning.messages import (
     ERROR_CODES,
     RequestError,

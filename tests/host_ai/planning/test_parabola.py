@@ -5,7 +5,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
 
-from host_ai.planning.geometry import Field, Scene
+from host_ai.field import Field
+from host_ai.planning.geometry import Scene
 from host_ai.planning.parabola import (
     Parabolas,
     ParabolaSettings,

@@ -3,8 +3,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from host_ai.field import ROBOT_RADIUS_M, Field
 from host_ai.planning.evaluation import VisibilityGraph, random_scene
-from host_ai.planning.geometry import ROBOT_RADIUS_M, Field, Scene
+from host_ai.planning.geometry import Scene
 from host_ai.planning.planner import HybridPlanner, Limits, RobotState
 
 from .exact import path_violations

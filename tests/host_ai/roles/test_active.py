@@ -7,8 +7,8 @@ import numpy as np
 from host_ai.geometry import angle_of, vec
 from host_ai.roles.active import Action, ActiveRole
 from host_ai.skills.command import RobotCommand
-from host_ai.skills.sim import SkillSim
 from host_ai.world.state import BallState, RobotState, WorldState
+from sim.physics import SkillSim
 
 
 def _world(ball_pos, ours, theirs=(), has_ball=False, heading=0.0):

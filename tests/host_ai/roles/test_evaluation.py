@@ -6,7 +6,8 @@ import math
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from host_ai.geometry import Field, vec
+from host_ai.field import Field
+from host_ai.geometry import vec
 from host_ai.roles.evaluation import (
     OffenseView,
     available_attackers,

@@ -16,8 +16,8 @@ from host_ai.roles.team import (
     shot_crossing,
 )
 from host_ai.skills.command import RobotCommand
-from host_ai.skills.sim import SkillSim
 from host_ai.world.state import BallState, RobotState, WorldState
+from sim.physics import SkillSim
 
 
 def test_the_goalie_stands_between_the_ball_and_the_goal_within_the_posts():

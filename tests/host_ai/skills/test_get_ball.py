@@ -7,11 +7,12 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from host_ai.geometry import Field, angle_of, norm, perp, unit, vec, wrap_angle
+from host_ai.field import Field
+from host_ai.geometry import angle_of, norm, perp, unit, vec, wrap_angle
 from host_ai.skills.get_ball import GetBall, _Pid, is_outgoing
 from host_ai.skills.motion import time_to_reach
-from host_ai.skills.trial import Scenario, run_trial
 from host_ai.world.state import BallState, RobotState, WorldState
+from sim.trial import Scenario, run_trial
 
 TARGET = vec(6.0, 0.0)
 coords = st.floats(-4.0, 4.0)
@@ -225,7 +226,7 @@ def test_a_moving_ball_is_never_taken_head_on_away_from_walls():
 
 
 def test_a_moving_ball_is_collected_through_the_tracker_with_latency():
-    from host_ai.world.synthetic import SyntheticVision
+    from sim.vision import SyntheticVision
 
     vision = SyntheticVision(np.random.default_rng(7), noise_sigma_m=0.003, dropout=0.1, latency_s=0.02)
     scenario = _scenario((1.0, 1.0), (-1.5, -1.0), (-2.0, 0.5), 1.0)

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from host_ai.geometry import vec
 from host_ai.skills.command import RobotCommand
 from host_ai.skills.motion import MotionLimits, rest_to_rest_time, time_to_reach
-from host_ai.skills.sim import SkillSim
+from sim.physics import SkillSim
 
 LIMITS = MotionLimits()
 coords = st.floats(-5.0, 5.0)

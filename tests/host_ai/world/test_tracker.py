@@ -14,8 +14,8 @@ from host_ai.world import (
     VisionFrame,
     VisionInputError,
 )
-from host_ai.world.synthetic import KickedBallPath, SyntheticVision
 from protocol.messages import Feedback
+from sim.vision import KickedBallPath, SyntheticVision
 
 RATE_HZ = 60.0
 KICKS = [(0.5, vec(3.5, 1.5)), (3.0, vec(-1.0, 3.0)), (5.0, vec(2.0, -2.0))]
@@ -191,7 +191,7 @@ def test_bad_input_raises_and_changes_nothing(frame, t_receive):
 
 def _carried_ball_errors(report_ball: bool):
     from host_ai.skills.command import RobotCommand
-    from host_ai.skills.sim import SkillSim
+    from sim.physics import SkillSim
 
     sim = SkillSim()
     sim.add_robot(0, vec(0.0, 0.0), 0.0)

@@ -1,9 +1,9 @@
-"""The issue's closed-loop figures, measured on the plant (firmware.closed_loop runs them)."""
+"""The issue's closed-loop figures, measured on the plant (sim.closed_loop runs them)."""
 
 import pytest
 
-from firmware import closed_loop
 from firmware.config import RobotConfig
+from sim import closed_loop
 
 
 @pytest.mark.parametrize("heading_deg", [0.0, 90.0, 45.0])

@@ -1,12 +1,12 @@
 """The robot on the real radio simulator (sim_radio), through the same interface a board uses."""
 
 from firmware.config import REPLY_AUTO, REPLY_FAST, REPLY_ONE_BY_ONE, RobotConfig
-from firmware.sim import SimRobot
 from protocol.addresses import BASE_ADDRESS, DEFAULT_CHANNEL, robot_address
 from protocol.messages import Command, Feedback
 from protocol.portable import COMMAND_LEN, decode_feedback_into, encode_command_into
+from protocol.radio import RX_DR, TX_DS
+from sim.robot import SimRobot
 from sim_radio.engine import Simulator
-from sim_radio.interface import RX_DR, TX_DS
 
 ROBOT = 3
 

@@ -1,4 +1,4 @@
-"""The whole system in simulation, the project's main job (`make run`, `python -m host_ai.system`).
+"""The whole system in simulation, the project's main job (`make run`, `python -m sim.match`).
 
     host_ai (tracker -> roles -> skills) -> planner service (a subprocess, over its socket)
       -> basestation scheduler (portable, on the wireless board) -> sim_radio (nRF24L01+ air)
@@ -10,7 +10,7 @@ Everything runs on one discrete-event clock (sim_radio's), faster than real time
 and the AI, whose commands act a fixed processing latency after the frame that caused them.
 The PC-to-board serial link is not in this loop (the AI writes the board's command table
 directly); basestation's emulator and tests cover that link. Opponents stand in a formation and
-only their goalie moves; the ball and the capture/kick rules are host_ai.skills.sim's.
+only their goalie moves; the ball and the capture/kick rules are sim.physics's.
 """
 
 from __future__ import annotations
@@ -27,13 +27,13 @@ from typing import IO, Any
 
 import numpy as np
 
+from basestation.board.scheduler import CommandTable, make_scheduler
 from basestation.cli import OneLineParser, UsageError
-from basestation.scheduler import CommandTable, make_scheduler
-from basestation.sim_system import ROBOTS_READY_US, SCHEMES, robot_radio_config
+from basestation.profiles import get_profile
 from basestation.stats import LinkStats, percentile, render_markdown, render_rich
 from basestation.timing import scheduler_config
-from firmware.sim import SimRobot
-from host_ai.geometry import Field, wrap_angle
+from host_ai.field import Field
+from host_ai.geometry import wrap_angle
 from host_ai.planning.client import PlannerClient, PlannerError, RunningServer, spawn_subprocess
 from host_ai.roles.active import ActiveConfig, ActiveRole
 from host_ai.roles.assignment import ACTIVE
@@ -41,14 +41,15 @@ from host_ai.roles.team import TeamAI
 from host_ai.skills.command import RobotCommand
 from host_ai.skills.get_ball import GetBall, GetBallConfig
 from host_ai.skills.motion import MotionLimits
-from host_ai.skills.sim import SkillSim
 from host_ai.world.kalman import RobotFilterConfig
-from host_ai.world.synthetic import SyntheticVision
 from host_ai.world.tracker import Tracker, TrackerConfig, VisionFrame
 from protocol.messages import Command, Feedback
+from sim.board import ROBOTS_READY_US, SCHEMES, robot_radio_config
+from sim.physics import SkillSim
+from sim.robot import SimRobot
+from sim.vision import SyntheticVision
 from sim_radio import Simulator
 from sim_radio.loss import parse_loss_spec
-from sim_radio.profiles import get_profile
 
 PHYSICS_HZ = 120  # ball, opponents and contacts; our robots' own physics runs at 1 kHz
 VISION_HZ = 60
@@ -576,7 +577,7 @@ class _View:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineParser(prog="host_ai.system", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="sim.match", description=__doc__.splitlines()[0])
     parser.add_argument("--robots", type=int, default=11)
     parser.add_argument("--opponents", type=int, default=11)
     parser.add_argument("--scheme", default="fast", choices=[s for s in SCHEMES if s != "broadcast"])
@@ -595,7 +596,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = parser.parse_args(argv)
     except UsageError as exc:
-        print(f"host_ai.system: {exc}", file=sys.stderr)
+        print(f"sim.match: {exc}", file=sys.stderr)
         return 2
     config = MatchConfig(robots=args.robots, opponents=args.opponents, scheme=args.scheme,
                          profile=args.profile, loss=args.loss, seed=args.seed,
@@ -603,7 +604,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         match = Match(config)
     except ValueError as exc:
-        print(f"host_ai.system: {exc}", file=sys.stderr)
+        print(f"sim.match: {exc}", file=sys.stderr)
         return 2
     view = _View(args.plain)
     try:

@@ -2,12 +2,12 @@
 
 import math
 
-from firmware import closed_loop
 from firmware.config import RobotConfig
-from firmware.sim import SimRobot, plant_params_for
 from protocol.messages import Feedback
 from protocol.portable import decode_feedback_into
 from protocol.telemetry import LogAssembler
+from sim import closed_loop
+from sim.robot import SimRobot, plant_params_for
 
 
 def test_set_pose_places_the_robot_and_it_stays_put_without_commands():

@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from host_ai.cli import main as host_ai_main
-from host_ai.system import (
+from sim.match import (
     BALL_START,
     BRAKE_M_S2,
     Match,
@@ -109,7 +109,7 @@ def test_the_seeded_scenes_are_deterministic_and_seed_1_is_the_default():
 
 @pytest.mark.parametrize("argv", [["--robots", "abc"], ["--robots", "12"], ["--profile", "wifi"], ["--loss", "ge:2"]])
 def test_bad_run_arguments_are_one_line_and_exit_2(argv, capsys):
-    from host_ai.system import main as system_main
+    from sim.match import main as system_main
 
     assert system_main(argv) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1

@@ -6,7 +6,7 @@ import numpy as np
 
 from host_ai.geometry import vec
 from host_ai.skills.command import RobotCommand
-from host_ai.skills.sim import SkillSim
+from sim.physics import SkillSim
 
 
 def _sim_with_robot(heading_rad=0.0):

@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from sim_radio.interface import MAX_PAYLOAD_BYTES
+from protocol.radio import MAX_PAYLOAD_BYTES
 
 DATA_RATES_BPS = (250_000, 1_000_000, 2_000_000)
 

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 from firmware.bldc import MODE_CURRENT
 from firmware.config import RobotConfig
-from firmware.sim import SimRobot, plant_params_for
 from protocol.messages import Command
 from protocol.portable import COMMAND_LEN, encode_command_into
+from sim.robot import SimRobot, plant_params_for
 
 COMMAND_PERIOD_US = 10000  # 100 Hz command rate, about what one-by-one gives 11 robots
 

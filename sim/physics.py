@@ -16,26 +16,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from host_ai.geometry import Field, Vec, from_angle, rotate, unit
+from host_ai.field import Field, RobotShape
+from host_ai.geometry import Vec, from_angle, rotate, unit
 from host_ai.skills.command import RobotCommand
 from host_ai.skills.motion import MotionLimits, accelerate, omega_toward, velocity_toward
 from host_ai.world.ball_model import BallModel
 from host_ai.world.state import BallState, RobotState, WorldState
-
-
-@dataclass(frozen=True)
-class RobotShape:
-    radius_m: float = 0.09
-    front_m: float = 0.075
-    """Centre to the flat front, where the dribbler is."""
-    dribbler_half_width_m: float = 0.035
-
-    @property
-    def chord_half_m(self) -> float:
-        return math.sqrt(self.radius_m**2 - self.front_m**2)
-
-    def held_ball_offset_m(self, ball_radius_m: float) -> float:
-        return self.front_m + ball_radius_m
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sim_radio.profiles import (
+from basestation.profiles import (
     PROFILES,
     Profile,
     get_profile,

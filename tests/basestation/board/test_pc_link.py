@@ -1,8 +1,8 @@
 # portable: the board's serial side is tested under MicroPython too
 """The wireless board's end of the PC link: command sets in, acknowledgements and events out."""
 
-from basestation.board import BoardLink, UplinkListener
-from basestation.scheduler import CommandTable
+from basestation.board.pc_link import BoardLink, UplinkListener
+from basestation.board.scheduler import CommandTable
 from protocol.link import MSG_REPLY, MSG_SET_ACK, Deframer, Framer
 from protocol.messages import Command, Feedback
 from protocol.portable import encode_command_into

@@ -11,9 +11,9 @@ advances are used. It does not model other robots, walls or the ball outside the
 from __future__ import annotations
 
 from firmware.config import RobotConfig
-from firmware.plant import Plant, PlantParams
 from firmware.robot import Robot
-from firmware.sim_hal import LoopbackRadio, ManualClock, ManualTimer, make_sim_hal
+from sim.hal import LoopbackRadio, ManualClock, ManualTimer, make_sim_hal
+from sim.plant import Plant, PlantParams
 
 
 def plant_params_for(config: RobotConfig, **overrides: object) -> PlantParams:

@@ -1,7 +1,7 @@
 # portable: the control-tick benchmark body, run under MicroPython and CPython alike
 """Time `Robot.control_tick()` on simulated peripherals and count what it allocates.
 
-A robot is built on firmware.sim_hal with a LoopbackRadio, fed one valid Command so the
+A robot is built on sim.hal with a LoopbackRadio, fed one valid Command so the
 wheel loops are active (moving, not braked; the link's last-valid time is refreshed every tick
 so the failsafe never trips), and ticked `n` times with the sensors set to plausible running
 values. A second figure is the cost of one received Command in the radio IRQ (decode, apply,
@@ -15,9 +15,9 @@ import gc
 import time
 
 from firmware.robot import Robot
-from firmware.sim_hal import LoopbackRadio, ManualClock, ManualTimer, make_sim_hal
 from protocol.messages import Command
 from protocol.portable import COMMAND_LEN, encode_command_into
+from sim.hal import LoopbackRadio, ManualClock, ManualTimer, make_sim_hal
 
 
 def build_robot():

@@ -16,11 +16,11 @@ import numpy as np
 
 from host_ai.geometry import Vec, angle_of, from_angle, norm, vec, wrap_angle
 from host_ai.skills.command import RobotCommand
-from host_ai.skills.sim import SkillSim
 from host_ai.world.state import WorldState
-from host_ai.world.synthetic import SyntheticVision
 from host_ai.world.tracker import Tracker, TrackerConfig
 from protocol.messages import Feedback
+from sim.physics import SkillSim
+from sim.vision import SyntheticVision
 
 CONTROL_DISTANCE_M = 0.12
 FACING_TOLERANCE_RAD = math.radians(10.0)

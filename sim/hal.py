@@ -2,17 +2,15 @@
 """Simulated hardware objects with the `machine`-style API of firmware.hal.
 
 Each object is a plain register: the firmware writes outputs and reads inputs exactly as on the
-board, and whoever drives the simulation (a test, or firmware.plant through firmware.sim) reads
+board, and whoever drives the simulation (a test, or sim.plant through sim.robot) reads
 the outputs and sets the inputs. They model no physics themselves; `make_sim_hal` builds a full
 bundle around a given radio, clock and timer. ManualClock, ManualTimer and LoopbackRadio stand in
 for docs/radio_interface.md's objects when no radio simulator runs (unit tests, benchmark).
 """
 
 from firmware.hal import DribblerHal, Hal, KickerHal, WheelHal
-from protocol.compat import const, ticks_add, ticks_diff
-
-RX_DR = const(0x40)
-TX_DS = const(0x20)
+from protocol.compat import ticks_add, ticks_diff
+from protocol.radio import RX_DR, TX_DS
 
 
 class SimPin:

@@ -6,8 +6,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from basestation.sim_system import SimSystem
 from protocol.messages import Command
+from sim.board import SimSystem
 
 
 def settled(row: dict) -> int:

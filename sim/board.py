@@ -12,7 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from basestation.scheduler import CommandTable, make_scheduler
+from basestation.board.scheduler import CommandTable, make_scheduler
+from basestation.profiles import Profile, get_profile
 from basestation.stats import LinkStats
 from basestation.timing import scheduler_config, slotted_timing
 from firmware.config import REPLY_AUTO, REPLY_FAST, RobotConfig
@@ -21,7 +22,6 @@ from firmware.telemetry_log import LocalLog, LogPager
 from protocol.addresses import DEFAULT_CHANNEL
 from protocol.messages import Command, Feedback
 from sim_radio import Simulator
-from sim_radio.profiles import Profile, get_profile
 
 SCHEMES = ("broadcast", "one-by-one", "fast", "slotted")
 LOG_EVERY_COMMANDS = 50  # each robot logs a record (time, battery) every this many commands

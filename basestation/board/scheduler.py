@@ -24,10 +24,7 @@ from protocol.addresses import BASE_ADDRESS, BROADCAST_ADDRESS, DEFAULT_CHANNEL,
 from protocol.compat import const, ticks_add, ticks_diff
 from protocol.errors import CrcError, ProtocolError
 from protocol.messages import Broadcast, Command, Feedback
-
-RX_DR = const(0x40)
-TX_DS = const(0x20)
-MAX_RT = const(0x10)
+from protocol.radio import MAX_RT, RX_DR, TX_DS
 
 OFFLINE_AFTER_MISSES = const(5)  # K: misses in a row that move a robot to the probe slot
 PROBE_EVERY_CYCLES = const(4)  # M: an offline robot is polled once every M cycles

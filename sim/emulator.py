@@ -16,8 +16,8 @@ import tty
 from pathlib import Path
 from typing import Any
 
-from basestation.board import BoardLink, UplinkListener
-from basestation.sim_system import SimSystem
+from basestation.board.pc_link import BoardLink, UplinkListener
+from sim.board import SimSystem
 
 
 class PtyPort:

@@ -1,7 +1,7 @@
 # portable: the wireless board's scheduler is tested under MicroPython too
 """The schedulers' state machines, driven by hand through fake hardware."""
 
-from basestation.scheduler import (
+from basestation.board.scheduler import (
     MAX_RT,
     RX_DR,
     TX_DS,
