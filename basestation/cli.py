@@ -23,6 +23,7 @@ from typing import Any, NoReturn
 from basestation.profiles import PROFILES, get_profile
 from basestation.stats import LinkStats, render_markdown, render_rich
 from protocol.messages import Command
+from protocol.portable import ROBOT_COUNT_MAX
 from sim.board import SCHEMES, SimSystem
 from sim_radio.loss import parse_loss_spec
 
@@ -48,8 +49,8 @@ class OneLineParser(argparse.ArgumentParser):
 
 def robot_count(text: str) -> int:
     value = int(text)
-    if not 1 <= value <= 16:
-        raise argparse.ArgumentTypeError(f"robots must be 1..16, got {value}")
+    if not 1 <= value <= ROBOT_COUNT_MAX:
+        raise argparse.ArgumentTypeError(f"robots must be 1..{ROBOT_COUNT_MAX}, got {value}")
     return value
 
 
@@ -57,7 +58,7 @@ def robot_counts(text: str) -> list[int]:
     try:
         return [robot_count(part) for part in text.split(",") if part.strip()]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"robots must be a comma-separated list of 1..16, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"robots must be a comma-separated list of 1..{ROBOT_COUNT_MAX}, got {text!r}") from None
 
 
 def scheme_list(text: str) -> list[str]:

@@ -7,7 +7,7 @@ addresses only; it does not configure a radio.
 """
 
 from protocol.compat import const
-from protocol.errors import BadIdError
+from protocol.portable import check_id
 
 ADDRESS_WIDTH = const(5)
 PREFIX = b"MRL2"
@@ -19,6 +19,4 @@ BROADCAST_ADDRESS = b"\xb0" + PREFIX  # every robot's pipe 2: broadcast chunks, 
 
 def robot_address(robot_id):
     """Robot `robot_id`'s own address (its pipe 1): 0xA0 | id, then the prefix."""
-    if type(robot_id) is not int or robot_id < 0 or robot_id > 15:
-        raise BadIdError("robot id must be 0..15, got " + repr(robot_id))
-    return bytes((0xA0 | robot_id,)) + PREFIX
+    return bytes((0xA0 | check_id(robot_id),)) + PREFIX

@@ -25,7 +25,7 @@ from construct import (
 
 from protocol import portable as p
 from protocol.errors import BadIdError, FieldRangeError, UnknownTypeError
-from protocol.messages import BROADCAST_SLOTS, Broadcast, Command, Feedback
+from protocol.messages import Broadcast, Command, Feedback
 
 # A scaled field: (message attribute, raw field, raw units per SI unit, raw min, raw max).
 Scale = tuple[str, str, int, int, int]
@@ -93,7 +93,7 @@ BROADCAST_RAW = Struct(
     "frame_index" / Int8ul,
     "frame_count" / Int8ul,
     "slot_mask" / Int16ul,
-    "records" / Array(BROADCAST_SLOTS, Bytes(p.BROADCAST_RECORD_LEN)),
+    "records" / Array(p.BROADCAST_SLOTS, Bytes(p.BROADCAST_RECORD_LEN)),
 )
 """Bytes 0..125 of the broadcast frame; bytes 126..127 are the CRC-16 (little-endian).
 Records stay raw bytes here: an empty slot is ten zero bytes and is never parsed as a command."""
@@ -180,7 +180,7 @@ class BroadcastAdapter(Adapter):
         _check_type(raw.header, p.TYPE_BROADCAST)
         if raw.header & 0x0F & ~p.BROADCAST_REPLY_SLOTS or raw.frame_count < 1 or raw.frame_index >= raw.frame_count:
             raise FieldRangeError(f"frame {raw.frame_index} of {raw.frame_count}, header 0x{raw.header:02x}")
-        if raw.slot_mask >> BROADCAST_SLOTS:
+        if raw.slot_mask >> p.BROADCAST_SLOTS:
             raise FieldRangeError(f"slot mask 0x{raw.slot_mask:04x} names slots past 12")
         records: list[Command | None] = []
         for slot, data in enumerate(raw.records):
@@ -190,7 +190,7 @@ class BroadcastAdapter(Adapter):
                 records.append(None)
                 continue
             fields = self.record.parse(data)
-            if fields.robot_id > 15:
+            if fields.robot_id > p.ROBOT_ID_MAX:
                 raise BadIdError(f"slot {slot} robot id {fields.robot_id}")
             cmd = Command(robot_id=fields.robot_id, seq=raw.seq)
             _decode_scaled(fields, cmd, MOTION_SCALES, MOTION_FLAGS, p.CMD_FLAGS_MASK, "flags")
@@ -199,7 +199,7 @@ class BroadcastAdapter(Adapter):
                          reply_slots=bool(raw.header & p.BROADCAST_REPLY_SLOTS))
 
     def _encode(self, frame: Broadcast, context: Any, path: str) -> dict[str, Any]:
-        if len(frame.records) != BROADCAST_SLOTS:
+        if len(frame.records) != p.BROADCAST_SLOTS:
             raise FieldRangeError("broadcast needs exactly 12 slots")
         count = p.check_int(frame.frame_count, 1, 255, "frame_count")
         datas, mask = [], 0

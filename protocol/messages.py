@@ -6,9 +6,7 @@ They hold values only; ranges and resolutions are the codec's business (docs/pro
 """
 
 from protocol.errors import FieldRangeError
-
-ROBOT_ID_MAX = 15
-BROADCAST_SLOTS = 12
+from protocol.portable import BROADCAST_SLOTS
 
 _COMMAND_FIELDS = (
     "robot_id", "seq", "vx_m_s", "vy_m_s", "omega_rad_s", "kick_m_s", "chip", "dribbler",

@@ -21,6 +21,9 @@ BROADCAST_RECORD_LEN = const(10)
 BROADCAST_SLOTS = const(12)
 BROADCAST_HEADER_LEN = const(6)
 
+ROBOT_ID_MAX = const(15)  # a robot id is the low nibble of a frame's byte 0 (a record's byte 0)
+ROBOT_COUNT_MAX = const(ROBOT_ID_MAX + 1)  # robots one board can serve: ids 0..ROBOT_ID_MAX
+
 TYPE_COMMAND = const(1)
 TYPE_FEEDBACK = const(2)
 TYPE_BROADCAST = const(3)
@@ -129,8 +132,8 @@ def check_int(value, lo, hi, name):
 
 
 def check_id(robot_id):
-    if type(robot_id) is not int or robot_id < 0 or robot_id > 15:
-        raise BadIdError("robot id must be 0..15, got " + repr(robot_id))
+    if type(robot_id) is not int or robot_id < 0 or robot_id > ROBOT_ID_MAX:
+        raise BadIdError("robot id must be 0.." + str(ROBOT_ID_MAX) + ", got " + repr(robot_id))
     return robot_id
 
 
@@ -216,7 +219,7 @@ def encode_command_into(buf, cmd):
     """Pack `cmd` into the 12-byte `buf` (CRC last). Raises FieldRangeError/BadIdError."""
     robot_id = cmd.robot_id
     seq = cmd.seq
-    if type(robot_id) is not int or robot_id < 0 or robot_id > 15:
+    if type(robot_id) is not int or robot_id < 0 or robot_id > ROBOT_ID_MAX:
         check_id(robot_id)  # raises, naming the problem
     if type(seq) is not int or seq < 0 or seq > 255:
         seq = check_int(seq, 0, 255, "seq")
@@ -257,7 +260,7 @@ def _feedback_raw(fb):
 def encode_feedback_into(buf, fb):
     """Pack `fb` into the 12-byte `buf` (CRC last). Raises FieldRangeError/BadIdError."""
     robot_id = fb.robot_id
-    if type(robot_id) is not int or robot_id < 0 or robot_id > 15:
+    if type(robot_id) is not int or robot_id < 0 or robot_id > ROBOT_ID_MAX:
         check_id(robot_id)  # raises, naming the problem
     # Hot path inline, anything else through _feedback_raw's field-by-field rules (as for commands).
     try:
@@ -369,7 +372,7 @@ def decode_broadcast_into(frame, buf, make_command):
     offset = BROADCAST_HEADER_LEN
     for slot in range(BROADCAST_SLOTS):
         if mask & (1 << slot):
-            if buf[offset] > 15:
+            if buf[offset] > ROBOT_ID_MAX:
                 raise BadIdError("record robot id " + str(buf[offset]))
             _check_motion(buf, offset + 1)
         else:

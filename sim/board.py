@@ -21,6 +21,7 @@ from firmware.radio_link import RadioLink
 from firmware.telemetry_log import LocalLog, LogPager
 from protocol.addresses import DEFAULT_CHANNEL
 from protocol.messages import Command, Feedback
+from protocol.portable import ROBOT_COUNT_MAX
 from sim_radio import Simulator
 
 SCHEMES = ("broadcast", "one-by-one", "fast", "slotted")
@@ -90,8 +91,8 @@ class SimSystem:
         if scheme not in SCHEMES:
             raise ValueError(f"unknown scheme {scheme!r}; have {', '.join(SCHEMES)}")
         robot_ids = list(range(robots)) if isinstance(robots, int) else list(robots)
-        if not robot_ids or len(robot_ids) > 16:
-            raise ValueError("between 1 and 16 robots")
+        if not robot_ids or len(robot_ids) > ROBOT_COUNT_MAX:
+            raise ValueError(f"between 1 and {ROBOT_COUNT_MAX} robots")
         self.scheme = scheme
         self.profile = get_profile(profile)
         self.sim = Simulator(self.profile, seed=seed, trace_path=trace_path, loss=loss)

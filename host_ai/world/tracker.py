@@ -24,6 +24,7 @@ from host_ai.world.ball_model import BallModel
 from host_ai.world.kalman import BallFilter, BallFilterConfig, RobotFilter, RobotFilterConfig
 from host_ai.world.state import BallState, RobotState, WorldState
 from protocol.messages import Feedback
+from protocol.portable import ROBOT_ID_MAX
 
 MM_PER_M = 1000.0
 
@@ -250,5 +251,5 @@ class Tracker:
             values = (d.x_mm, d.y_mm, d.orientation_rad)
             if not all(math.isfinite(v) for v in values):
                 raise VisionInputError(f"robot detection with a non-finite value: {d!r}")
-            if not 0 <= d.robot_id <= 15:
-                raise VisionInputError(f"robot id {d.robot_id} outside 0..15")
+            if not 0 <= d.robot_id <= ROBOT_ID_MAX:
+                raise VisionInputError(f"robot id {d.robot_id} outside 0..{ROBOT_ID_MAX}")

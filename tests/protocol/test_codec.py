@@ -174,7 +174,7 @@ def test_broadcast_with_data_in_an_empty_slot_is_rejected():
 
 def test_broadcast_record_with_a_bad_robot_id_is_a_bad_id_error():
     frame = bytearray(protocol.encode(Broadcast(seq=1, records=[Command(robot_id=1, seq=1)])))
-    frame[6] = 16
+    frame[6] = pp.ROBOT_ID_MAX + 1
     frame[126:128] = pp.crc16(frame, 126).to_bytes(2, "little")
     with pytest.raises(protocol.BadIdError):
         protocol.decode(bytes(frame))

@@ -2,6 +2,7 @@
 """The struct-only codec against the golden vectors, its errors, and the broadcast assembler."""
 
 from protocol import portable as pp
+from protocol.addresses import robot_address
 from protocol.errors import (
     BadIdError,
     CrcError,
@@ -101,6 +102,25 @@ def test_out_of_range_values_raise_instead_of_saturating():
     _raises(BadIdError, pp.encode_command_into, buf, Command(robot_id=16))
     _raises(FieldRangeError, pp.encode_feedback_into, buf, Feedback(telemetry_index=8))
     _raises(FieldRangeError, pp.encode_feedback_into, buf, Feedback(omega_rad_s=25.8))
+
+
+def test_every_id_check_accepts_exactly_0_to_robot_id_max():
+    buf = bytearray(pp.COMMAND_LEN)
+    assert pp.ROBOT_ID_MAX == 0x0F  # the frame's id nibble
+    assert pp.ROBOT_COUNT_MAX == pp.ROBOT_ID_MAX + 1
+    pp.encode_command_into(buf, Command(robot_id=pp.ROBOT_ID_MAX))
+    pp.encode_feedback_into(buf, Feedback(robot_id=pp.ROBOT_ID_MAX))
+    assert robot_address(pp.ROBOT_ID_MAX)[0] == 0xA0 | pp.ROBOT_ID_MAX
+    for bad in (-1, pp.ROBOT_ID_MAX + 1):
+        _raises(BadIdError, pp.check_id, bad)
+        _raises(BadIdError, robot_address, bad)
+        _raises(BadIdError, pp.encode_command_into, buf, Command(robot_id=bad))
+        _raises(BadIdError, pp.encode_feedback_into, buf, Feedback(robot_id=bad))
+    frame = bytearray(pp.BROADCAST_LEN)
+    pp.encode_broadcast_into(frame, Broadcast(records=[Command(robot_id=pp.ROBOT_ID_MAX)]))
+    frame[pp.BROADCAST_HEADER_LEN] = pp.ROBOT_ID_MAX + 1
+    frame[pp.BROADCAST_LEN - 2 :] = pp.crc16(frame, pp.BROADCAST_LEN - 2).to_bytes(2, "little")
+    _raises(BadIdError, pp.decode_broadcast_into, Broadcast(), frame, Command)
 
 
 def test_raw_kick_above_the_limit_is_rejected_on_decode():
