@@ -42,7 +42,7 @@ class RobotConfig:
         # Motion limits applied to the commanded body velocity.
         self.accel_max_m_s2 = 3.0
         self.angular_accel_max_rad_s2 = 40.0
-        self.speed_max_m_s = 4.0
+        self.speed_max_m_s = 4.0  # the robot's own; tests tie it to host_ai.field.ROBOT_SPEED_MAX_M_S
         self.omega_max_rad_s = 15.0
         # Current and voltage sensing (ADC read_u16 counts, 0..65535 at the pin).
         self.current_a_per_count = 20.0 / 65536  # +-10 A bidirectional sense amplifier

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from host_ai.field import KICK_SPEED_MAX_M_S
 from host_ai.geometry import Vec, angle_of, from_angle, norm, unit, wrap_angle
 from host_ai.roles.evaluation import (
     OffenseConfig,
@@ -22,7 +23,7 @@ from host_ai.roles.evaluation import (
     offense_view,
     open_shot,
 )
-from host_ai.skills.command import KICK_SPEED_MAX_M_S, RobotCommand
+from host_ai.skills.command import RobotCommand
 from host_ai.skills.get_ball import GetBall
 from host_ai.world.ball_model import BallModel
 from host_ai.world.state import WorldState

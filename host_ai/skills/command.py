@@ -13,9 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from host_ai.field import KICK_SPEED_MAX_M_S
 from host_ai.geometry import Vec
-
-KICK_SPEED_MAX_M_S = 6.5
 
 
 class CommandError(ValueError):
