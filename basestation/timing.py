@@ -17,6 +17,8 @@ from basestation.profiles import (
 from protocol.addresses import DEFAULT_CHANNEL
 
 FRAME_LEN = 12
+SCHEMES = ("broadcast", "one-by-one", "fast", "slotted")
+"""Every scheme the board's scheduler offers (basestation.board.scheduler.SCHEDULERS, in this order)."""
 
 
 def reply_window_us(profile: str | Profile) -> int:

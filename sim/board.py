@@ -15,7 +15,7 @@ from typing import Any
 from basestation.board.scheduler import CommandTable, make_scheduler
 from basestation.profiles import Profile, get_profile
 from basestation.stats import LinkStats
-from basestation.timing import scheduler_config, slotted_timing
+from basestation.timing import SCHEMES, scheduler_config, slotted_timing
 from firmware.config import REPLY_AUTO, REPLY_FAST, RobotConfig
 from firmware.radio_link import RadioLink
 from firmware.telemetry_log import LocalLog, LogPager
@@ -24,7 +24,6 @@ from protocol.messages import Command, Feedback
 from protocol.portable import ROBOT_COUNT_MAX
 from sim_radio import Simulator
 
-SCHEMES = ("broadcast", "one-by-one", "fast", "slotted")
 LOG_EVERY_COMMANDS = 50  # each robot logs a record (time, battery) every this many commands
 ROBOTS_READY_US = 1_000  # robots are switched on (listening, settled) before the board starts
 
