@@ -18,6 +18,7 @@ from firmware.kicker import KickerDriver
 from firmware.kinematics import AccelLimiter, OmniKinematics
 from firmware.radio_link import RadioLink
 from firmware.telemetry_log import LocalLog, LogPager
+from protocol.portable import command_milli_into, set_feedback_milli
 from protocol.telemetry import (
     LOG_BALL,
     LOG_CUTOFF,
@@ -76,6 +77,7 @@ class Robot:
         self.wheel_speed_mrad_s = [0, 0, 0, 0]
         self.encoder_body = [0, 0, 0]  # vx mm/s, vy mm/s, omega mrad/s from the wheels alone
         self._imu = [0, 0, 0]
+        self._command_milli = [0, 0, 0, 0]  # vx mm/s, vy mm/s, omega mrad/s, dribbler per mille
 
     def start(self):
         """Configure the radio, put the wheels under control (braked until a command arrives)."""
@@ -91,8 +93,9 @@ class Robot:
             self.dribbler.set_torque(0)
             self.kicker.disarm()
             return
-        self.limiter.set_target(round(cmd.vx_m_s * 1000), round(cmd.vy_m_s * 1000), round(cmd.omega_rad_s * 1000))
-        self.dribbler.set_torque(round(cmd.dribbler * 1000))
+        milli = command_milli_into(self._command_milli, cmd)
+        self.limiter.set_target(milli[0], milli[1], milli[2])
+        self.dribbler.set_torque(milli[3])
         if cmd.kicker_arm and not self.cutoff:
             self.kicker.arm()
         else:
@@ -106,14 +109,11 @@ class Robot:
 
     def _fill_feedback(self, fb):
         fusion = self.fusion
-        # Integer rounding to the frame's steps ((x + step/2) // step, nearest for either sign):
-        # a floor would bias every reading by half a step (omega by -0.1 rad/s).
-        fb.battery_v = (min(self.vbus_mv, 25500) + 50) // 100 / 10
-        fb.cap_v = min((self.kicker.cap_dv + 5) // 10, 255)
+        # The codec rounds the readings to the frame's nearest steps and saturates them.
+        set_feedback_milli(
+            fb, self.vbus_mv, self.kicker.cap_dv * 100, fusion.vx_mm_s, fusion.vy_mm_s, fusion.omega_mrad_s
+        )
         fb.ball_in_dribbler = self.dribbler.ball
-        fb.vx_m_s = _clamp(fusion.vx_mm_s, 32767) / 1000
-        fb.vy_m_s = _clamp(fusion.vy_mm_s, 32767) / 1000
-        fb.omega_rad_s = _clamp((fusion.omega_mrad_s + 100) // 200, 127) / 5
         fb.wheel_fault = self.wheel_fault
         fb.dribbler_fault = self.dribbler.fault
         fb.low_battery = self.low_battery
@@ -258,7 +258,3 @@ class Robot:
         )
         self._peak_ma = 0
         self._kicked = False
-
-
-def _clamp(value, limit):
-    return limit if value > limit else (-limit if value < -limit else value)

@@ -40,6 +40,17 @@ BATTERY_PER_V = const(10)  # 0.1 V
 CAP_PER_V = const(1)  # 1 V
 OMEGA_FB_PER_RAD_S = const(5)  # 0.2 rad/s
 
+# The firmware's fixed point is thousandths of the SI unit (mm/s, mrad/s, mV, per mille of full
+# torque); every step of the frame is a whole number of thousandths, so the two functions at the
+# end of this module convert between them exactly.
+MILLI_PER_UNIT = const(1000)
+_VEL_STEP = const(MILLI_PER_UNIT // VEL_PER_M_S)
+_OMEGA_CMD_STEP = const(MILLI_PER_UNIT // OMEGA_CMD_PER_RAD_S)
+_DRIBBLER_STEP = const(MILLI_PER_UNIT // DRIBBLER_PER_UNIT)
+_BATTERY_STEP = const(MILLI_PER_UNIT // BATTERY_PER_V)
+_CAP_STEP = const(MILLI_PER_UNIT // CAP_PER_V)
+_OMEGA_FB_STEP = const(MILLI_PER_UNIT // OMEGA_FB_PER_RAD_S)
+
 CMD_ESTOP = const(0x01)
 CMD_KICKER_ARM = const(0x02)
 CMD_CHIP = const(0x04)
@@ -435,3 +446,34 @@ class BroadcastAssembler:
             self.bad_frames += 1
             return False
         return True
+
+
+def command_milli_into(out, cmd):
+    """A decoded command's motion as integers in thousandths, into `out` (a list of 4 the caller
+    owns): vx mm/s, vy mm/s, omega mrad/s, dribbler per mille. Exact: the raw integer the frame
+    carried times its step, whatever the floats in between."""
+    out[0] = round(cmd.vx_m_s * VEL_PER_M_S) * _VEL_STEP
+    out[1] = round(cmd.vy_m_s * VEL_PER_M_S) * _VEL_STEP
+    out[2] = round(cmd.omega_rad_s * OMEGA_CMD_PER_RAD_S) * _OMEGA_CMD_STEP
+    out[3] = round(cmd.dribbler * DRIBBLER_PER_UNIT) * _DRIBBLER_STEP
+    return out
+
+
+def _steps(milli, step, lo, hi):
+    # Nearest step, ties up ((x + step/2) // step is nearest for either sign; a floor would bias
+    # every reading by half a step), then saturated at [lo, hi].
+    raw = (milli + step // 2) // step
+    return hi if raw > hi else (lo if raw < lo else raw)
+
+
+def set_feedback_milli(fb, battery_mv, cap_mv, vx_mm_s, vy_mm_s, omega_mrad_s):
+    """Set `fb`'s measured values from integers in thousandths, each rounded to the frame's
+    nearest step and saturated at its field's range, so that whatever a sensor reads encodes.
+    Signed readings saturate symmetrically (+-32.767 m/s, +-25.4 rad/s): a reading and its mirror
+    image report alike."""
+    fb.battery_v = _steps(battery_mv, _BATTERY_STEP, 0, 255) / BATTERY_PER_V
+    fb.cap_v = _steps(cap_mv, _CAP_STEP, 0, 255) / CAP_PER_V
+    fb.vx_m_s = _steps(vx_mm_s, _VEL_STEP, -32767, 32767) / VEL_PER_M_S
+    fb.vy_m_s = _steps(vy_mm_s, _VEL_STEP, -32767, 32767) / VEL_PER_M_S
+    fb.omega_rad_s = _steps(omega_mrad_s, _OMEGA_FB_STEP, -127, 127) / OMEGA_FB_PER_RAD_S
+    return fb

@@ -1,6 +1,8 @@
 # portable: these tests also run under the real micropython command (make test-mpy)
 """The struct-only codec against the golden vectors, its errors, and the broadcast assembler."""
 
+from struct import unpack_from
+
 from protocol import portable as pp
 from protocol.addresses import robot_address
 from protocol.errors import (
@@ -129,6 +131,41 @@ def test_raw_kick_above_the_limit_is_rejected_on_decode():
     frame[8] = pp.KICK_RAW_MAX + 1
     frame[11] = pp.crc8(frame, 11)
     _raises(FieldRangeError, pp.decode_command_into, Command(), frame)
+
+
+def test_command_milli_is_the_raw_integer_times_the_frames_step():
+    out = [0, 0, 0, 0]
+    for _name, message, _hex_text in COMMANDS:
+        frame = pp.encode_command_into(bytearray(pp.COMMAND_LEN), message)
+        vx, vy, omega, _kick, dribbler = unpack_from("<hhhBB", frame, 2)
+        pp.command_milli_into(out, pp.decode_command_into(Command(), frame))
+        assert out == [
+            vx * 1000 // pp.VEL_PER_M_S, vy * 1000 // pp.VEL_PER_M_S,
+            omega * 1000 // pp.OMEGA_CMD_PER_RAD_S, dribbler * 1000 // pp.DRIBBLER_PER_UNIT,
+        ]
+
+
+def _feedback_milli(battery_mv=0, cap_mv=0, vx_mm_s=0, vy_mm_s=0, omega_mrad_s=0):
+    return pp.set_feedback_milli(Feedback(), battery_mv, cap_mv, vx_mm_s, vy_mm_s, omega_mrad_s)
+
+
+def test_feedback_milli_rounds_to_the_nearest_step_for_either_sign():
+    for omega_mrad_s, expected in ((-150, -0.2), (-50, 0.0), (99, 0.0), (100, 0.2), (290, 0.2), (310, 0.4)):
+        assert abs(_feedback_milli(omega_mrad_s=omega_mrad_s).omega_rad_s - expected) < 1e-9
+    assert abs(_feedback_milli(battery_mv=15649).battery_v - 15.6) < 1e-9
+    assert abs(_feedback_milli(battery_mv=15650).battery_v - 15.7) < 1e-9
+    assert _feedback_milli(cap_mv=199499).cap_v == 199 and _feedback_milli(cap_mv=199500).cap_v == 200
+    assert _feedback_milli(vx_mm_s=-1234, vy_mm_s=567).vx_m_s == -1.234
+
+
+def test_feedback_milli_saturates_so_any_reading_encodes():
+    buf = bytearray(pp.FEEDBACK_LEN)
+    for sign in (1, -1):
+        fb = _feedback_milli(sign * 300000, sign * 300000, sign * 40000, sign * 40000, sign * 40000)
+        pp.encode_feedback_into(buf, fb)
+        assert fb.battery_v == (25.5 if sign > 0 else 0) and fb.cap_v == (255 if sign > 0 else 0)
+        assert fb.vx_m_s == fb.vy_m_s == sign * 32.767
+        assert abs(fb.omega_rad_s - sign * 25.4) < 1e-9
 
 
 def test_every_error_is_a_protocol_error():
