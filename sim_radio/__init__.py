@@ -13,7 +13,16 @@ from basestation.profiles import (
     time_on_air_us,
 )
 from protocol.radio import MAX_RT, RX_DR, SEND_FAILED, SEND_OK, TX_DS
-from sim_radio.engine import DROP_CAUSES, EVENT_KINDS, Clock, Event, Node, Simulator, Timer
+from sim_radio.engine import (
+    DROP_CAUSES,
+    EVENT_KINDS,
+    Clock,
+    Event,
+    Node,
+    Periodic,
+    Simulator,
+    Timer,
+)
 from sim_radio.faults import Delivery, Packet, flip_byte
 from sim_radio.loss import parse_loss_spec
 from sim_radio.radio import SimRadio
@@ -32,6 +41,7 @@ __all__ = [
     "Event",
     "Node",
     "Packet",
+    "Periodic",
     "Profile",
     "SimRadio",
     "Simulator",

@@ -131,13 +131,20 @@ class Transmission:
 class Clock:
     """`ticks_us()`: the node's time wrapped like MicroPython's ticks. Inside a callback that
     is the event's time plus what the node's own radio calls have cost so far (their SPI and
-    MCU time), as a real microcontroller would read its clock after those calls."""
+    MCU time), as a real microcontroller would read its clock after those calls.
+
+    `now_us` is the simulator's own time, unwrapped and without those costs: what simulated
+    hardware beside the node (a robot's plant) reads, so it keeps no clock of its own."""
 
     __slots__ = ("_sim", "_node")
 
     def __init__(self, sim: Simulator, node: Node) -> None:
         self._sim = sim
         self._node = node
+
+    @property
+    def now_us(self) -> int:
+        return self._sim._now
 
     def ticks_us(self) -> int:
         now = self._sim._now
@@ -242,6 +249,54 @@ def _call(callback: Callable[[], None]) -> None:
     callback()
 
 
+class Periodic:
+    """A callback repeated every `period_us` by `Simulator.every`; `cancel()` stops it.
+
+    Call k happens at exactly `start_us + k * period_us` (integer microseconds, no drift). Each
+    call is put on the queue when the previous one has run, as a self-rescheduling callback
+    would do it, so at an instant it shares with other events it runs after the events scheduled
+    before that and before the events scheduled after it."""
+
+    __slots__ = ("_sim", "period_us", "start_us", "callback", "calls", "_active")
+
+    def __init__(
+        self, sim: Simulator, period_us: int, start_us: int, callback: Callable[[], None]
+    ) -> None:
+        self._sim = sim
+        self.period_us = period_us
+        self.start_us = start_us
+        self.callback = callback
+        self.calls = 0
+        self._active = True
+
+    @property
+    def active(self) -> bool:
+        return self._active
+
+    @property
+    def next_us(self) -> int | None:
+        """When the next call happens (None once cancelled); inside the callback, the next one."""
+        if not self._active:
+            return None
+        return self.start_us + self.calls * self.period_us
+
+    def cancel(self) -> None:
+        """No further calls (also from inside the callback). Cancelling twice is harmless."""
+        self._active = False
+
+    def _fire(self) -> None:
+        if not self._active:
+            return
+        self.calls += 1
+        self.callback()
+        if self._active:
+            self._sim._push(self.start_us + self.calls * self.period_us, Periodic._fire, self)
+
+    def __repr__(self) -> str:
+        state = f"next={self.next_us}" if self._active else "cancelled"
+        return f"<Periodic every {self.period_us} us from {self.start_us}, {self.calls} calls, {state}>"
+
+
 class Simulator:
     """The simulated air and its clock. See docs/sim_radio.md for the model and the API."""
 
@@ -325,6 +380,29 @@ class Simulator:
         if t_us < self._now:
             raise ValueError(f"t_us={t_us} is in the past (now is {self._now})")
         self._push(t_us, _call, callback)
+
+    def every(
+        self, period_us: int, callback: Callable[[], None], start_us: int | None = None
+    ) -> Periodic:
+        """Call `callback()` at `start_us`, `start_us + period_us`, ... until the returned
+        handle's `cancel()`. `start_us` defaults to now (the first call then comes after the
+        events already queued for now). Periods are exact integer microseconds: call k is at
+        `start_us + k * period_us` however many calls there were."""
+        if not isinstance(period_us, int) or isinstance(period_us, bool):
+            raise TypeError(f"period_us must be an integer number of microseconds, got {period_us!r}")
+        if period_us <= 0:
+            raise ValueError(f"period_us must be positive, got {period_us}")
+        if not callable(callback):
+            raise TypeError(f"callback must be callable, got {callback!r}")
+        if start_us is None:
+            start_us = self._now
+        elif not isinstance(start_us, int) or isinstance(start_us, bool):
+            raise TypeError(f"start_us must be an integer number of microseconds, got {start_us!r}")
+        elif start_us < self._now:
+            raise ValueError(f"start_us={start_us} is in the past (now is {self._now})")
+        periodic = Periodic(self, period_us, start_us, callback)
+        self._push(start_us, Periodic._fire, periodic)
+        return periodic
 
     def run_until(self, t_us: int) -> None:
         """Process every event at or before `t_us`; afterwards `now_us == t_us`."""

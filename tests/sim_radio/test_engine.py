@@ -102,6 +102,102 @@ def test_schedule_and_run_reject_the_past_and_non_integers():
         sim.run_until(10)
 
 
+def test_every_calls_at_each_period_from_now_by_default():
+    sim = Simulator()
+    sim.run_for(40)
+    seen = []
+    periodic = sim.every(100, lambda: seen.append(sim.now_us))
+    sim.run_until(440)
+    assert seen == [40, 140, 240, 340, 440]
+    assert periodic.calls == 5 and periodic.next_us == 540 and periodic.active
+
+
+def test_every_starts_at_start_us():
+    sim = Simulator()
+    seen = []
+    sim.every(250, lambda: seen.append(sim.now_us), start_us=1000)
+    sim.run_until(1999)
+    assert seen == [1000, 1250, 1500, 1750]
+
+
+def test_every_cancel_stops_it_from_outside_and_from_inside_the_callback():
+    sim = Simulator()
+    outside, inside = [], []
+    first = sim.every(10, lambda: outside.append(sim.now_us))
+
+    def count_to_three():
+        inside.append(sim.now_us)
+        if len(inside) == 3:
+            second.cancel()
+
+    second = sim.every(7, count_to_three, start_us=5)
+    sim.run_until(25)
+    first.cancel()
+    first.cancel()
+    sim.run_until(1000)
+    assert outside == [0, 10, 20] and inside == [5, 12, 19]
+    assert not first.active and first.next_us is None and not second.active
+
+
+def test_every_runs_in_scheduling_order_with_events_at_the_same_instant():
+    sim = Simulator()
+    order = []
+    sim.schedule_at(100, lambda: order.append("scheduled before"))
+    sim.every(100, lambda: order.append(f"every at {sim.now_us}"), start_us=100)
+    sim.schedule_at(100, lambda: order.append("scheduled after"))
+    # Call two is queued when call one runs: after this event, queued before that.
+    sim.schedule_at(200, lambda: order.append("queued before call one ran"))
+    sim.run_until(100)
+    sim.schedule_at(200, lambda: order.append("queued after call one ran"))
+    sim.run_until(200)
+    assert order == [
+        "scheduled before", "every at 100", "scheduled after",
+        "queued before call one ran", "every at 200", "queued after call one ran",
+    ]
+
+
+def test_every_does_not_drift_over_many_periods():
+    sim = Simulator()
+    seen = []
+    sim.every(8333, lambda: seen.append(sim.now_us), start_us=17)
+    sim.run_until(17 + 100_000 * 8333)
+    assert len(seen) == 100_001
+    assert seen[-1] == 17 + 100_000 * 8333
+    assert all(t == 17 + k * 8333 for k, t in enumerate(seen))
+
+
+def test_every_rejects_bad_periods_and_starts():
+    sim = Simulator()
+    sim.run_for(100)
+    with pytest.raises(ValueError, match="positive"):
+        sim.every(0, lambda: None)
+    with pytest.raises(TypeError):
+        sim.every(1000.0, lambda: None)
+    with pytest.raises(TypeError):
+        sim.every(1000, None)
+    with pytest.raises(TypeError):
+        sim.every(1000, lambda: None, start_us=150.5)
+    with pytest.raises(ValueError, match="past"):
+        sim.every(1000, lambda: None, start_us=50)
+
+
+def test_node_clock_now_us_is_the_simulators_time_without_the_nodes_costs():
+    sim = Simulator()
+    node = sim.add_node("n")
+    node.radio.open_tx_pipe(ADDRESS)
+    seen = []
+
+    def busy():
+        node.radio.send_start(bytes(12), no_ack=True)  # charges SPI time to the node's cursor
+        seen.append((sim.now_us, node.clock.now_us, node.clock.ticks_us()))
+
+    sim.schedule_at(TICKS_PERIOD + 500, busy)
+    sim.run_until(TICKS_PERIOD + 1000)
+    [(now, clock_now, ticks)] = seen
+    assert clock_now == now == TICKS_PERIOD + 500
+    assert ticks > 500  # wrapped, and later by the node's own SPI time
+
+
 def test_duplicate_node_names_are_refused():
     sim = Simulator()
     sim.add_node("a")
