@@ -6,7 +6,8 @@ resolved to one of our modules, wherever it stands (function bodies included). T
 - production (protocol, firmware, basestation, host_ai) never imports the simulation (sim,
   sim_radio);
 - a module imports only from its own layer or the layers below it
-  (host_ai > basestation > {basestation.board, firmware} > protocol; sim > sim_radio > production);
+  (host_ai > basestation > {basestation.board, firmware} > protocol; sim > sim_radio > production;
+  tools/ are for the tests and themselves);
 - no package imports the test suite or the benchmarks (tests and benchmarks import each other's
   code neither);
 - no circle of imports among our modules;
@@ -18,14 +19,10 @@ check what a module does at run time: tests/test_images.py runs the device image
 """
 
 import ast
-from dataclasses import dataclass
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-TOPS = ("protocol", "firmware", "basestation", "host_ai", "sim_radio", "sim", "tests", "benchmarks", "tools")
-MARKER = "# portable"
+from tools.sources import MICROPYTHON_BUILTINS, TOPS, Source, imports, load_sources, parents, top
 
 PRODUCTION = ("protocol", "firmware", "basestation", "host_ai")
 SIMULATION = ("sim", "sim_radio")
@@ -43,13 +40,6 @@ LAYERS = {
 NOBODY_IMPORTS = ("tests", "benchmarks")
 
 FORBIDDEN_IN_PORTABLE = {"numpy", "construct", "dataclasses", "typing", "enum", "abc"}
-# What MicroPython itself provides (docs.micropython.org, "MicroPython libraries"), less `machine`:
-# hardware comes in through constructors, never from a global import.
-MICROPYTHON_BUILTINS = {
-    "array", "asyncio", "binascii", "builtins", "cmath", "collections", "errno", "gc", "gzip",
-    "hashlib", "heapq", "io", "json", "math", "os", "platform", "random", "re", "select", "socket",
-    "ssl", "struct", "sys", "time", "zlib", "_thread", "micropython", "uctypes", "framebuf",
-}
 # Clocks come in through an injected object; only these modules read `time` themselves.
 TIME_ALLOWED = {
     "protocol.compat": {"ticks_add", "ticks_diff"},  # the tick arithmetic shim, no clock
@@ -57,102 +47,6 @@ TIME_ALLOWED = {
 }
 # Only the shim imports `micropython` (for `const`); everything else takes `const` from it.
 MICROPYTHON_MODULE_ALLOWED = {"protocol.compat"}
-
-
-@dataclass(frozen=True)
-class Source:
-    module: str
-    path: Path
-    tree: ast.Module
-    portable: bool
-
-    @property
-    def package(self) -> str:
-        """The package a relative import in this module starts from."""
-        return self.module if self.path.name == "__init__.py" else self.module.rpartition(".")[0]
-
-
-@dataclass(frozen=True)
-class Import:
-    """One import statement's target, resolved to a dotted name (ours or not)."""
-
-    source: Source
-    target: str
-    names: tuple[str, ...]  # the names of `from target import ...`; () for `import target`
-    line: int
-    cpython_only: bool  # under `if sys.implementation.name != "micropython":`
-    type_only: bool  # under `if TYPE_CHECKING:`: never executed
-
-    @property
-    def where(self) -> str:
-        return f"{self.source.path}:{self.line}"
-
-
-def load_sources(root: Path = ROOT, tops: tuple[str, ...] = TOPS) -> dict[str, Source]:
-    """Every .py under the top-level directories `tops` of `root`, by dotted module name."""
-    sources = {}
-    for top in tops:
-        for path in sorted((root / top).rglob("*.py")):
-            rel = path.relative_to(root)
-            if "__pycache__" in rel.parts:
-                continue
-            parts = list(rel.with_suffix("").parts)
-            if parts[-1] == "__init__":
-                parts.pop()
-            text = path.read_text(encoding="utf-8")
-            module = ".".join(parts)
-            sources[module] = Source(module, rel, ast.parse(text, str(rel)), text.startswith(MARKER))
-    return sources
-
-
-def _is_cpython_guard(test: ast.expr) -> bool | None:
-    """True for `sys.implementation.name != "micropython"`, False for `==`, else None."""
-    if not (isinstance(test, ast.Compare) and len(test.ops) == 1):
-        return None
-    sides = [ast.unparse(test.left), ast.unparse(test.comparators[0])]
-    if "sys.implementation.name" not in sides or "'micropython'" not in sides:
-        return None
-    if isinstance(test.ops[0], ast.NotEq):
-        return True
-    return False if isinstance(test.ops[0], ast.Eq) else None
-
-
-def imports(source: Source, sources: dict[str, Source]) -> list[Import]:
-    """Every import in `source`, at any depth, resolved: `from a import b` names the module a.b
-    when there is one, else a."""
-    found = []
-
-    def visit(node: ast.AST, cpython_only: bool, type_only: bool) -> None:
-        if isinstance(node, ast.If):
-            guard = _is_cpython_guard(node.test)
-            typing_block = ast.unparse(node.test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING")
-            for child in node.body:
-                visit(child, cpython_only or guard is True, type_only or typing_block)
-            for child in node.orelse:
-                visit(child, cpython_only or guard is False, type_only)
-            return
-        if isinstance(node, ast.Import):
-            for alias in node.names:
-                found.append(Import(source, alias.name, (), node.lineno, cpython_only, type_only))
-        elif isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level:
-                package = source.package.split(".")
-                package = package[: len(package) - (node.level - 1)]
-                base = ".".join([*package, base] if base else package)
-            names = tuple(alias.name for alias in node.names)
-            submodules = [f"{base}.{name}" for name in names if f"{base}.{name}" in sources]
-            for target in submodules or [base]:
-                found.append(Import(source, target, names, node.lineno, cpython_only, type_only))
-        for child in ast.iter_child_nodes(node):
-            visit(child, cpython_only, type_only)
-
-    visit(source.tree, False, False)
-    return found
-
-
-def _top(module: str) -> str:
-    return module.split(".")[0]
 
 
 def layer_of(module: str) -> str | None:
@@ -165,7 +59,7 @@ def layer_of(module: str) -> str | None:
 
 
 def _ours(target: str) -> bool:
-    return _top(target) in TOPS
+    return top(target) in TOPS
 
 
 def simulation_import_violations(sources: dict[str, Source]) -> list[str]:
@@ -173,9 +67,9 @@ def simulation_import_violations(sources: dict[str, Source]) -> list[str]:
     return [
         f"{imp.where}: production module {imp.source.module} imports the simulation ({imp.target})"
         for source in sources.values()
-        if _top(source.module) in PRODUCTION
+        if top(source.module) in PRODUCTION
         for imp in imports(source, sources)
-        if _top(imp.target) in SIMULATION
+        if top(imp.target) in SIMULATION
     ]
 
 
@@ -189,12 +83,13 @@ def layer_violations(sources: dict[str, Source]) -> list[str]:
             continue
         for imp in imports(source, sources):
             target_layer = layer_of(imp.target)
-            if target_layer is None or target_layer in LAYERS[layer]:
-                continue
-            if _top(source.module) in PRODUCTION and _top(imp.target) in SIMULATION:
+            if target_layer in LAYERS[layer] or not _ours(imp.target) or top(imp.target) in NOBODY_IMPORTS:
+                continue  # allowed, not ours, or suite_import_violations says it
+            if top(source.module) in PRODUCTION and top(imp.target) in SIMULATION:
                 continue  # simulation_import_violations says it
             found.append(
-                f"{imp.where}: {source.module} (layer {layer}) imports {imp.target} (layer {target_layer})"
+                f"{imp.where}: {source.module} (layer {layer}) imports {imp.target} "
+                f"({'layer ' + target_layer if target_layer else 'outside the layers'})"
             )
     return found
 
@@ -205,7 +100,7 @@ def suite_import_violations(sources: dict[str, Source]) -> list[str]:
         f"{imp.where}: {source.module} imports {imp.target}"
         for source in sources.values()
         for imp in imports(source, sources)
-        if _top(imp.target) in NOBODY_IMPORTS and _top(imp.target) != _top(source.module)
+        if top(imp.target) in NOBODY_IMPORTS and top(imp.target) != top(source.module)
     ]
 
 
@@ -274,11 +169,6 @@ def _is_trivially_portable(source: Source) -> bool:
     )
 
 
-def _parents(module: str) -> list[str]:
-    parts = module.split(".")
-    return [".".join(parts[:k]) for k in range(1, len(parts))]
-
-
 def portable_violations(sources: dict[str, Source]) -> list[str]:
     """The MicroPython rules, for every portable file wherever it lives."""
     found = []
@@ -303,28 +193,28 @@ def portable_violations(sources: dict[str, Source]) -> list[str]:
         for imp in imports(source, sources):
             if imp.cpython_only:
                 continue
-            top = _top(imp.target)
-            if top in FORBIDDEN_IN_PORTABLE:
+            name = top(imp.target)
+            if name in FORBIDDEN_IN_PORTABLE:
                 found.append(f"{imp.where}: portable file imports {imp.target} (CPython only)")
-            elif top == "machine":
+            elif name == "machine":
                 found.append(f"{imp.where}: portable file imports machine (hardware comes in through constructors)")
-            elif top == "time" and source.module in TIME_ALLOWED:
+            elif name == "time" and source.module in TIME_ALLOWED:
                 allowed = TIME_ALLOWED[source.module]
                 if allowed is not None and not (imp.names and set(imp.names) <= allowed):
                     found.append(f"{imp.where}: {source.module} may take only {sorted(allowed)} from time")
-            elif top == "time":
+            elif name == "time":
                 found.append(f"{imp.where}: portable file imports time (clocks are injected)")
-            elif top == "micropython" and source.module not in MICROPYTHON_MODULE_ALLOWED:
+            elif name == "micropython" and source.module not in MICROPYTHON_MODULE_ALLOWED:
                 found.append(f"{imp.where}: portable file imports micropython (take const from protocol.compat)")
             elif _ours(imp.target):
-                for module in [*_parents(imp.target), imp.target]:
+                for module in [*parents(imp.target), imp.target]:
                     target = sources.get(module)
                     if target is None:
                         if module == imp.target:
                             found.append(f"{imp.where}: portable file imports {module}, which is not in the tree")
                     elif not (target.portable or _is_trivially_portable(target)):
                         found.append(f"{imp.where}: portable file imports {module}, which is not portable")
-            elif top not in MICROPYTHON_BUILTINS:
+            elif name not in MICROPYTHON_BUILTINS:
                 found.append(f"{imp.where}: portable file imports {imp.target}, which MicroPython lacks")
     return found
 
@@ -369,7 +259,7 @@ def test_every_portable_file_keeps_the_micropython_rules(tree):
 
 def test_the_device_code_is_portable_and_the_simulated_hardware_is_not_in_firmware(tree):
     portable = {module for module, source in tree.items() if source.portable}
-    firmware = {module for module in tree if _top(module) == "firmware" and module != "firmware"}
+    firmware = {module for module in tree if top(module) == "firmware" and module != "firmware"}
     assert firmware <= portable, firmware - portable
     assert {"basestation.board.scheduler", "basestation.board.pc_link"} <= portable
     assert {"protocol.compat", "protocol.portable", "protocol.link", "protocol.radio"} <= portable
@@ -418,6 +308,11 @@ BREAKS = {
         {"host_ai/field.py": "F = 1\n", "basestation/cli.py": "from host_ai import field\n"},
         layer_violations,
         "basestation/cli.py:1: basestation.cli (layer basestation) imports host_ai.field (layer host_ai)",
+    ),
+    "firmware importing a developer tool": (
+        {"tools/__init__.py": "", "tools/sources.py": "", "firmware/bldc.py": "import tools.sources\n"},
+        layer_violations,
+        "firmware/bldc.py:1: firmware.bldc (layer firmware) imports tools.sources (outside the layers)",
     ),
     "a benchmark importing a test helper": (
         {"benchmarks/bench_x.py": "from tests.helpers import HELP\n"},
