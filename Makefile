@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 run: $(STAMP)
-	$(PY) -m sim.match $(ARGS)
+	$(PY) -m sim match $(ARGS)
 
 test: test-py test-mpy mpy-check
 

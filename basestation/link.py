@@ -6,14 +6,24 @@ listener (normally basestation.stats.LinkStats), so statistics are computed the 
 real board, the emulator and the in-process simulator. Each command set is either acknowledged
 by the board (delivered) or counted as dropped: superseded by a later acknowledged set, timed
 out, or outstanding when the port went away. A reader thread reconnects when the port
-disappears and comes back. It does not schedule radio traffic.
+disappears and comes back; without the thread (`open(reader=False)`), whoever owns the clock
+calls `poll()` when bytes may wait (the simulated match does, on simulated time). The ACK
+timeout is measured on the injected `clock` (seconds; default `time.monotonic`).
+
+URL schemes beyond pyserial's own come from installed plugins: every entry point in the group
+`mrl_ssl_stack.serial_urls` names a package of pyserial URL handlers (`protocol_<scheme>.py`
+modules), added to `serial.protocol_handler_packages` before the first port opens. This package
+knows no plugin by name; the simulator registers `sim://` that way.
+It does not schedule radio traffic.
 """
 
 from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from importlib.metadata import entry_points
 from typing import Any
 
 import serial
@@ -36,6 +46,16 @@ from protocol.messages import Command
 from protocol.portable import COMMAND_LEN, encode_command_into
 
 ACK_TIMEOUT_S = 0.5
+URL_HANDLER_GROUP = "mrl_ssl_stack.serial_urls"
+
+
+def register_url_handlers() -> list[str]:
+    """Add every installed plugin's URL-handler package to pyserial's search list (idempotent)."""
+    packages = [ep.value for ep in entry_points(group=URL_HANDLER_GROUP)]
+    for package in packages:
+        if package not in serial.protocol_handler_packages:
+            serial.protocol_handler_packages.append(package)
+    return packages
 
 
 class LinkError(Exception):
@@ -47,6 +67,9 @@ class LinkCounters:
     sets_sent: int = 0
     sets_delivered: int = 0
     sets_dropped: int = 0
+    frames_in: int = 0  # link frames from the board with a good CRC
+    bytes_in: int = 0
+    bytes_out: int = 0
     bad_frames: int = 0
     bad_messages: int = 0
     reconnects: int = 0
@@ -57,8 +80,10 @@ class LinkCounters:
 class BoardClient:
     """The PC side of the link. `listener` gets on_sent / on_reply / on_lost / on_cycle."""
 
-    def __init__(self, url: str, listener: Any, baudrate: int = 2_000_000, reconnect_s: float = 0.1) -> None:
+    def __init__(self, url: str, listener: Any, baudrate: int = 2_000_000, reconnect_s: float = 0.1,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.url = url
+        self.clock = clock
         self.listener = listener
         self.baudrate = baudrate
         self.reconnect_s = reconnect_s
@@ -77,14 +102,16 @@ class BoardClient:
         self._frame = bytearray(COMMAND_LEN)
 
     # ----- lifecycle -----
-    def open(self) -> BoardClient:
-        """Open the port (LinkError names it when it cannot be opened) and start reading."""
+    def open(self, reader: bool = True) -> BoardClient:
+        """Open the port (LinkError names it when it cannot be opened) and, with `reader`, start
+        the reader thread; without it the caller calls `poll()`."""
         try:
             self._port = self._open_port()
         except (serial.SerialException, OSError, ValueError) as exc:
             raise LinkError(f"cannot open {self.url}: {exc}") from None
-        self._thread = threading.Thread(target=self._read_loop, name="board-link", daemon=True)
-        self._thread.start()
+        if reader:
+            self._thread = threading.Thread(target=self._read_loop, name="board-link", daemon=True)
+            self._thread.start()
         return self
 
     def close(self) -> None:
@@ -106,6 +133,7 @@ class BoardClient:
         return self._port is not None
 
     def _open_port(self) -> serial.SerialBase:
+        register_url_handlers()
         return serial.serial_for_url(self.url, baudrate=self.baudrate, timeout=0.02, write_timeout=0.5)
 
     def _close_port(self) -> None:
@@ -133,17 +161,18 @@ class BoardClient:
             if port is None:
                 self.counters.sets_dropped += 1
                 return None
-            self._outstanding[set_seq] = time.monotonic()
+            self._outstanding[set_seq] = self.clock()
         try:
             with self._write_lock:
                 port.write(wire)
+            self.counters.bytes_out += len(wire)
         except (serial.SerialException, OSError):
             self._lost_port()
         return set_seq
 
     def expire(self) -> None:
         """Count sets that waited longer than ACK_TIMEOUT_S for their acknowledgement as dropped."""
-        now = time.monotonic()
+        now = self.clock()
         with self._lock:
             for set_seq, sent_at in list(self._outstanding.items()):
                 if now - sent_at > ACK_TIMEOUT_S:
@@ -166,27 +195,40 @@ class BoardClient:
 
     def _read_loop(self) -> None:
         while not self._stop.is_set():
-            port = self._port
-            if port is None:
-                try:
-                    self._port = self._open_port()
-                    self._deframer = Deframer(self._on_frame)
-                    self.counters.reconnects += 1
-                except (serial.SerialException, OSError, ValueError):
-                    self._stop.wait(self.reconnect_s)
-                continue
+            self._read_once(block=True)
+
+    def poll(self) -> int:
+        """Without the reader thread: take every byte waiting now (never blocks), hand the events
+        to the listener, expire overdue sets; reopens a lost port. Returns the bytes taken."""
+        return self._read_once(block=False)
+
+    def _read_once(self, block: bool) -> int:
+        port = self._port
+        if port is None:
             try:
-                data = port.read(max(1, port.in_waiting))
-            except (serial.SerialException, OSError, TypeError, AttributeError):
-                self._lost_port()
-                continue
-            if data:
-                with self.events_lock:
-                    self._deframer.feed(data)
-                self.counters.bad_frames = self._deframer.bad_frames
-            self.expire()
+                self._port = self._open_port()
+                self._deframer = Deframer(self._on_frame)
+                self.counters.reconnects += 1
+            except (serial.SerialException, OSError, ValueError):
+                if block:
+                    self._stop.wait(self.reconnect_s)
+            return 0
+        try:
+            waiting = port.in_waiting
+            data = port.read(max(1, waiting)) if block else (port.read(waiting) if waiting else b"")
+        except (serial.SerialException, OSError, TypeError, AttributeError):
+            self._lost_port()
+            return 0
+        if data:
+            self.counters.bytes_in += len(data)
+            with self.events_lock:
+                self._deframer.feed(data)
+            self.counters.bad_frames = self._deframer.bad_frames
+        self.expire()
+        return len(data)
 
     def _on_frame(self, buf: bytearray, n: int) -> None:
+        self.counters.frames_in += 1
         try:
             kind = check_message(buf, n)
         except ProtocolError:

@@ -1,7 +1,7 @@
 """`host-ai`: the AI's command line. `host-ai replay FILE --png OUT.png` draws a recorded run
-(`python -m sim.match --record FILE`) as a picture of the field: every robot's and the
-ball's track, the planned paths at a chosen moment, and the roles then (the paper's Visualizer
-in its simplest useful form). `host-ai run ...` is the end-to-end simulation itself.
+(`mrl-sim match --record FILE`) as a picture of the field: every robot's and the ball's track,
+the planned paths at a chosen moment, and the roles then (the paper's Visualizer in its
+simplest useful form). The simulated match itself is the simulation's (`mrl-sim match`).
 
 It reads JSONL only; a line that is not a recorded frame, like a bad argument, is a one-line
 error (exit 2).
@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from basestation.cli import OneLineParser, UsageError
+from basestation.cli_args import OneLineParser, UsageError
 from host_ai.field import Field
 
 
@@ -97,18 +97,11 @@ def main(argv: list[str] | None = None) -> int:
     replay.add_argument("file", type=Path)
     replay.add_argument("--png", type=Path, required=True)
     replay.add_argument("--at", type=float, help="the moment (s) whose robots and paths are drawn (default: the last)")
-    sub.add_parser("run", help="the end-to-end simulation (python -m sim.match)", add_help=False)
     try:
-        args, rest = parser.parse_known_args(argv)
-        if args.command != "run" and rest:
-            parser.error(f"unrecognized arguments: {' '.join(rest)}")
+        args = parser.parse_args(argv)
     except UsageError as exc:
         print(f"host-ai: {exc}", file=sys.stderr)
         return 2
-    if args.command == "run":
-        from sim.match import main as run_main
-
-        return run_main(rest)
     try:
         draw(load_frames(args.file), args.png, args.at)
     except (ReplayError, OSError) as exc:

@@ -1,10 +1,12 @@
-"""The wireless-board emulator: the real scheduler, sim_radio and simulated robots behind a real
-pseudo-terminal, so the PC side is exercised through a tty exactly as with the hardware.
+"""A simulated wireless board paced to the wall clock: the real scheduler and pc_link, sim_radio
+and simulated robots, behind a real pseudo-terminal (`Emulator`) or behind the in-process port
+`sim://?...` (`PacedBoard` on a sim.serial_link.PcEnd), so the PC side is exercised exactly as
+with the hardware.
 
 The emulator owns the pty's master end and publishes the slave end under a stable path (a
 symlink), which is what the PC opens. `vanish()` closes the pty and removes the path (a board
-unplugged); `come_back()` makes a new pty at the same path. Simulated time is paced to wall-clock
-time. This module does not parse arguments; the CLI's `emulate` command wraps it.
+unplugged); `come_back()` makes a new pty at the same path. This module does not parse
+arguments; the `mrl-sim emulate` command wraps it.
 """
 
 from __future__ import annotations
@@ -88,21 +90,81 @@ class _SwitchablePort:
         else:
             self.port.write(data)
 
+    def flush(self) -> None:
+        if self.port is not None:
+            self.port.flush()
 
-class Emulator:
+
+class PacedBoard:
+    """A SimSystem and its board's pc_link on `uart`, advanced in step with the wall clock (times
+    `speed`) by `run()` or a thread (`start()` / `stop()`, or `with`)."""
+
+    def __init__(self, uart: Any, scheme: str = "one-by-one", robots: int = 11,
+                 profile: str = "nrf24-2mbps", loss: str | None = "none", seed: int = 0,
+                 speed: float = 1.0) -> None:
+        self.speed = speed
+        self.uart = uart
+        self.system = SimSystem(scheme, robots, profile, loss, seed, listener=UplinkListener(uart))
+        self.board = BoardLink(uart, self.system.table)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+
+    def step(self, sim_us: int) -> None:
+        """Take the PC's bytes, then advance the simulation by `sim_us`."""
+        with self._lock:
+            while self.board.poll():
+                pass
+            self.system.sim.run_for(sim_us)
+            flush = getattr(self.uart, "flush", None)
+            if flush is not None:
+                flush()
+
+    def run(self, duration_s: float | None = None, tick_s: float = 0.002) -> None:
+        """Run paced to wall-clock time (times `speed`) until stopped or `duration_s` passed."""
+        self.system.start()
+        started = time.monotonic()
+        simulated_us = 0
+        last_report = started
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if duration_s is not None and now - started >= duration_s:
+                break
+            target_us = int((now - started) * 1e6 * self.speed)
+            self.step(max(0, target_us - simulated_us))
+            simulated_us = max(simulated_us, target_us)
+            if now - last_report >= 0.5:
+                with self._lock:
+                    self.board.report()
+                last_report = now
+            time.sleep(tick_s)
+
+    def start(self) -> PacedBoard:
+        self._thread = threading.Thread(target=self.run, name="board-emulator", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+            self._thread = None
+
+    def __enter__(self) -> PacedBoard:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+class Emulator(PacedBoard):
     """A simulated wireless board with its robots, reachable at `path` as a serial port."""
 
     def __init__(self, path: str | Path, scheme: str = "one-by-one", robots: int = 11,
                  profile: str = "nrf24-2mbps", loss: str | None = "none", seed: int = 0,
                  speed: float = 1.0) -> None:
         self.path = Path(path)
-        self.speed = speed
-        self.uart = _SwitchablePort()
-        self.system = SimSystem(scheme, robots, profile, loss, seed, listener=UplinkListener(self.uart))
-        self.board = BoardLink(self.uart, self.system.table)
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self._lock = threading.Lock()
+        super().__init__(_SwitchablePort(), scheme, robots, profile, loss, seed, speed)
         self.come_back()
 
     # ----- the port -----
@@ -127,48 +189,10 @@ class Emulator:
                 self.uart.dropped_bytes += port.dropped_bytes
                 port.close()
 
-    # ----- running -----
-    def step(self, sim_us: int) -> None:
-        """Take the PC's bytes, then advance the simulation by `sim_us`."""
-        with self._lock:
-            while self.board.poll():
-                pass
-            self.system.sim.run_for(sim_us)
-            if self.uart.port is not None:
-                self.uart.port.flush()
-
-    def run(self, duration_s: float | None = None, tick_s: float = 0.002) -> None:
-        """Run paced to wall-clock time (times `speed`) until stopped or `duration_s` passed."""
-        self.system.start()
-        started = time.monotonic()
-        simulated_us = 0
-        last_report = started
-        while not self._stop.is_set():
-            now = time.monotonic()
-            if duration_s is not None and now - started >= duration_s:
-                break
-            target_us = int((now - started) * 1e6 * self.speed)
-            self.step(max(0, target_us - simulated_us))
-            simulated_us = max(simulated_us, target_us)
-            if now - last_report >= 0.5:
-                with self._lock:
-                    self.board.report()
-                last_report = now
-            time.sleep(tick_s)
-
-    def start(self) -> Emulator:
-        self._thread = threading.Thread(target=self.run, name="board-emulator", daemon=True)
-        self._thread.start()
-        return self
-
     def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5)
+        super().stop()
         self.vanish()
 
     def __enter__(self) -> Emulator:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
+        self.start()
+        return self

@@ -1,35 +1,29 @@
-"""The `basestation` command: its outputs, its JSON, and its one-line errors."""
+"""The `basestation` command: one code path over a serial URL, its outputs, its one-line errors."""
 
 import json
 
 import pytest
 
-from basestation.cli import main
+from basestation.cli import board_url, main
 from sim.emulator import Emulator
 
 
-def test_bench_writes_the_rows_with_the_papers_figures(tmp_path, capsys):
-    out = tmp_path / "bench.json"
-    plot = tmp_path / "bench.png"
-    code = main(["bench", "--robots", "8,11", "--schemes", "one-by-one,fast", "--profile", "mrl-2020",
-                 "--seconds", "0.3", "--json", str(out), "--plot", str(plot)])
-    assert code == 0
-    data = json.loads(out.read_text())
-    assert data["profile"] == "mrl-2020"
-    rows = {(r["scheme"], r["robots"]): r for r in data["rows"]}
-    assert set(rows) == {("one-by-one", 8), ("one-by-one", 11), ("fast", 8), ("fast", 11)}
-    assert rows[("one-by-one", 11)]["paper_hz"] == 84 and rows[("fast", 11)]["paper_hz"] is None
-    assert rows[("fast", 11)]["rate_hz"] > rows[("one-by-one", 11)]["rate_hz"]
-    assert plot.stat().st_size > 10_000
-    assert "| one-by-one | 11 |" in capsys.readouterr().out
+def test_without_a_port_run_opens_the_simulator_with_its_robots_and_scheme():
+    assert board_url(None, 3, "fast") == "sim://?robots=3&scheme=fast"
+    assert board_url("sim://?loss=bern:0.1", 5, "one-by-one") == "sim://?loss=bern:0.1&robots=5&scheme=one-by-one"
+    assert board_url("sim://?robots=4", 5, "fast") == "sim://?robots=4&scheme=fast"
+    assert board_url("/dev/ttyACM0", 5, "fast") == "/dev/ttyACM0"
 
 
-def test_run_on_the_simulator_prints_the_table_and_writes_json(tmp_path, capsys):
+def test_run_on_a_simulated_board_prints_the_table_and_the_link_and_writes_json(tmp_path, capsys):
     out = tmp_path / "run.json"
-    assert main(["run", "--robots", "3", "--duration", "0.3", "--loss", "bern:0.1", "--plain", "--json", str(out)]) == 0
+    assert main(["run", "--robots", "3", "--port", "sim://?loss=bern:0.1&seed=2", "--duration", "0.6",
+                 "--plain", "--json", str(out)]) == 0
     snap = json.loads(out.read_text())
-    assert len(snap["robots"]) == 3 and snap["lost"] > 0
-    assert "| robot | loss % |" in capsys.readouterr().out
+    assert len(snap["robots"]) == 3 and snap["lost"] > 0 and snap["received"] > 0
+    assert snap["link"]["sets_delivered"] > 10 and snap["link"]["frames_in"] > snap["sent"]
+    printed = capsys.readouterr().out
+    assert "| robot | loss % |" in printed and "command sets: sent" in printed
 
 
 def test_run_against_the_emulator_over_a_pty(tmp_path, capsys):
@@ -43,10 +37,10 @@ def test_run_against_the_emulator_over_a_pty(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv", [
     ["run", "--robots", "17"],
-    ["run", "--loss", "bern:2"],
-    ["run", "--profile", "wifi"],
-    ["bench", "--schemes", "smoke"],
-    ["bench", "--robots", "8,x"],
+    ["run", "--scheme", "smoke"],
+    ["run", "--duration", "nan"],
+    ["run", "--loss", "bern:0.1"],  # simulator settings belong in the sim:// URL
+    ["bench"],  # the rate benchmark is the simulator's (mrl-sim bench)
     ["fly"],
 ])
 def test_bad_arguments_are_one_line_and_exit_2(argv, capsys):
@@ -55,8 +49,10 @@ def test_bad_arguments_are_one_line_and_exit_2(argv, capsys):
     assert len(err) == 1 and err[0].startswith("basestation: ")
 
 
-def test_an_unreachable_port_is_one_line_naming_it_and_exit_1(tmp_path, capsys):
-    missing = str(tmp_path / "no-board")
-    assert main(["run", "--port", missing, "--duration", "0.2"]) == 1
+@pytest.mark.parametrize("port", ["{tmp}/no-board", "sim://?loss=bern:2", "sim://?colour=red", "sim://nobody"])
+def test_a_port_that_cannot_be_opened_is_one_line_naming_it_and_exit_1(tmp_path, capsys, port):
+    port = port.format(tmp=tmp_path)
+    assert main(["run", "--port", port, "--duration", "0.2"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and missing in err[0]
+    assert len(err) == 1 and err[0].startswith("basestation: cannot open ")
+    assert port.split("?")[0] in err[0]

@@ -1,0 +1,201 @@
+"""`mrl-sim` (`python -m sim`): the simulation's commands.
+
+    mrl-sim match   [--robots N] [--scheme S] [--loss SPEC] [--seed N] ...   the simulated match (`make run`)
+    mrl-sim bench   [--robots 8,11,14,16] [--schemes ...] [--profile P] [--loss SPEC]
+                    [--seconds S] [--json FILE] [--plot FILE.png]             update rate vs the paper
+    mrl-sim emulate [--path PATH] [--robots N] [--scheme S] ...               a simulated board on a pty
+
+Bad arguments print one line and exit 2; a file that cannot be written is one line and exit 1.
+The production tools (`basestation run`, `host-ai`) reach the simulator only through `sim://`
+ports; nothing here is imported by them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from basestation.cli_args import (
+    OneLineParser,
+    UsageError,
+    positive_float,
+    robot_count,
+    robot_counts,
+)
+from basestation.profiles import PROFILES, get_profile
+from basestation.timing import SCHEMES
+from sim.board import SimSystem
+from sim_radio.loss import parse_loss_spec
+
+# The paper's Table 1 (MRL 2020, section 3.2): update frame rate, frames per second.
+PAPER_TABLE_1 = {
+    "broadcast": {8: 58, 11: 45, 14: 35, 16: 29},
+    "one-by-one": {8: 115, 11: 84, 14: 70, 16: 57},
+}
+
+
+def scheme_list(text: str) -> list[str]:
+    names = [part.strip() for part in text.split(",") if part.strip()]
+    for name in names:
+        if name not in SCHEMES:
+            raise argparse.ArgumentTypeError(f"unknown scheme {name!r} (have {', '.join(SCHEMES)})")
+    return names
+
+
+def loss_spec(text: str) -> str:
+    try:
+        parse_loss_spec(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def profile_name(text: str) -> str:
+    try:
+        get_profile(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def build_parser() -> OneLineParser:
+    parser = OneLineParser(prog="mrl-sim", description="the simulated board, robots and match")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
+
+    sub.add_parser("match", help="the simulated match (make run); mrl-sim match --help", add_help=False)
+
+    bench = sub.add_parser("bench", help="update rate per scheme and robot count, beside the paper")
+    bench.add_argument("--robots", type=robot_counts, default=[8, 11, 14, 16])
+    bench.add_argument("--schemes", type=scheme_list, default=list(SCHEMES))
+    bench.add_argument("--profile", type=profile_name, default="mrl-2020", help=f"one of {', '.join(PROFILES)}")
+    bench.add_argument("--loss", type=loss_spec, default="none")
+    bench.add_argument("--seconds", type=positive_float, default=2.0, help="simulated seconds per row")
+    bench.add_argument("--seed", type=int, default=0)
+    bench.add_argument("--json", type=Path)
+    bench.add_argument("--plot", type=Path)
+
+    emulate = sub.add_parser("emulate", help="a simulated board behind a pseudo-terminal")
+    emulate.add_argument("--path", type=Path, default=Path("/tmp/basestation-board"))
+    emulate.add_argument("--robots", type=robot_count, default=11)
+    emulate.add_argument("--scheme", choices=SCHEMES, default="one-by-one")
+    emulate.add_argument("--profile", type=profile_name, default="nrf24-2mbps")
+    emulate.add_argument("--loss", type=loss_spec, default="none")
+    emulate.add_argument("--seed", type=int, default=0)
+    emulate.add_argument("--duration", type=positive_float, help="seconds (default: until Ctrl-C)")
+    return parser
+
+
+def bench_rows(schemes: list[str], robots: list[int], profile: str, loss: str, seconds: float,
+               seed: int = 0) -> list[dict[str, Any]]:
+    """One simulated run per (scheme, robot count); the figures `bench` prints and writes."""
+    rows = []
+    for scheme in schemes:
+        for n in robots:
+            system = SimSystem(scheme, n, profile, loss, seed)
+            snap = system.run_for(seconds)
+            paper = PAPER_TABLE_1.get(scheme, {}).get(n)
+            rate = snap["cycle_hz"]
+            per_robot = [r["rate_hz"] for r in snap["robots"]]
+            rows.append({
+                "scheme": scheme,
+                "robots": n,
+                "rate_hz": rate,
+                "paper_hz": paper,
+                "ratio": rate / paper if paper else None,
+                "loss": None if snap["loss_pct"] is None else snap["loss_pct"] / 100.0,
+                "min_robot_rate_hz": min(per_robot),
+            })
+    return rows
+
+
+def bench_markdown(rows: list[dict[str, Any]]) -> str:
+    lines = [
+        "| scheme | robots | rate Hz | paper Hz | ratio | loss % | slowest robot Hz |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['scheme']} | {r['robots']} | {r['rate_hz']:.1f} | "
+            f"{r['paper_hz'] if r['paper_hz'] else '-'} | "
+            f"{format(r['ratio'], '.3f') if r['ratio'] else '-'} | "
+            f"{'n/a' if r['loss'] is None else format(100 * r['loss'], '.2f')} | {r['min_robot_rate_hz']:.1f} |"
+        )
+    return "\n".join(lines)
+
+
+def bench_plot(rows: list[dict[str, Any]], profile: str, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for scheme in dict.fromkeys(r["scheme"] for r in rows):
+        mine = [r for r in rows if r["scheme"] == scheme]
+        line = ax.plot([r["robots"] for r in mine], [r["rate_hz"] for r in mine], marker="o", label=f"{scheme} (simulated)")
+        paper = [r for r in mine if r["paper_hz"]]
+        if paper:
+            ax.plot([r["robots"] for r in paper], [r["paper_hz"] for r in paper], linestyle="--", marker="x",
+                    color=line[0].get_color(), label=f"{scheme} (paper Table 1)")
+    ax.set_xlabel("robots")
+    ax.set_ylabel("update rate (Hz)")
+    ax.set_title(f"update rate per scheme, profile {profile}")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    rows = bench_rows(args.schemes, args.robots, args.profile, args.loss, args.seconds, args.seed)
+    print(bench_markdown(rows))
+    if args.json:
+        args.json.write_text(json.dumps({"profile": args.profile, "loss": args.loss, "seconds": args.seconds,
+                                         "rows": rows}, indent=2) + "\n")
+    if args.plot:
+        bench_plot(rows, args.profile, args.plot)
+    return 0
+
+
+def cmd_emulate(args: argparse.Namespace) -> int:
+    from sim.emulator import Emulator
+
+    emulator = Emulator(args.path, args.scheme, args.robots, args.profile, args.loss, args.seed)
+    print(f"board emulator on {args.path} ({args.scheme}, {args.robots} robots, {args.profile})", flush=True)
+    try:
+        emulator.run(args.duration)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        emulator.vanish()
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args, rest = parser.parse_known_args(argv)
+        if args.command != "match" and rest:
+            parser.error(f"unrecognized arguments: {' '.join(rest)}")
+    except UsageError as exc:
+        print(f"mrl-sim: {exc}", file=sys.stderr)
+        return 2
+    if args.command == "match":
+        from sim.match import main as match_main
+
+        return match_main(rest)
+    try:
+        return {"bench": cmd_bench, "emulate": cmd_emulate}[args.command](args)
+    except KeyboardInterrupt:
+        return 130
+    except OSError as exc:
+        print(f"mrl-sim: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
