@@ -9,6 +9,9 @@ collisions with the field or other robots are the caller's business.
 
 Integration: the stiff electrical part is solved exactly over each sub-step (first-order
 exponential with the speed frozen); the mechanics use semi-implicit Euler at `substep_s`.
+
+Time: the plant keeps no clock. It reads `clock.now_us` (sim.clock) for what it stamps (kicks);
+whoever steps it moves that clock (sim.robot: the simulator's, or a ManualClock it advances).
 """
 
 from __future__ import annotations
@@ -16,6 +19,8 @@ from __future__ import annotations
 import math
 import random
 from dataclasses import dataclass, field
+
+from sim.clock import SimClock
 
 G_M_S2 = 9.81
 
@@ -82,7 +87,7 @@ class MotorState:
 
 @dataclass
 class Kick:
-    time_s: float
+    t_us: int  # the plant's clock when the pulse fired
     chip: bool
     width_us: int
     cap_before_v: float
@@ -101,14 +106,15 @@ class DriveInputs:
 
 @dataclass
 class Plant:
-    """State and integration of one robot; `step(dt_s)` advances it with the current inputs."""
+    """State and integration of one robot; `step(dt_s)` advances it with the current inputs.
+    `clock` is the simulation's clock (sim.clock); the plant only reads it."""
 
     params: PlantParams = field(default_factory=PlantParams)
+    clock: SimClock = field(kw_only=True)
 
     def __post_init__(self) -> None:
         p = self.params
         self.rng = random.Random(p.seed)
-        self.time_s = 0.0
         # World-frame pose and velocity.
         self.x_m = 0.0
         self.y_m = 0.0
@@ -136,6 +142,11 @@ class Plant:
 
     # -- helpers -----------------------------------------------------------------------------
     @property
+    def time_s(self) -> float:
+        """The clock's time in seconds."""
+        return self.clock.now_us / 1e6
+
+    @property
     def wheel_inertia_kg_m2(self) -> float:
         p = self.params
         return p.rotor_inertia_kg_m2 * p.gear_ratio**2 + p.wheel_inertia_kg_m2
@@ -157,17 +168,17 @@ class Plant:
         self.cap_v = after
         k = p.chip_m_s_per_joule if chip else p.kick_m_s_per_joule
         speed = k * energy_j if self.ball_in_dribbler else 0.0
-        kick = Kick(self.time_s, chip, width_us, before, speed)
+        kick = Kick(self.clock.now_us, chip, width_us, before, speed)
         self.kicks.append(kick)
         return kick
 
     # -- integration -------------------------------------------------------------------------
     def step(self, dt_s: float) -> None:
+        """Integrate the state over `dt_s` with the current inputs (the clock is the caller's)."""
         n = max(1, round(dt_s / self.params.substep_s))
         h = dt_s / n
         for _ in range(n):
             self._substep(h)
-        self.time_s += dt_s
 
     @staticmethod
     def _terminal_voltage(drive: DriveInputs, bus_v: float) -> float | None:

@@ -4,8 +4,9 @@ CPython only. `SimRobot.tick()` is one control period: the plant's state is writ
 sensors (ADC counts, encoder counters, IMU, fault flags), `Robot.control_tick()` runs, its outputs
 (PWM duty, DIR, BRAKE, COAST, RESET, charger enable, kick pulses) are read back and the plant is
 integrated over the period at its own sub-step. The radio, clock and timer are the caller's
-(sim_radio in the end-to-end demo); without them a LoopbackRadio and a ManualClock that `tick()`
-advances are used. It does not model other robots, walls or the ball outside the dribbler.
+(a sim_radio node's in the end-to-end demo, ticked by `schedule_on`); without them a
+LoopbackRadio and a ManualClock that `tick()` advances are used. The firmware and the plant read
+that one clock. It does not model other robots, walls or the ball outside the dribbler.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from firmware.config import RobotConfig
 from firmware.robot import Robot
 from sim.hal import LoopbackRadio, ManualClock, ManualTimer, make_sim_hal
 from sim.plant import Plant, PlantParams
+from sim_radio.engine import Periodic, Simulator
 
 
 def plant_params_for(config: RobotConfig, **overrides: object) -> PlantParams:
@@ -42,7 +44,9 @@ def plant_params_for(config: RobotConfig, **overrides: object) -> PlantParams:
 
 
 class SimRobot:
-    """A Robot, its simulated hardware and its plant, stepped one control period at a time."""
+    """A Robot, its simulated hardware and its plant, stepped one control period at a time.
+    `clock` needs `ticks_us()` (the firmware's) and `now_us` (the plant's), as a sim_radio node's
+    clock and sim.hal.ManualClock have."""
 
     def __init__(
         self,
@@ -53,12 +57,16 @@ class SimRobot:
         config: RobotConfig | None = None,
         params: PlantParams | None = None,
     ) -> None:
+        if clock is not None and not (hasattr(clock, "ticks_us") and hasattr(clock, "now_us")):
+            raise TypeError(f"clock needs ticks_us() and now_us (a sim_radio node's clock or a "
+                            f"sim.hal.ManualClock), got {clock!r}")
         self.config = config if config is not None else RobotConfig()
         self.owns_clock = clock is None
         self.clock = clock if clock is not None else ManualClock()
         self.radio = radio if radio is not None else LoopbackRadio()
         self.timer = timer if timer is not None else ManualTimer(self.clock)
-        self.plant = Plant(params if params is not None else plant_params_for(self.config))
+        self.plant = Plant(params if params is not None else plant_params_for(self.config),
+                           clock=self.clock)
         self.period_us = self.config.control_period_us
         self.hal = make_sim_hal(self.radio, self.clock, self.timer)
         self.hal.kicker.flat_pulse.on_fire = lambda width_us: self.plant.kick(width_us, chip=False)
@@ -127,20 +135,16 @@ class SimRobot:
             self.clock.advance(self.period_us)
             self.timer.poll()
 
-    def schedule_on(self, simulator: object, start_us: int | None = None) -> None:
-        """Tick every control period on a discrete-event simulator (anything with `now_us` and
-        `schedule_at(t_us, callback)`, such as sim_radio.Simulator), from `start_us` (default:
-        the next period boundary). The radio, clock and timer should be that simulator's node's.
-        """
+    def schedule_on(self, simulator: Simulator, start_us: int | None = None) -> Periodic:
+        """Tick every control period on `simulator` from `start_us` (default: the next period
+        boundary); the returned handle's `cancel()` stops it. The radio, clock and timer must be
+        that simulator's node's: a robot on its own ManualClock is refused."""
+        if self.owns_clock:
+            raise ValueError("this robot keeps its own ManualClock: build it with the "
+                             "simulator node's radio, clock and timer to run it on a simulator")
         period = self.period_us
-        now = simulator.now_us  # type: ignore[attr-defined]
-        first = start_us if start_us is not None else (now // period + 1) * period
-
-        def tick_and_reschedule(t_us: int = first) -> None:
-            self.tick()
-            simulator.schedule_at(t_us + period, lambda: tick_and_reschedule(t_us + period))  # type: ignore[attr-defined]
-
-        simulator.schedule_at(first, tick_and_reschedule)  # type: ignore[attr-defined]
+        first = start_us if start_us is not None else (simulator.now_us // period + 1) * period
+        return simulator.every(period, self.tick, first)
 
     def run(self, duration_s: float, each_tick: object | None = None) -> None:
         """Tick for `duration_s`; `each_tick(self)` is called after every tick if given."""

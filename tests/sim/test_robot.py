@@ -2,12 +2,15 @@
 
 import math
 
+import pytest
+
 from firmware.config import RobotConfig
 from protocol.messages import Feedback
 from protocol.portable import decode_feedback_into
 from protocol.telemetry import LogAssembler
 from sim import closed_loop
 from sim.robot import SimRobot, plant_params_for
+from sim_radio.engine import Simulator
 
 
 def test_set_pose_places_the_robot_and_it_stays_put_without_commands():
@@ -121,3 +124,62 @@ def test_a_flat_battery_trips_the_cutoff_and_the_wheels_brake_the_robot_to_a_sto
     assert all(w.hal.brake.level == 0 and w.hal.pwm.duty == 0 for w in sim.robot.wheels)
     closed_loop.drive(sim, 0.5, vx_m_s=1.0)
     assert math.hypot(*sim.velocity[:2]) < 0.01
+
+
+def test_standalone_the_firmware_and_the_plant_read_one_clock_that_tick_advances():
+    sim = SimRobot(2)
+    sim.start()
+    kicked_during = []
+
+    def note_kick_tick(s):
+        if len(s.plant.kicks) > len(kicked_during):
+            kicked_during.append(s.clock.now_us - s.period_us)  # the tick that just ran
+
+    closed_loop.drive(sim, 3.0, kicker_arm=True)
+    sim.put_ball()
+    closed_loop.drive(sim, 0.05, note_kick_tick, kicker_arm=True, kick_m_s=4.0)
+    assert kicked_during and [k.t_us for k in sim.plant.kicks] == kicked_during
+    assert sim.clock.now_us == round(3.05e6)
+    assert sim.time_s == sim.plant.time_s == sim.clock.now_us / 1e6
+
+
+def on_simulator(start_us=None):
+    simulator = Simulator()
+    node = simulator.add_node("robot2")
+    robot = SimRobot(2, radio=node.radio, clock=node.clock, timer=node.timer)
+    robot.start()
+    return simulator, robot, robot.schedule_on(simulator, start_us)
+
+
+def test_on_a_simulator_the_robot_ticks_every_period_and_the_plant_reads_the_simulators_time():
+    simulator, robot, ticking = on_simulator(start_us=2500)
+    period = robot.period_us
+    simulator.run_until(2500 + 9 * period)
+    assert ticking.calls == 10 and ticking.next_us == 2500 + 10 * period
+    simulator.schedule_at(12_345, lambda: robot.plant.kick(200, chip=False))
+    simulator.run_until(20_000)
+    assert robot.plant.kicks[-1].t_us == 12_345
+    assert robot.plant.time_s == robot.time_s == 20_000 / 1e6
+
+
+def test_schedule_on_starts_at_the_next_period_boundary_and_its_handle_stops_it():
+    simulator, robot, ticking = on_simulator()
+    assert ticking.start_us == robot.period_us
+    simulator.run_until(5 * robot.period_us)
+    ticking.cancel()
+    simulator.run_until(50 * robot.period_us)
+    assert ticking.calls == 5
+
+
+def test_a_robot_on_its_own_clock_is_not_run_on_a_simulator():
+    with pytest.raises(ValueError, match="ManualClock"):
+        SimRobot(2).schedule_on(Simulator())
+
+
+def test_a_clock_the_plant_cannot_read_is_refused():
+    class TicksOnly:
+        def ticks_us(self):
+            return 0
+
+    with pytest.raises(TypeError, match="now_us"):
+        SimRobot(2, clock=TicksOnly())
