@@ -7,6 +7,7 @@ come from, so the formula is written once and the docs quote it. It does not sch
 from math import ceil
 from typing import Any
 
+from basestation.board.scheduler import SchedulerConfig
 from basestation.profiles import (
     Profile,
     get_profile,
@@ -73,19 +74,23 @@ def slotted_timing(profile: str | Profile) -> dict[str, int]:
     }
 
 
-def scheduler_config(scheme: str, profile: str | Profile, **overrides: Any) -> dict[str, Any]:
-    """The config dict the portable scheduler of `scheme` takes."""
+def _check_scheme(scheme: str) -> None:
+    if scheme not in SCHEMES:
+        raise ValueError(f"unknown scheme {scheme!r}; have {', '.join(SCHEMES)}")
+
+
+def scheduler_config(scheme: str, profile: str | Profile, **overrides: Any) -> SchedulerConfig:
+    """The SchedulerConfig the portable scheduler of `scheme` takes on `profile`; `overrides`
+    are SchedulerConfig settings (an unknown name raises TypeError)."""
+    _check_scheme(scheme)
     p = get_profile(profile)
-    config: dict[str, Any] = {"channel": DEFAULT_CHANNEL}
+    timing: dict[str, Any] = {"channel": DEFAULT_CHANNEL}
     if scheme == "one-by-one":
-        config["reply_window_us"] = reply_window_us(p)
+        timing["reply_window_us"] = reply_window_us(p)
     elif scheme == "fast":
-        config["ack_window_us"] = ack_window_us(p)
+        timing["ack_window_us"] = ack_window_us(p)
     elif scheme == "broadcast":
-        config["period_us"] = p.broadcast_period_us
-    elif scheme == "slotted":
-        config.update(slotted_timing(p))
+        timing["period_us"] = p.broadcast_period_us
     else:
-        raise ValueError(f"unknown scheme {scheme!r}; have broadcast, one-by-one, fast, slotted")
-    config.update(overrides)
-    return config
+        timing.update(slotted_timing(p))
+    return SchedulerConfig(**{**timing, **overrides})

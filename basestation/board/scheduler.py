@@ -16,7 +16,8 @@ or the uplink to it) through four calls:
     on_cycle(t, polled)                     a cycle over all robots ended
 
 It does not compute statistics, talk to the PC, or decide timing constants: the reply window
-and the other numbers come in a config (basestation.timing computes them from a radio profile).
+and the other numbers come in a SchedulerConfig (basestation.timing.scheduler_config fills one
+from a radio profile).
 """
 
 from protocol import portable as pp
@@ -32,6 +33,31 @@ PROBE_EVERY_CYCLES = const(4)  # M: an offline robot is polled once every M cycl
 _IDLE = const(0)
 _SENDING = const(1)
 _WAITING = const(2)
+
+
+class SchedulerConfig:
+    """Every number a scheduler reads; any keyword overrides the default and an unknown name
+    raises TypeError (a misspelt setting must not fall back to a default silently). A scheme's
+    own timing has no default (None): its scheduler refuses to be built without it."""
+
+    def __init__(self, **overrides):
+        self.channel = DEFAULT_CHANNEL
+        self.offline_after = OFFLINE_AFTER_MISSES
+        self.probe_every = PROBE_EVERY_CYCLES
+        self.reply_window_us = None  # one-by-one: from the send call to giving up on the reply
+        self.ack_window_us = None  # fast: a safety deadline from the send call
+        self.period_us = 0  # broadcast: a cycle starts no sooner than this after the previous one
+        # slotted (basestation.timing.slotted_timing): from the IRQ of the frame's last chunk,
+        # robot p's send call is at first_slot_us + p * reply_slot_us, its reply on air
+        # slot_lead_us later; the board listens slot_guard_us past the last slot.
+        self.first_slot_us = None
+        self.reply_slot_us = None
+        self.slot_lead_us = None
+        self.slot_guard_us = None
+        for name in overrides:
+            if not hasattr(self, name):
+                raise TypeError("SchedulerConfig has no setting " + repr(name))
+            setattr(self, name, overrides[name])
 
 
 class CommandTable:
@@ -94,18 +120,19 @@ class PollPlan:
 class _Scheduler:
     """What the schemes share: the injected hardware, sequence numbers, the cycle loop."""
 
+    NEEDS = ()  # the SchedulerConfig settings a scheme has no default for
+
     def __init__(self, radio, clock, timer, table, listener, config):
+        for name in self.NEEDS:
+            if getattr(config, name) is None:
+                raise ValueError(type(self).__name__ + " needs config." + name)
         self.radio = radio
         self.clock = clock
         self.timer = timer
         self.table = table
         self.listener = listener
         self.config = config
-        self.plan = PollPlan(
-            table.robot_ids,
-            config.get("offline_after", OFFLINE_AFTER_MISSES),
-            config.get("probe_every", PROBE_EVERY_CYCLES),
-        )
+        self.plan = PollPlan(table.robot_ids, config.offline_after, config.probe_every)
         self.seqs = {}
         for robot_id in table.robot_ids:
             self.seqs[robot_id] = 0
@@ -120,7 +147,7 @@ class _Scheduler:
 
     def start(self):
         self.radio.irq(self._irq)
-        self.radio.set_channel(self.config.get("channel", DEFAULT_CHANNEL))
+        self.radio.set_channel(self.config.channel)
         self._configure()
         self.running = True
         self._begin_cycle()
@@ -187,9 +214,11 @@ class OneByOneScheduler(_Scheduler):
     window, reply or not ("after a calculated time ... the other robot's data will be sent"),
     so a cycle's length does not depend on loss. config: reply_window_us (from the send call)."""
 
+    NEEDS = ("reply_window_us",)
+
     def _configure(self):
         self.radio.open_rx_pipe(1, BASE_ADDRESS)
-        self.window_us = self.config["reply_window_us"]
+        self.window_us = self.config.reply_window_us
         self.robot_id = -1
         self.seq = 0
         self.sent_at = 0
@@ -253,11 +282,13 @@ class FastScheduler(_Scheduler):
     it decodes and comes from the addressed robot. config: ack_window_us (a safety deadline from
     the send call, for an IRQ that never comes)."""
 
+    NEEDS = ("ack_window_us",)
+
     def _configure(self):
         radio = self.radio
         radio.stop_listening()
         radio.set_retries(250, 0)
-        self.window_us = self.config["ack_window_us"]
+        self.window_us = self.config.ack_window_us
         self.robot_id = -1
         self.seq = 0
         self.sent_at = 0
@@ -332,7 +363,7 @@ class BroadcastScheduler(_Scheduler):
         radio = self.radio
         radio.stop_listening()
         radio.open_tx_pipe(BROADCAST_ADDRESS)
-        self.period_us = self.config.get("period_us", 0)
+        self.period_us = self.config.period_us
         count = (len(self.table.robot_ids) + pp.BROADCAST_SLOTS - 1) // pp.BROADCAST_SLOTS
         self.frames = []
         self.frame_msgs = []
@@ -405,15 +436,17 @@ class SlottedScheduler(_Scheduler):
     fell in. config: first_slot_us, reply_slot_us, slot_lead_us (a robot's send call to its
     reply on air), slot_guard_us."""
 
+    NEEDS = ("first_slot_us", "reply_slot_us", "slot_lead_us", "slot_guard_us")
+
     def _configure(self):
         radio = self.radio
         radio.open_rx_pipe(1, BASE_ADDRESS)
         radio.stop_listening()
         config = self.config
-        self.first_slot_us = config["first_slot_us"]
-        self.reply_slot_us = config["reply_slot_us"]
-        self.slot_lead_us = config["slot_lead_us"]
-        self.slot_guard_us = config["slot_guard_us"]
+        self.first_slot_us = config.first_slot_us
+        self.reply_slot_us = config.reply_slot_us
+        self.slot_lead_us = config.slot_lead_us
+        self.slot_guard_us = config.slot_guard_us
         self.frame = bytearray(pp.BROADCAST_LEN)
         self.message = Broadcast(reply_slots=True)
         self.group = []
@@ -523,8 +556,11 @@ SCHEDULERS = {
 
 
 def make_scheduler(scheme, radio, clock, timer, table, listener, config):
-    """The scheduler for `scheme` ("broadcast", "one-by-one", "fast" or "slotted")."""
+    """The scheduler for `scheme` ("broadcast", "one-by-one", "fast" or "slotted"), reading its
+    numbers from `config` (a SchedulerConfig)."""
     cls = SCHEDULERS.get(scheme)
     if cls is None:
         raise ValueError("unknown scheme " + repr(scheme) + "; have broadcast, one-by-one, fast, slotted")
+    if not isinstance(config, SchedulerConfig):
+        raise TypeError("config must be a SchedulerConfig, got " + type(config).__name__)
     return cls(radio, clock, timer, table, listener, config)

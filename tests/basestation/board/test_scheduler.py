@@ -7,6 +7,7 @@ from basestation.board.scheduler import (
     TX_DS,
     CommandTable,
     PollPlan,
+    SchedulerConfig,
     make_scheduler,
 )
 from protocol import portable as pp
@@ -20,7 +21,7 @@ def _setup(scheme, robots=3, **config):
     config.setdefault("reply_window_us", 600)
     config.setdefault("ack_window_us", 700)
     table = CommandTable(range(robots))
-    scheduler = make_scheduler(scheme, radio, clock, timer, table, events, config)
+    scheduler = make_scheduler(scheme, radio, clock, timer, table, events, SchedulerConfig(**config))
     return scheduler, radio, clock, timer, events, table
 
 
@@ -190,6 +191,33 @@ def test_unknown_scheme_is_rejected():
     except ValueError:
         return
     raise AssertionError("expected ValueError")
+
+
+def _raises(error, func, *args, **kwargs):
+    try:
+        func(*args, **kwargs)
+    except error:
+        return
+    raise AssertionError("expected " + error.__name__)
+
+
+def test_a_misspelt_setting_is_rejected_not_defaulted():
+    _raises(TypeError, SchedulerConfig, reply_windw_us=600)
+    assert SchedulerConfig(probe_every=7).probe_every == 7
+
+
+def test_a_scheduler_is_not_built_without_its_schemes_timing():
+    table = CommandTable(range(2))
+    for scheme, name in (("one-by-one", "reply_window_us"), ("fast", "ack_window_us"), ("slotted", "first_slot_us")):
+        config = SchedulerConfig(reply_window_us=600, ack_window_us=700, first_slot_us=80, slot_lead_us=150,
+                                 reply_slot_us=95, slot_guard_us=60)
+        setattr(config, name, None)
+        _raises(ValueError, make_scheduler, scheme, FakeRadio(), FakeClock(), FakeTimer(), table, Events(), config)
+
+
+def test_a_config_dict_is_refused():
+    _raises(TypeError, make_scheduler, "one-by-one", FakeRadio(), FakeClock(), FakeTimer(), CommandTable(range(2)),
+            Events(), {"reply_window_us": 600})
 
 
 def _slotted(robots):
