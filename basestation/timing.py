@@ -1,7 +1,9 @@
 """The schedulers' timing constants, calculated from a radio profile (docs/basestation.md).
 
 The board's scheduler is portable and takes plain integers; this CPython module is where they
-come from, so the formula is written once and the docs quote it. It does not schedule anything.
+come from, so the formula is written once and the docs quote it. The robots' radio settings come
+from the same functions (`robot_radio_settings`), so a robot answers in the slots the board
+listens for. It does not schedule anything.
 """
 
 from math import ceil
@@ -15,6 +17,7 @@ from basestation.profiles import (
     spi_call_us,
     time_on_air_us,
 )
+from firmware.config import REPLY_AUTO, REPLY_FAST
 from protocol.addresses import DEFAULT_CHANNEL
 
 FRAME_LEN = 12
@@ -94,3 +97,20 @@ def scheduler_config(scheme: str, profile: str | Profile, **overrides: Any) -> S
     else:
         timing.update(slotted_timing(p))
     return SchedulerConfig(**{**timing, **overrides})
+
+
+def robot_radio_settings(scheme: str, profile: str | Profile) -> dict[str, int]:
+    """The robot's radio settings (firmware.config.RobotConfig names) that match a board running
+    `scheme` on `profile`: the board's channel; the reply mode (FAST for the fast scheme, whose
+    first command must already find a feedback in the ACK payload; AUTO follows every other
+    scheme); and the reply slots of the slotted scheme, from the same slotted_timing the board's
+    scheduler waits by (a robot sends at first_slot_us + p * reply_slot_us after the IRQ of the
+    frame's last chunk). RobotConfig's defaults are these for nrf24-2mbps."""
+    _check_scheme(scheme)
+    slots = slotted_timing(profile)
+    return {
+        "channel": DEFAULT_CHANNEL,
+        "reply_mode": REPLY_FAST if scheme == "fast" else REPLY_AUTO,
+        "slot_first_us": slots["first_slot_us"],
+        "slot_spacing_us": slots["reply_slot_us"],
+    }

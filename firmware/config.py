@@ -84,11 +84,15 @@ class RobotConfig:
         self.battery_low_v = 14.0
         self.battery_cutoff_v = 13.2
         self.battery_cutoff_ticks = 200  # below cutoff this many ticks in a row -> motors off
-        # Radio link.
+        # Radio link: channel, reply_mode, slot_first_us and slot_spacing_us are what
+        # basestation.timing.robot_radio_settings(scheme, profile) gives for the default profile
+        # nrf24-2mbps (tests/basestation/test_timing.py checks it). A board on another profile needs
+        # the robots configured from that function: on mrl-2020 the first slot is 66 us later.
         self.channel = DEFAULT_CHANNEL
         self.reply_mode = REPLY_AUTO
         # Slotted scheme: the reply for the record at position p is sent at the last chunk's IRQ
-        # + slot_first_us + p * slot_spacing_us (basestation.timing.slotted_timing; nrf24-2mbps).
+        # + slot_first_us + p * slot_spacing_us (the board's slotted_timing first_slot_us and
+        # reply_slot_us).
         self.slot_first_us = 76
         self.slot_spacing_us = 95
         self.failsafe_timeout_us = 100000

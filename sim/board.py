@@ -15,11 +15,10 @@ from typing import Any
 from basestation.board.scheduler import CommandTable, make_scheduler
 from basestation.profiles import Profile, get_profile
 from basestation.stats import LinkStats
-from basestation.timing import SCHEMES, scheduler_config, slotted_timing
-from firmware.config import REPLY_AUTO, REPLY_FAST, RobotConfig
+from basestation.timing import SCHEMES, robot_radio_settings, scheduler_config
+from firmware.config import RobotConfig
 from firmware.radio_link import RadioLink
 from firmware.telemetry_log import LocalLog, LogPager
-from protocol.addresses import DEFAULT_CHANNEL
 from protocol.messages import Command, Feedback
 from protocol.portable import ROBOT_COUNT_MAX
 from sim_radio import Simulator
@@ -63,11 +62,8 @@ class SimRobotRadio:
 def robot_radio_config(scheme: str, profile: Profile, config: RobotConfig | None = None) -> RobotConfig:
     """A robot configuration whose radio settings match a board running `scheme` on `profile`."""
     config = config if config is not None else RobotConfig()
-    config.channel = DEFAULT_CHANNEL
-    config.reply_mode = REPLY_FAST if scheme == "fast" else REPLY_AUTO
-    slots = slotted_timing(profile)
-    config.slot_first_us = slots["first_slot_us"]
-    config.slot_spacing_us = slots["reply_slot_us"]
+    for name, value in robot_radio_settings(scheme, profile).items():
+        setattr(config, name, value)
     return config
 
 

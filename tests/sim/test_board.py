@@ -6,6 +6,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from basestation.profiles import PROFILES
 from protocol.messages import Command
 from sim.board import SimSystem
 
@@ -100,3 +101,10 @@ def test_broadcast_reaches_every_robot_and_reports_no_loss_figure():
 def test_unknown_scheme_is_a_clear_error():
     with pytest.raises(ValueError, match="unknown scheme"):
         SimSystem("telepathy", 3)
+
+
+@pytest.mark.parametrize("profile", sorted(PROFILES))
+def test_slotted_robots_configured_for_the_profile_answer_in_every_slot(profile):
+    system = SimSystem("slotted", 12, profile=profile, seed=4)
+    snap = system.run_for(0.1)
+    assert snap["lost"] == 0 and snap["received"] > 12 * 10
