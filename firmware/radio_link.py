@@ -46,8 +46,9 @@ ROBOT_PIPE = const(1)
 BROADCAST_PIPE = const(2)
 
 
-class LinkStats:
-    """What the radio handler has seen, by outcome."""
+class RadioCounters:
+    """What the radio handler has seen, by outcome (the robot's own counts; the PC's per-robot loss
+    statistics are basestation.stats.LinkStats)."""
 
     def __init__(self):
         self.commands = 0
@@ -83,7 +84,7 @@ class RadioLink:
         self.fill_feedback = fill_feedback
         self.reply_mode = config.reply_mode
         self.mode = REPLY_ONE_BY_ONE if config.reply_mode == REPLY_AUTO else config.reply_mode
-        self.stats = LinkStats()
+        self.stats = RadioCounters()
         self._scratch = Command()
         self.command = Command()  # the last valid command for this robot
         self.feedback = Feedback(robot_id=robot_id)
