@@ -7,6 +7,12 @@ dribbler's width at a relative approach speed of at most `max_capture_speed_m_s`
 with the robot until the robot turns faster than `hold_omega_max_rad_s`, accelerates backwards
 harder than `hold_back_accel_max_m_s2`, or kicks it. Robots do not collide with each other and
 there is no spin, chip or air time: it is a test bed for skills, not a physics engine.
+
+Time: the simulator keeps no clock of its own; `t_s` is its clock's `now_us` (sim.clock). Given
+none, it makes a sim.hal.ManualClock and `step()` advances it one frame (to the nearest whole
+microsecond of `frames x frame_dt_s`, so it never drifts); given one (the discrete-event
+Simulator in the simulated match), `step()` integrates the frame starting at the clock's time
+and whoever owns the clock moves it.
 """
 
 from __future__ import annotations
@@ -22,6 +28,8 @@ from host_ai.skills.command import RobotCommand
 from host_ai.skills.motion import MotionLimits, accelerate, omega_toward, velocity_toward
 from host_ai.world.ball_model import BallModel
 from host_ai.world.state import BallState, RobotState, WorldState
+from sim.clock import SimClock
+from sim.hal import ManualClock
 
 
 @dataclass(frozen=True)
@@ -35,7 +43,9 @@ class CaptureRule:
 
 
 @dataclass
-class SimRobot:
+class RobotBody:
+    """One robot as the field physics moves it: a point mass with motion limits and a command."""
+
     robot_id: int
     ours: bool
     pos_m: Vec
@@ -65,6 +75,7 @@ class SkillSim:
         shape: RobotShape | None = None,
         frame_dt_s: float = 1.0 / 60.0,
         substeps: int = 4,
+        clock: SimClock | None = None,
     ) -> None:
         self.field = field_geometry or Field()
         self.ball_model = ball_model or BallModel()
@@ -72,8 +83,12 @@ class SkillSim:
         self.shape = shape or RobotShape()
         self.frame_dt_s = frame_dt_s
         self.substeps = substeps
-        self.t_s = 0.0
-        self.robots: dict[tuple[bool, int], SimRobot] = {}
+        self._own_clock = ManualClock() if clock is None else None
+        self.clock: SimClock = self._own_clock if clock is None else clock
+        self._first_us = self.clock.now_us
+        self._frames = 0
+        self._now_s = self._first_us / 1e6  # the time of the substep being integrated
+        self.robots: dict[tuple[bool, int], RobotBody] = {}
         self.ball = SimBall(np.zeros(2), np.zeros(2))
 
     def add_robot(
@@ -84,8 +99,8 @@ class SkillSim:
         ours: bool = True,
         limits: MotionLimits | None = None,
         vel_m_s: Vec | None = None,
-    ) -> SimRobot:
-        robot = SimRobot(
+    ) -> RobotBody:
+        robot = RobotBody(
             robot_id, ours, np.asarray(pos_m, dtype=float).copy(), heading_rad,
             limits or MotionLimits(),
         )
@@ -106,16 +121,32 @@ class SkillSim:
     def holds_ball(self, robot_id: int, ours: bool = True) -> bool:
         return self.ball.held_by == (ours, robot_id)
 
+    @property
+    def owns_clock(self) -> bool:
+        return self._own_clock is not None
+
+    @property
+    def t_s(self) -> float:
+        """The clock's time in seconds."""
+        return self.clock.now_us / 1e6
+
     def step(self) -> None:
-        """One frame: the robots follow their commands, the ball moves, contacts are resolved."""
+        """One frame from the clock's time: the robots follow their commands, the ball moves,
+        contacts are resolved; an own clock then moves on by the frame."""
         dt = self.frame_dt_s / self.substeps
+        start_s = self.t_s
+        self._now_s = start_s
         for robot in self.robots.values():
             self._kick_if_asked(robot)
-        for _ in range(self.substeps):
+        for k in range(self.substeps):
+            self._now_s = start_s + k * dt
             for robot in self.robots.values():
                 self._move_robot(robot, dt)
             self._move_ball(dt)
-            self.t_s += dt
+        own = self._own_clock
+        if own is not None:
+            self._frames += 1
+            own.advance(self._first_us + round(self._frames * self.frame_dt_s * 1e6) - own.now_us)
 
     def world(self) -> WorldState:
         """Ground truth as the AI would see it from a perfect tracker."""
@@ -129,7 +160,7 @@ class SkillSim:
             (ours if is_ours else theirs)[robot_id] = state
         return WorldState(self.t_s, ball, ours, theirs, self.field)
 
-    def _move_robot(self, robot: SimRobot, dt: float) -> None:
+    def _move_robot(self, robot: RobotBody, dt: float) -> None:
         cmd, limits = robot.command, robot.limits
         if cmd.vel_m_s is not None:
             desired = cmd.vel_m_s
@@ -164,14 +195,14 @@ class SkillSim:
                 robot.vel_m_s[axis] = 0.0
         robot.pos_m = clamped
 
-    def _kick_if_asked(self, robot: SimRobot) -> None:
+    def _kick_if_asked(self, robot: RobotBody) -> None:
         if robot.command.kick_m_s <= 0.0 or self.ball.held_by != (robot.ours, robot.robot_id):
             return
         direction = from_angle(robot.heading_rad)
         self.ball.vel_m_s = robot.vel_m_s + robot.command.kick_m_s * direction
         self.ball.switch_speed_m_s = self.ball_model.switch_speed_m_s(float(np.hypot(*self.ball.vel_m_s)))
         self.ball.held_by = None
-        self.ball.no_capture_until_s = self.t_s + self.capture.kick_cooldown_s
+        self.ball.no_capture_until_s = self._now_s + self.capture.kick_cooldown_s
 
     def _move_ball(self, dt: float) -> None:
         ball = self.ball
@@ -183,7 +214,7 @@ class SkillSim:
             self._contact(robot)
         self._walls()
 
-    def _carry_ball(self, robot: SimRobot) -> None:
+    def _carry_ball(self, robot: RobotBody) -> None:
         heading = from_angle(robot.heading_rad)
         back_accel = -float(robot.accel_m_s2 @ heading)
         if (
@@ -192,13 +223,13 @@ class SkillSim:
         ):
             self.ball.held_by = None
             self.ball.switch_speed_m_s = self.ball_model.switch_speed_m_s(float(np.hypot(*self.ball.vel_m_s)))
-            self.ball.no_capture_until_s = self.t_s + self.capture.kick_cooldown_s
+            self.ball.no_capture_until_s = self._now_s + self.capture.kick_cooldown_s
             return
         offset = self.shape.held_ball_offset_m(self.field.ball_radius_m)
         self.ball.pos_m = robot.pos_m + offset * heading
         self.ball.vel_m_s = robot.vel_m_s + robot.omega_rad_s * offset * np.array([-heading[1], heading[0]])
 
-    def _contact(self, robot: SimRobot) -> None:
+    def _contact(self, robot: RobotBody) -> None:
         ball, shape = self.ball, self.shape
         ball_r = self.field.ball_radius_m
         local = rotate(ball.pos_m - robot.pos_m, -robot.heading_rad)
@@ -223,7 +254,7 @@ class SkillSim:
         contact_vel = robot.vel_m_s + robot.omega_rad_s * np.array([-(ball.pos_m - robot.pos_m)[1], (ball.pos_m - robot.pos_m)[0]])
         relative = ball.vel_m_s - contact_vel
         approach = -float(relative @ normal)
-        if front_hit and approach <= self.capture.max_capture_speed_m_s and self.t_s >= ball.no_capture_until_s:
+        if front_hit and approach <= self.capture.max_capture_speed_m_s and self._now_s >= ball.no_capture_until_s:
             ball.held_by = (robot.ours, robot.robot_id)
             self._carry_ball(robot)
             return
