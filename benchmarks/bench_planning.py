@@ -23,7 +23,7 @@ from host_ai.planning.client import PlannerClient, spawn_subprocess
 from host_ai.planning.errt import PLAIN_RRT
 from host_ai.planning.evaluation import VisibilityGraph, random_scene
 from host_ai.planning.geometry import Scene
-from host_ai.planning.planner import HybridPlanner, Limits, PlannerSettings, RobotState
+from host_ai.planning.planner import HybridPlanner, Limits, PlannerSettings, PlanRobot
 from host_ai.planning.trajectory import rest_to_rest_time_s
 
 SCENES = 200
@@ -48,7 +48,7 @@ def run_planner(planner: HybridPlanner, scene_count: int) -> dict:
         exact = _exact_scene(scene.obstacles)
         graph = None
         for robot_id, (start, target) in enumerate(zip(scene.starts, scene.targets, strict=True)):
-            robot = RobotState(robot_id, start, np.zeros(2), target)
+            robot = PlanRobot(robot_id, start, np.zeros(2), target)
             began, began_cpu = time.perf_counter(), time.thread_time()
             plan = planner.plan(FIELD, scene.obstacles, robot, LIMITS, DT_S)
             times_ms.append((time.perf_counter() - began) * 1e3)
@@ -96,7 +96,7 @@ def batch_times(scene_count: int) -> tuple[np.ndarray, np.ndarray]:
     for index in range(scene_count):
         scene = random_scene(SEED_BASE + index)
         robots = [
-            RobotState(k, s, np.zeros(2), t)
+            PlanRobot(k, s, np.zeros(2), t)
             for k, (s, t) in enumerate(zip(scene.starts, scene.targets, strict=True))
         ]
         began, began_cpu = time.perf_counter(), time.thread_time()
@@ -119,7 +119,7 @@ def team_batch_times(scene_count: int) -> tuple[np.ndarray, np.ndarray, int, int
         bodies = np.column_stack([scene.starts, np.full(len(scene.starts), 0.18)])
         obstacles = np.vstack([scene.obstacles, bodies])
         robots = [
-            RobotState(k, s, np.zeros(2), t, ignore=(own + k,))
+            PlanRobot(k, s, np.zeros(2), t, ignore=(own + k,))
             for k, (s, t) in enumerate(zip(scene.starts, scene.targets, strict=True))
         ]
         began, began_cpu = time.perf_counter(), time.thread_time()
@@ -249,7 +249,7 @@ def figure(path: str, seed: int = SEED_BASE + 3) -> None:
     plain = HybridPlanner(PlannerSettings(use_straight=False, use_parabola=False, errt=PLAIN_RRT))
     chosen = None
     for robot_id, (start, target) in enumerate(zip(scene.starts, scene.targets, strict=True)):
-        robot = RobotState(robot_id, start, np.zeros(2), target)
+        robot = PlanRobot(robot_id, start, np.zeros(2), target)
         plan = hybrid.plan(FIELD, scene.obstacles, robot, LIMITS, DT_S)
         if plan.method == "parabola" and np.hypot(*(target - start)) > 6.0:
             chosen = robot, plan

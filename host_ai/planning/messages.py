@@ -17,7 +17,7 @@ from dataclasses import field as dataclass_field
 import numpy as np
 
 from host_ai.field import Field
-from host_ai.planning.planner import Limits, Plan, RobotState
+from host_ai.planning.planner import Limits, Plan, PlanRobot
 
 VERSION = 1
 OPS = ("plan_batch", "plan", "ping", "stats")
@@ -50,7 +50,7 @@ class Request:
     request_id: object = None
     field: Field = dataclass_field(default_factory=Field)
     obstacles: np.ndarray = dataclass_field(default_factory=lambda: np.zeros((0, 3)))
-    robots: list[RobotState] = dataclass_field(default_factory=list)
+    robots: list[PlanRobot] = dataclass_field(default_factory=list)
     limits: Limits | None = None
     dt_s: float = 0.016
 
@@ -103,7 +103,7 @@ def _ignore(value: object, where: str, obstacle_count: int) -> tuple[int, ...]:
     return tuple(value)
 
 
-def _robot(value: object, where: str, field_: Field, obstacle_count: int) -> RobotState:
+def _robot(value: object, where: str, field_: Field, obstacle_count: int) -> PlanRobot:
     obj = _object(value, where)
     robot_id = _get(obj, "id", f"{where}.")
     if isinstance(robot_id, bool) or not isinstance(robot_id, int):
@@ -111,7 +111,7 @@ def _robot(value: object, where: str, field_: Field, obstacle_count: int) -> Rob
     allow = obj.get("allow_defense_area", False)
     if not isinstance(allow, bool):
         raise RequestError("bad_type", f"{where}.allow_defense_area must be true or false")
-    state = RobotState(
+    state = PlanRobot(
         robot_id,
         _point(_get(obj, "pos", f"{where}."), f"{where}.pos"),
         _point(_get(obj, "vel", f"{where}."), f"{where}.vel"),

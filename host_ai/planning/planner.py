@@ -48,7 +48,10 @@ class Limits:
 
 
 @dataclass(frozen=True)
-class RobotState:
+class PlanRobot:
+    """One robot as a planning request names it: where it is, how fast, where it goes (the world
+    model's view of a robot is host_ai.world.state.RobotState)."""
+
     robot_id: int
     pos: np.ndarray
     vel: np.ndarray
@@ -105,7 +108,7 @@ class PlannerSettings:
 class _Task:
     """One robot's planning state between the stages of a batch."""
 
-    robot: RobotState
+    robot: PlanRobot
     shared: Scene  # the scene of every robot with the same defense-area flag
     start: np.ndarray
     target: np.ndarray
@@ -139,7 +142,7 @@ class HybridPlanner:
         return Scene.build(field_, obstacles[:, :2], obstacles[:, 2], rects, PLANNER_SLACK_M)
 
     def plan(
-        self, field_: Field, obstacles: np.ndarray, robot: RobotState, limits: Limits, dt_s: float
+        self, field_: Field, obstacles: np.ndarray, robot: PlanRobot, limits: Limits, dt_s: float
     ) -> Plan:
         """One robot's plan; obstacles are rows (x, y, r)."""
         return self.plan_batch(field_, obstacles, [robot], limits, dt_s)[0]
@@ -148,7 +151,7 @@ class HybridPlanner:
         self,
         field_: Field,
         obstacles: np.ndarray,
-        robots: list[RobotState],
+        robots: list[PlanRobot],
         limits: Limits,
         dt_s: float,
     ) -> list[Plan]:
@@ -316,7 +319,7 @@ class HybridPlanner:
 
     def _stay(
         self,
-        robot: RobotState,
+        robot: PlanRobot,
         limits: Limits,
         dt_s: float,
         escaped: bool = False,

@@ -15,7 +15,7 @@ from host_ai.planning.messages import (
     parse_request,
     polylines_json,
 )
-from host_ai.planning.planner import HybridPlanner, Limits, RobotState
+from host_ai.planning.planner import HybridPlanner, Limits, PlanRobot
 
 
 def _request(**changes):
@@ -207,7 +207,7 @@ def test_a_plan_reply_is_the_json_of_the_plans_dicts():
     planner = HybridPlanner()
     scene = random_scene(11)
     robots = [
-        RobotState(k, s, np.zeros(2), t)
+        PlanRobot(k, s, np.zeros(2), t)
         for k, (s, t) in enumerate(zip(scene.starts, scene.targets, strict=True))
     ]
     plans = planner.plan_batch(Field(), scene.obstacles, robots, Limits(3.0, 3.0), 0.016)

@@ -6,7 +6,7 @@ from hypothesis import strategies as st
 from host_ai.field import ROBOT_RADIUS_M, Field
 from host_ai.planning.evaluation import VisibilityGraph, random_scene
 from host_ai.planning.geometry import Scene
-from host_ai.planning.planner import HybridPlanner, Limits, RobotState
+from host_ai.planning.planner import HybridPlanner, Limits, PlanRobot
 
 from .exact import path_violations
 
@@ -16,7 +16,7 @@ DT = 0.016
 
 
 def _robot(pos, target, vel=(0.0, 0.0), robot_id=1, allow=False):
-    return RobotState(
+    return PlanRobot(
         robot_id, np.array(pos, float), np.array(vel, float), np.array(target, float), allow
     )
 
@@ -183,7 +183,7 @@ def _team_as_obstacles(scene, body_m=0.18):
 def test_a_robot_ignoring_its_own_body_gets_a_normal_plan():
     obstacles = np.array([[0.0, 3.0, 0.18], [-4.0, 0.0, 0.18]])  # the second is the robot itself
     robot = _robot([-4.0, 0.0], [4.0, 0.0])
-    own = RobotState(1, robot.pos, robot.vel, robot.target, ignore=(1,))
+    own = PlanRobot(1, robot.pos, robot.vel, robot.target, ignore=(1,))
     trapped = HybridPlanner().plan(FIELD, obstacles, robot, LIMITS, DT)
     plan = HybridPlanner().plan(FIELD, obstacles, own, LIMITS, DT)
     assert trapped.escaped
@@ -193,7 +193,7 @@ def test_a_robot_ignoring_its_own_body_gets_a_normal_plan():
 
 def test_an_ignored_obstacle_on_the_line_does_not_bend_the_path():
     obstacles = np.array([[0.0, 0.0, 0.18]])
-    robot = RobotState(1, np.array([-4.0, 0.0]), np.zeros(2), np.array([4.0, 0.0]), ignore=(0,))
+    robot = PlanRobot(1, np.array([-4.0, 0.0]), np.zeros(2), np.array([4.0, 0.0]), ignore=(0,))
     assert HybridPlanner().plan(FIELD, obstacles, robot, LIMITS, DT).method == "straight"
 
 
@@ -205,7 +205,7 @@ def test_team_batch_with_ignore_lists_stays_clear_of_every_obstacle_it_does_not_
     own = len(scene.obstacles)
     rng = np.random.default_rng(seed)
     robots = [
-        RobotState(k, s, rng.uniform(-2, 2, 2), t, k == 0, (own + k,))
+        PlanRobot(k, s, rng.uniform(-2, 2, 2), t, k == 0, (own + k,))
         for k, (s, t) in enumerate(zip(scene.starts, scene.targets, strict=True))
     ]
     plans = HybridPlanner().plan_batch(FIELD, obstacles, robots, LIMITS, DT)
@@ -226,7 +226,7 @@ def test_a_team_batch_with_ignore_lists_plans_like_one_robot_at_a_time(seed):
     obstacles = _team_as_obstacles(scene)
     own = len(scene.obstacles)
     robots = [
-        RobotState(k, s, np.zeros(2), t, False, (own + k,))
+        PlanRobot(k, s, np.zeros(2), t, False, (own + k,))
         for k, (s, t) in enumerate(zip(scene.starts, scene.targets, strict=True))
     ]
     together = HybridPlanner().plan_batch(FIELD, obstacles, robots, LIMITS, DT)
@@ -235,7 +235,7 @@ def test_a_team_batch_with_ignore_lists_plans_like_one_robot_at_a_time(seed):
         single = alone.plan(
             FIELD,
             np.delete(obstacles, own + robot.robot_id, axis=0),
-            RobotState(robot.robot_id, robot.pos, robot.vel, robot.target),
+            PlanRobot(robot.robot_id, robot.pos, robot.vel, robot.target),
             LIMITS,
             DT,
         )
