@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 ARGS ?=
 
-.PHONY: all run test test-py test-mpy mpy-check bench lint clean install
+.PHONY: all run test test-py test-mpy mpy-check images bench lint clean install
 
 all: test
 
@@ -29,6 +29,11 @@ test-mpy: $(STAMP)
 
 mpy-check: $(STAMP)
 	$(PY) tools/portable_files.py --compile $(VENV)/bin/mpy-cross
+
+# The robot and board images from firmware/manifest.py and basestation/board/manifest.py, into
+# build/robot/ and build/board/ (test-py runs the same checks, tests/tools/test_images.py).
+images: $(STAMP)
+	$(PY) -m tools.images --mpy-cross $(VENV)/bin/mpy-cross --micropython $(VENV)/bin/micropython
 
 bench: $(STAMP)
 	$(PY) -m benchmarks $(ARGS)

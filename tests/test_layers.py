@@ -15,7 +15,7 @@ resolved to one of our modules, wherever it stands (function bodies included). T
 
 Each rule is a function from a set of sources to a list of violations (one readable line each), so
 the same functions run on the real tree and on a scratch tree built to break them. It does not
-check what a module does at run time: tests/test_images.py runs the device images under MicroPython.
+check what a module does at run time: tests/tools/test_images.py runs the device images under MicroPython.
 """
 
 import ast

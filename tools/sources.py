@@ -52,20 +52,33 @@ class Import:
         return f"{self.source.path}:{self.line}"
 
 
+def module_name(path: Path) -> str:
+    """The dotted name a file has relative to its tree's root: a/b/c.py -> a.b.c, a/b/__init__.py -> a.b."""
+    parts = list(path.with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def read_source(path: Path, module: str, shown: Path) -> Source:
+    """Parse one file as `module`; `shown` is the path messages name it by."""
+    text = path.read_text(encoding="utf-8")
+    return Source(module, shown, ast.parse(text, str(shown)), text.startswith(MARKER))
+
+
 def load_sources(root: Path = ROOT, tops: tuple[str, ...] = TOPS) -> dict[str, Source]:
-    """Every .py under the top-level directories `tops` of `root`, by dotted module name."""
+    """Every .py under the top-level directories `tops` of `root`, by dotted module name.
+
+    A `manifest.py` is a build description (tools/images.py evaluates it), not a module: left out.
+    """
     sources = {}
     for directory in tops:
         for path in sorted((root / directory).rglob("*.py")):
             rel = path.relative_to(root)
-            if "__pycache__" in rel.parts:
+            if "__pycache__" in rel.parts or rel.name == "manifest.py":
                 continue
-            parts = list(rel.with_suffix("").parts)
-            if parts[-1] == "__init__":
-                parts.pop()
-            text = path.read_text(encoding="utf-8")
-            module = ".".join(parts)
-            sources[module] = Source(module, rel, ast.parse(text, str(rel)), text.startswith(MARKER))
+            module = module_name(rel)
+            sources[module] = read_source(path, module, rel)
     return sources
 
 
