@@ -23,6 +23,7 @@ from host_ai.planning.client import PlannerClient, spawn_subprocess
 from host_ai.planning.errt import PLAIN_RRT
 from host_ai.planning.evaluation import VisibilityGraph, random_scene
 from host_ai.planning.geometry import Scene
+from host_ai.planning.messages import field_message
 from host_ai.planning.planner import HybridPlanner, Limits, PlannerSettings, PlanRobot
 from host_ai.planning.trajectory import rest_to_rest_time_s
 
@@ -146,7 +147,7 @@ def socket_round_trips(
     start-up), and put back afterwards.
     """
     server = spawn_subprocess()
-    field = {"length": FIELD.length_m, "width": FIELD.width_m}
+    field = field_message(FIELD)
     limits = {"v_max": LIMITS.v_max_m_s, "a_max": LIMITS.a_max_m_s2}
     trips, served = [], []
     if freeze_client:

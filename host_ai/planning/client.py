@@ -1,10 +1,11 @@
 """A small synchronous client for the planner service, and two ways to start a server for it.
 
+    from host_ai.field import Field
     from host_ai.planning.client import PlannerClient, start_in_thread
     server = start_in_thread()                 # or: spawn_subprocess()
     with PlannerClient(server.host, server.port) as planner:
         plans = planner.plan_batch(
-            {"length": 12.0, "width": 9.0},
+            Field(),
             [{"x": 0.5, "y": -1.0, "r": 0.18}],
             [{"id": 3, "pos": [-5.0, 0.0], "vel": [0.0, 0.0], "target": [5.0, 0.0]}],
             {"v_max": 3.0, "a_max": 3.0},
@@ -12,9 +13,11 @@
         )
     server.stop()
 
-One persistent TCP socket, one request in flight at a time (requests carry an increasing id
-and the reply's id is checked). An error reply raises `PlannerError` with the server's code.
-It does not reconnect by itself: after a `ConnectionError`, make a new client.
+The field goes on the wire whole (messages.field_message); obstacles, robots and limits are the
+request's JSON objects as documented in docs/host_ai.md. One persistent TCP socket, one request
+in flight at a time (requests carry an increasing id and the reply's id is checked). An error
+reply raises `PlannerError` with the server's code. It does not reconnect by itself: after a
+`ConnectionError`, make a new client.
 """
 
 import asyncio
@@ -27,6 +30,8 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from host_ai.field import Field
+from host_ai.planning.messages import field_message
 from host_ai.planning.service import PlannerService
 
 
@@ -62,13 +67,13 @@ class PlannerClient:
         return reply
 
     def plan_batch(
-        self, field: dict, obstacles: list[dict], robots: list[dict], limits: dict, dt: float
+        self, field: Field, obstacles: list[dict], robots: list[dict], limits: dict, dt: float
     ) -> list[dict]:
-        """Plans (dicts as in docs/host_ai.md) for every robot, in the order given."""
+        """Plans (dicts as in docs/host_ai.md) for every robot, in the order given, on `field`."""
         reply = self.request(
             {
                 "op": "plan_batch",
-                "field": field,
+                "field": field_message(field),
                 "obstacles": obstacles,
                 "robots": robots,
                 "limits": limits,
@@ -78,12 +83,13 @@ class PlannerClient:
         return reply["plans"]
 
     def plan(
-        self, field: dict, obstacles: list[dict], robot: dict, limits: dict, dt: float
+        self, field: Field, obstacles: list[dict], robot: dict, limits: dict, dt: float
     ) -> dict:
+        """One robot's plan on `field`."""
         reply = self.request(
             {
                 "op": "plan",
-                "field": field,
+                "field": field_message(field),
                 "obstacles": obstacles,
                 "robot": robot,
                 "limits": limits,

@@ -1,9 +1,10 @@
 """The planner's wire format: newline-delimited JSON requests, checked into typed values.
 
 `parse_request(line)` turns one line into a `Request` or raises `RequestError` with a code from
-`ERROR_CODES` and a message naming the offending field; `error_reply` and `ok_reply` build the
-answers, `encode` writes one, and `encode_plans` writes a plan reply with all its paths in one
-vectorised pass (`polylines_json`: most of a reply's bytes are path coordinates). Extra fields are ignored, so clients may send more than this version reads. The format
+`ERROR_CODES` and a message naming the offending field; `field_message` writes a Field the way
+the request's "field" is read (every dimension the planner uses); `error_reply` and `ok_reply`
+build the answers, `encode` writes one, and `encode_plans` writes a plan reply with all its paths
+in one vectorised pass (`polylines_json`: most of a reply's bytes are path coordinates). Extra fields are ignored, so clients may send more than this version reads. The format
 is documented in docs/host_ai.md ("Planning" -> "Messages").
 
 It does not plan and does no I/O.
@@ -32,6 +33,15 @@ ERROR_CODES = (
     "out_of_field",  # a robot's start or target lies off the field
     "internal",  # the planner failed (a bug); the server keeps serving
 )
+# The request's "field" object: (wire key, Field attribute). Length and width are required (> 0),
+# the defense area's depth and width optional (>= 0, the Field's defaults when left out).
+FIELD_WIRE = (
+    ("length", "length_m"),
+    ("width", "width_m"),
+    ("defense_depth", "defense_depth_m"),
+    ("defense_width", "defense_width_m"),
+)
+_FIELD_REQUIRED = ("length", "width")
 
 
 class RequestError(ValueError):
@@ -129,14 +139,21 @@ def _robot(value: object, where: str, field_: Field, obstacle_count: int) -> Pla
 
 def _field(value: object) -> Field:
     obj = _object(value, "field")
-    sizes = {
-        "length_m": _number(_get(obj, "length", "field."), "field.length", positive=True),
-        "width_m": _number(_get(obj, "width", "field."), "field.width", positive=True),
-    }
-    for wire, name in (("defense_depth", "defense_depth_m"), ("defense_width", "defense_width_m")):
-        if wire in obj:
+    sizes = {}
+    for wire, name in FIELD_WIRE:
+        if wire in _FIELD_REQUIRED:
+            sizes[name] = _number(_get(obj, wire, "field."), f"field.{wire}", positive=True)
+        elif wire in obj:
             sizes[name] = _number(obj[wire], f"field.{wire}", minimum=0.0)
     return Field(**sizes)
+
+
+def field_message(field_: Field) -> dict[str, float]:
+    """A request's "field" object for `field_`: every dimension the planner reads, so that the
+    server plans on the caller's field (parsing it gives these dimensions back)."""
+    if not isinstance(field_, Field):
+        raise TypeError(f"field must be a host_ai.field.Field, not {type(field_).__name__}")
+    return {wire: float(getattr(field_, name)) for wire, name in FIELD_WIRE}
 
 
 def _obstacles(value: object) -> np.ndarray:

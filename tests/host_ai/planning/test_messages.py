@@ -9,8 +9,10 @@ from host_ai.field import Field
 from host_ai.planning.evaluation import random_scene
 from host_ai.planning.messages import (
     ERROR_CODES,
+    FIELD_WIRE,
     RequestError,
     encode_plans,
+    field_message,
     ok_reply,
     parse_request,
     polylines_json,
@@ -217,3 +219,16 @@ def test_a_plan_reply_is_the_json_of_the_plans_dicts():
     expected = ok_reply(7, plans=[p.to_dict() for p in plans], elapsed_ms=1.235)
     assert json.loads(batch) == expected
     assert json.loads(single) == ok_reply("a", plan=plans[0].to_dict(), elapsed_ms=0.5)
+
+
+def test_field_message_carries_every_dimension_the_request_reads():
+    field = Field(length_m=14.0, width_m=10.5, defense_depth_m=1.0, defense_width_m=2.0, boundary_m=0.3)
+    request = parse_request(_request(field=field_message(field)))
+    for _wire, name in FIELD_WIRE:
+        assert getattr(request.field, name) == getattr(field, name)
+    assert set(field_message(field)) == {wire for wire, _name in FIELD_WIRE}
+
+
+def test_field_message_refuses_anything_but_a_field():
+    with pytest.raises(TypeError):
+        field_message({"length": 12.0, "width": 9.0})

@@ -5,10 +5,11 @@ import threading
 import numpy as np
 import pytest
 
+from host_ai.field import Field
 from host_ai.planning.client import PlannerClient, PlannerError, spawn_subprocess, start_in_thread
 from host_ai.planning.service import MAX_LINE_BYTES
 
-FIELD = {"length": 12.0, "width": 9.0}
+FIELD = Field()
 LIMITS = {"v_max": 3.0, "a_max": 3.0}
 OBSTACLES = [{"x": 0.5, "y": -1.0, "r": 0.18}, {"x": 0.0, "y": 0.0, "r": 0.18}]
 
@@ -49,7 +50,7 @@ def test_issue_example_is_answered_with_its_id_and_timing(server):
         "v": 1,
         "id": 7,
         "op": "plan_batch",
-        "field": FIELD,
+        "field": {"length": 12.0, "width": 9.0},
         "obstacles": [{"x": 0.5, "y": -1.0, "r": 0.18}],
         "robots": [{"id": 3, "pos": [-5.0, 0.0], "vel": [0.0, 0.0], "target": [5.0, 0.0]}],
         "limits": LIMITS,
@@ -166,3 +167,22 @@ def test_a_robot_ignoring_its_own_body_over_the_socket_is_not_escaped(server):
         assert client.ping()  # the connection stays open
     assert [plan.get("escaped", False) for plan in plans] == [False] * 3
     assert all(plan["method"] in ("straight", "parabola", "errt") for plan in plans)
+
+
+def test_the_client_sends_the_whole_field_so_the_server_plans_on_its_defense_area(server):
+    robot = {"id": 1, "pos": [2.0, 0.0], "vel": [0.0, 0.0], "target": [5.5, 0.0]}  # in the default area
+    ends = {}
+    with PlannerClient(server.host, server.port) as client:
+        for depth_m in (1.8, 1.0, 0.0):
+            field = Field(defense_depth_m=depth_m, defense_width_m=2 * depth_m)
+            plan = client.plan(field, [], robot, LIMITS, 0.016)
+            ends[depth_m] = (plan["path"][-1][0], plan.get("target_blocked", False))
+    assert ends[1.8][1] and ends[1.0][1] and not ends[0.0][1]
+    assert ends[1.8][0] < FIELD.half_length_m - 1.8 < ends[1.0][0] < FIELD.half_length_m - 1.0
+    assert ends[0.0][0] == pytest.approx(5.5)
+
+
+def test_the_client_takes_a_field_not_a_dict(server):
+    with PlannerClient(server.host, server.port) as client:
+        with pytest.raises(TypeError, match="Field"):
+            client.plan_batch({"length": 12.0, "width": 9.0}, OBSTACLES, _robots(1), LIMITS, 0.016)
