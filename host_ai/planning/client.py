@@ -2,8 +2,8 @@
 
     from host_ai.field import Field
     from host_ai.planning.client import PlannerClient, start_in_thread
-    server = start_in_thread()                 # or: spawn_subprocess()
-    with PlannerClient(server.host, server.port) as planner:
+    with start_in_thread() as server, PlannerClient(server.host, server.port) as planner:
+        # or spawn_subprocess(): either server is stopped on leaving the block
         plans = planner.plan_batch(
             Field(),
             [{"x": 0.5, "y": -1.0, "r": 0.18}],
@@ -11,7 +11,6 @@
             {"v_max": 3.0, "a_max": 3.0},
             0.016,
         )
-    server.stop()
 
 The field goes on the wire whole (messages.field_message); obstacles, robots and limits are the
 request's JSON objects as documented in docs/host_ai.md. One persistent TCP socket, one request
@@ -28,7 +27,6 @@ import subprocess
 import sys
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass
 
 from host_ai.field import Field
 from host_ai.planning.messages import field_message
@@ -115,11 +113,39 @@ class PlannerClient:
         self.close()
 
 
-@dataclass
 class RunningServer:
-    host: str
-    port: int
-    stop: Callable[[], None]
+    """A planner service this process started: where it listens, and how to end it.
+
+    `stop()` ends the service and waits for it; calling it again does nothing. As a context
+    manager it stops the service on leaving the block, by an exception too:
+
+        with spawn_subprocess() as server:
+            with PlannerClient(server.host, server.port) as planner:
+                ...
+    """
+
+    def __init__(
+        self, host: str, port: int, stop: Callable[[], None], process: subprocess.Popen | None = None
+    ) -> None:
+        self.host = host
+        self.port = port
+        self.process = process  # the child process, for a server from spawn_subprocess
+        self.stopped = False
+        self._stop = stop
+        self._lock = threading.Lock()
+
+    def stop(self) -> None:
+        with self._lock:
+            if self.stopped:
+                return
+            self.stopped = True
+            self._stop()
+
+    def __enter__(self) -> "RunningServer":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
 
 
 def start_in_thread(host: str = "127.0.0.1", port: int = 0) -> RunningServer:
@@ -131,31 +157,47 @@ def start_in_thread(host: str = "127.0.0.1", port: int = 0) -> RunningServer:
     thread.start()
 
     def stop() -> None:
-        asyncio.run_coroutine_threadsafe(service.close(), loop).result(timeout=5)
-        loop.call_soon_threadsafe(loop.stop)
-        thread.join(timeout=5)
-        loop.close()
+        try:
+            asyncio.run_coroutine_threadsafe(service.close(), loop).result(timeout=5)
+        finally:
+            loop.call_soon_threadsafe(loop.stop)
+            thread.join(timeout=5)
+            if not thread.is_alive():
+                loop.close()
 
     return RunningServer(host, bound, stop)
 
 
 def spawn_subprocess(host: str = "127.0.0.1", port: int = 0) -> RunningServer:
-    """Start `python -m host_ai.planning` and wait for its `listening on HOST:PORT` line."""
+    """Start `python -m host_ai.planning` and wait for its `listening on HOST:PORT` line.
+
+    Use it as `with spawn_subprocess() as server:` so the child ends whatever happens in the
+    block. If it does not start, or waiting for it is interrupted, the child is stopped before
+    the error is raised.
+    """
     process = subprocess.Popen(
         [sys.executable, "-m", "host_ai.planning", "--host", host, "--port", str(port)],
         stdout=subprocess.PIPE,
         text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )
-    first = process.stdout.readline().strip()
-    if not first.startswith("listening on "):
-        process.kill()
-        raise RuntimeError(f"planner service did not start: {first!r}")
-    bound = int(first.rsplit(":", 1)[1])
 
     def stop() -> None:
-        process.terminate()
-        process.wait(timeout=5)
+        if process.poll() is None:
+            process.terminate()
+            try:
+                process.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
         process.stdout.close()
 
-    return RunningServer(host, bound, stop)
+    try:
+        first = process.stdout.readline().strip()
+        if not first.startswith("listening on "):
+            raise RuntimeError(f"planner service did not start: {first!r}")
+        bound = int(first.rsplit(":", 1)[1])
+    except BaseException:
+        stop()
+        raise
+    return RunningServer(host, bound, stop, process)

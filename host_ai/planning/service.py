@@ -5,6 +5,8 @@ frames and clients) and counts requests, errors, methods and latencies for the "
 bad request gets an error reply and the connection stays open; one client's garbage never
 touches another client. `main()` is the `host-ai-planner` console script (also
 `python -m host_ai.planning`); its first line of output is `listening on 127.0.0.1:PORT`.
+A `PlannerService` changes nothing outside itself: `close()` ends its own connections only, and
+the process-wide tuning (`gc.freeze()` of the start-up objects) is `main()`'s, the process owner's.
 
 Planning runs on the event loop itself: requests take milliseconds and the planner is not
 thread-safe, so they are served one at a time in arrival order. It does not authenticate.
@@ -43,6 +45,9 @@ class PlannerService:
         self.latencies_ms: collections.deque[float] = collections.deque(maxlen=LATENCY_WINDOW)
         self.clients = 0
         self.server: asyncio.Server | None = None
+        # Each open connection's task and writer: close() ends these and nothing else.
+        self._connections: dict[asyncio.Task, asyncio.StreamWriter] = {}
+        self._closing = False
 
     def handle_line(self, line: bytes) -> bytes:
         """One request line -> one encoded reply line (never raises for bad input)."""
@@ -90,6 +95,11 @@ class PlannerService:
     async def serve_client(
         self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter
     ) -> None:
+        if self._closing:  # accepted just before close(): not served
+            writer.close()
+            return
+        task = asyncio.current_task()
+        self._connections[task] = writer
         self.clients += 1
         buffer = bytearray()
         discarding = False
@@ -115,6 +125,7 @@ class PlannerService:
             pass
         finally:
             self.clients -= 1
+            del self._connections[task]
             writer.close()
 
     def _too_large(self) -> bytes:
@@ -127,27 +138,28 @@ class PlannerService:
         return self.server.sockets[0].getsockname()[1]
 
     async def close(self) -> None:
-        """Stop listening and end every open connection."""
+        """Stop listening and end this service's open connections; other tasks on the loop
+        keep running."""
+        self._closing = True
         if self.server is not None:
             self.server.close()
-        current = asyncio.current_task()
-        clients = [task for task in asyncio.all_tasks() if task is not current]
-        for task in clients:
-            task.cancel()
-        await asyncio.gather(*clients, return_exceptions=True)
+        # Aborting the transport ends a connection's read (or drain) and so its task, normally;
+        # cancelling the task instead makes Python 3.11's stream callback log a CancelledError.
+        tasks = list(self._connections)
+        for writer in self._connections.values():
+            writer.transport.abort()
+        await asyncio.gather(*tasks, return_exceptions=True)
         if self.server is not None:
             await self.server.wait_closed()
 
 
-async def _run(host: str, port: int, settings: PlannerSettings) -> None:
-    service = PlannerService(HybridPlanner(settings))
+async def _serve(service: PlannerService, host: str, port: int) -> None:
     bound = await service.start(host, port)
-    # Everything alive now (modules, the loop) lives as long as the process: keep it out of the
-    # collector's full passes, which would otherwise stall a request for milliseconds.
-    gc.freeze()
     print(f"listening on {host}:{bound}", flush=True)
-    async with service.server:
+    try:
         await service.server.serve_forever()
+    finally:
+        await service.close()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -156,8 +168,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--port", type=int, default=DEFAULT_PORT, help="0 picks a free port")
     parser.add_argument("--seed", type=int, default=PlannerSettings.seed, help="ERRT random seed")
     args = parser.parse_args(argv)
+    service = PlannerService(HybridPlanner(PlannerSettings(seed=args.seed)))
+    # This process is the planner's alone and everything alive now (modules, the planner) lives
+    # as long as it does: keep it out of the collector's full passes, which would otherwise stall
+    # a request for milliseconds now and then. A library call never does this to its caller.
+    gc.collect()
+    gc.freeze()
     try:
-        asyncio.run(_run(args.host, args.port, PlannerSettings(seed=args.seed)))
+        asyncio.run(_serve(service, args.host, args.port))
     except KeyboardInterrupt:
         pass
     except OSError as exc:
