@@ -22,7 +22,7 @@ class UnknownTypeError(ProtocolError):
 
 
 class BadIdError(ProtocolError):
-    """A robot id outside 0..15."""
+    """A robot id outside 0..ROBOT_ID_MAX (protocol.portable)."""
 
 
 class FieldRangeError(ProtocolError):
