@@ -1,9 +1,11 @@
 """Lost-packet statistics per robot and overall, as plain data, and pure renderings of them.
 
 `LinkStats` is a scheduler listener (on_sent / on_reply / on_lost / on_cycle); it keeps exact
-counters, reassembles each robot's local log from the feedback's telemetry bytes, (every command sent is, once its slot has ended, either received or lost with one cause,
-never both and never twice) and a sliding window of recent outcomes. `snapshot()` returns plain
-dicts; `render_markdown` and `render_rich` only read a snapshot. Nothing here talks to a radio.
+counters (every command sent is, once its slot has ended, either received or lost with one cause,
+never both and never twice), reassembles each robot's local log from the feedback's telemetry
+bytes, and keeps a sliding window of recent outcomes. Its time is the board's (see LinkStats).
+`snapshot()` returns plain dicts; `render_markdown` and `render_rich` only read a snapshot.
+Nothing here talks to a radio or reads a clock.
 """
 
 from __future__ import annotations
@@ -63,34 +65,51 @@ class RobotCounters:
     last_feedback: Feedback | None = None
     log: LogAssembler = field(default_factory=LogAssembler)
     last_log: LogRecord | None = None
-    recent: deque[tuple[float, bool]] = field(default_factory=deque)  # (t_s, received)
+    recent: deque[tuple[int, bool]] = field(default_factory=deque)  # (slot start us, received)
 
 
 class LinkStats:
-    """Scheduler listener that accounts for every exchange. Times come from the scheduler's clock
-    (ticks), unwrapped here into seconds since the first event."""
+    """Scheduler listener that accounts for every exchange.
+
+    Time is the board's and only the board's: the `t` of on_sent and on_cycle, the board
+    scheduler's `ticks_us()` (forwarded unchanged over the PC link). So on the simulator the
+    statistics are in simulated time and on hardware in the board's time, however late or bunched
+    the events reach the PC; nothing here reads the PC's clock. Two things turn those ticks into
+    `elapsed_s`, and neither is a clock of its own: ticks wrap (every 2**30 us, about 17.9 min, on
+    a microcontroller), so consecutive events' `ticks_diff` are added up (a silence longer than
+    half the period would be misread); and the board's tick origin (its boot) means nothing to a
+    PC that may attach at any moment, so `elapsed_s` counts from the first event seen.
+
+    Rates: totals over `elapsed_s`, and over the window: the last `window_s` of board time (all
+    of `elapsed_s` while that is shorter). A cycle counts in the window when it ended inside it,
+    an outcome when its command's slot started inside it, so a steady rate reads the same in the
+    window as over the whole run.
+    """
 
     def __init__(self, robot_ids: list[int], window_s: float = 1.0, track_feedback: bool = True) -> None:
+        if not window_s > 0:
+            raise ValueError(f"window_s must be positive, got {window_s!r}")
         self.robots = {rid: RobotCounters(rid) for rid in robot_ids}
         self.window_s = window_s
+        self._window_us = round(window_s * 1e6)
         self.track_feedback = track_feedback
         self.cycles = 0
         self.unmatched = 0
-        self.cycle_times_s: deque[tuple[float, int]] = deque()  # (t_s, robots polled)
-        self._first_tick: int | None = None
-        self._last_tick = 0
+        self.cycle_times_us: deque[tuple[int, int]] = deque()  # (cycle end us, robots polled)
+        self._last_tick: int | None = None
         self._elapsed_us = 0
-        self.now_s = 0.0
+        self.elapsed_s = 0.0
+        """Board time from the first event to the latest one (on_sent / on_cycle)."""
 
     # ----- time -----
-    def _advance(self, ticks: int) -> float:
-        if self._first_tick is None:
-            self._first_tick = ticks
-            self._last_tick = ticks
-        self._elapsed_us += ticks_diff(ticks, self._last_tick)
+    def _advance(self, ticks: int) -> None:
+        if self._last_tick is not None:
+            self._elapsed_us += ticks_diff(ticks, self._last_tick)
         self._last_tick = ticks
-        self.now_s = self._elapsed_us / 1e6
-        return self.now_s
+        self.elapsed_s = self._elapsed_us / 1e6
+
+    def _window_start_us(self) -> int:
+        return max(0, self._elapsed_us - self._window_us)
 
     def _outcome(self, robot: RobotCounters, received: bool) -> bool:
         """False (and counted in `unmatched`) for an outcome with no command outstanding: only
@@ -99,14 +118,9 @@ class LinkStats:
             self.unmatched += 1
             return False
         robot.pending -= 1
-        robot.recent.append((self.now_s, received))
-        self._trim(robot.recent)
+        robot.recent.append((self._elapsed_us, received))
+        _drop_before(robot.recent, self._window_start_us())
         return True
-
-    def _trim(self, recent: deque[tuple[float, Any]]) -> None:
-        horizon = self.now_s - self.window_s
-        while recent and recent[0][0] < horizon:
-            recent.popleft()
 
     # ----- the listener interface -----
     def on_sent(self, robot_id: int, seq: int, t: int) -> None:
@@ -141,21 +155,24 @@ class LinkStats:
         robot.burst_max = max(robot.burst_max, robot.burst)
 
     def on_cycle(self, t: int, polled: int) -> None:
-        now = self._advance(t)
+        self._advance(t)
         self.cycles += 1
-        self.cycle_times_s.append((now, polled))
-        self._trim(self.cycle_times_s)
+        self.cycle_times_us.append((self._elapsed_us, polled))
+        _drop_until(self.cycle_times_us, self._window_start_us())
 
     # ----- reading -----
     def snapshot(self, broadcast: bool = False) -> dict[str, Any]:
         """Everything as plain data. With `broadcast`, the board has no replies: loss is unknown."""
-        elapsed = max(self.now_s, 1e-9)
+        elapsed = max(self.elapsed_s, 1e-9)
         window = min(self.window_s, elapsed)
+        start_us = self._window_start_us()
+        _drop_until(self.cycle_times_us, start_us)
         rows = []
         for robot in self.robots.values():
             lost = sum(robot.lost.values())
             settled = robot.received + lost
             counts = robot.latency_counts_us
+            _drop_before(robot.recent, start_us)
             recent_ok = sum(1 for _, ok in robot.recent if ok)
             fb = robot.last_feedback
             rows.append({
@@ -190,10 +207,10 @@ class LinkStats:
         received = sum(r.received for r in self.robots.values())
         lost = sum(sum(r.lost.values()) for r in self.robots.values())
         return {
-            "elapsed_s": self.now_s,
+            "elapsed_s": self.elapsed_s,
             "cycles": self.cycles,
             "cycle_hz": self.cycles / elapsed,
-            "window_cycle_hz": len(self.cycle_times_s) / window,
+            "window_cycle_hz": len(self.cycle_times_us) / window,
             "sent": sent,
             "received": None if broadcast else received,
             "lost": None if broadcast else lost,
@@ -201,6 +218,18 @@ class LinkStats:
             "unmatched_events": self.unmatched,
             "robots": rows,
         }
+
+
+def _drop_before(stamped: deque[tuple[int, Any]], start_us: int) -> None:
+    """Forget entries stamped before start_us (outcomes, stamped at their slot's start)."""
+    while stamped and stamped[0][0] < start_us:
+        stamped.popleft()
+
+
+def _drop_until(stamped: deque[tuple[int, Any]], start_us: int) -> None:
+    """Forget entries stamped at or before start_us (cycles, stamped at their end)."""
+    while stamped and stamped[0][0] <= start_us:
+        stamped.popleft()
 
 
 def _fault(fb: Feedback | None) -> str:
