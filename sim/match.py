@@ -1,16 +1,17 @@
-"""The whole system in simulation, the project's main job (`make run`, `python -m sim.match`).
+"""The whole system in simulation, the project's main job (`make run`, `mrl-sim match`).
 
-    host_ai (tracker -> roles -> skills) -> planner service (a subprocess, over its socket)
-      -> basestation scheduler (portable, on the wireless board) -> sim_radio (nRF24L01+ air)
+    host_ai (tracker -> roles -> skills) -> host_ai.hub (planner service, a subprocess over its
+      socket; clamps; command frames) -> BoardClient over `sim://` (the PC <-> board serial framing,
+      on simulated UART time) -> the board's pc_link and scheduler (portable) -> sim_radio (air)
         -> firmware (each robot's portable firmware on its simulated hardware and plant)
           -> field physics (ball, opponents, dribbler capture, kicks) -> simulated vision -> host_ai
 
 Everything runs on one discrete-event clock (sim_radio's), faster than real time: the robots'
 1 kHz control ticks, every radio packet, the 60 Hz camera with its noise, dropouts and latency,
-and the AI, whose commands act a fixed processing latency after the frame that caused them.
-The PC-to-board serial link is not in this loop (the AI writes the board's command table
-directly); basestation's emulator and tests cover that link. Opponents stand in a formation and
-only their goalie moves; the ball and the capture/kick rules are sim.physics's.
+the AI, whose command sets leave a fixed processing latency after the frame that caused them,
+and every byte of the serial link both ways. The AI's side is production code, unchanged: the
+hub, the board client, the statistics, the tracker. Opponents stand in a formation and only their
+goalie moves; the ball and the capture/kick rules are sim.physics's.
 """
 
 from __future__ import annotations
@@ -27,24 +28,24 @@ from typing import IO, Any
 
 import numpy as np
 
+from basestation.board.pc_link import BoardLink, UplinkListener
 from basestation.board.scheduler import CommandTable, make_scheduler
-from basestation.cli import OneLineParser, UsageError
+from basestation.cli_args import OneLineParser, UsageError
+from basestation.link import BoardClient
 from basestation.profiles import get_profile
 from basestation.stats import LinkStats, percentile, render_markdown, render_rich
-from basestation.timing import scheduler_config
+from basestation.timing import SCHEMES, scheduler_config
 from host_ai.field import Field
-from host_ai.geometry import wrap_angle
-from host_ai.planning.client import PlannerClient, PlannerError, RunningServer, spawn_subprocess
+from host_ai.hub import BoardEvents, Hub, HubConfig
+from host_ai.planning.client import PlannerClient, RunningServer, spawn_subprocess
 from host_ai.roles.active import ActiveConfig, ActiveRole
-from host_ai.roles.assignment import ACTIVE
 from host_ai.roles.team import TeamAI
 from host_ai.skills.command import RobotCommand
-from host_ai.skills.get_ball import GetBall, GetBallConfig
-from host_ai.skills.motion import MotionLimits
+from host_ai.skills.get_ball import GetBall
 from host_ai.world.kalman import RobotFilterConfig
 from host_ai.world.tracker import Tracker, TrackerConfig, VisionFrame
-from protocol.messages import Command, Feedback
-from sim.board import ROBOTS_READY_US, SCHEMES, robot_radio_config
+from sim import serial_link
+from sim.board import ROBOTS_READY_US, robot_radio_config
 from sim.physics import SkillSim
 from sim.robot import SimRobot
 from sim.vision import SyntheticVision
@@ -53,21 +54,10 @@ from sim_radio.loss import parse_loss_spec
 
 PHYSICS_HZ = 120  # ball, opponents and contacts; our robots' own physics runs at 1 kHz
 VISION_HZ = 60
-OBSTACLE_CLEARANCE_M = 0.20  # two robot radii and a margin, centre to centre
 PASS_DISCOUNT = 0.5  # no attacker here runs to meet a pass, so passes must be clearly better than a shot
-BALL_CLEARANCE_M = 0.30  # a robot radius, the ball's and a margin for a moving ball and a fast robot
-HEADING_GAIN = 5.0  # rad/s per rad of heading error, for target-heading commands
-OMEGA_MAX_RAD_S = 8.0
-DRIBBLER_ON = 0.6
-LIMITS = {"v_max": 2.5, "a_max": 3.0}
-BRAKE_M_S2 = 2.4  # the firmware's limiter brakes at 3 m/s^2; the AI counts on less, for margin
-# A command acts about 10 ms after its frame arrives (the wheels start 6 ms after the AI writes the
-# table, measured, docs/host_ai.md) and holds until the next frame's, 16.7 ms on (33 ms when vision
-# drops a frame): braking asked for later starts this much later than the tracked state shows.
-LOOP_LATENCY_S = 0.045
-RADIO_FIRMWARE_DELAY_S = 0.004  # table -> command acting: kick 2.3 ms, wheels 6 ms (measured)
-FIELD_MARGIN_M = 0.02
+RADIO_FIRMWARE_DELAY_S = 0.004  # command set sent -> command acting: kick 2.3 ms, wheels 6 ms (measured)
 FEEDBACK_OMEGA_SIGMA_RAD_S = 100.0
+BOARD_REPORT_EVERY_US = 500_000  # the board's own link counters go up this often
 PLAIN_TABLE_EVERY_S = 3.0  # without a terminal the live table is printed this often instead
 
 # Our formation (x, y, heading) attacking +x; the goalie is robot 0. Opponents mirror a part of it.
@@ -124,26 +114,6 @@ class Outcome:
     events: list[str] = field(default_factory=list)
 
 
-class _Listener:
-    """The scheduler's events go to the statistics and, for replies, to the tracker."""
-
-    def __init__(self, match: Match) -> None:
-        self.match = match
-
-    def on_sent(self, robot_id: int, seq: int, t: int) -> None:
-        self.match.stats.on_sent(robot_id, seq, t)
-
-    def on_reply(self, robot_id: int, seq: int, latency_us: int, feedback: Feedback) -> None:
-        self.match.stats.on_reply(robot_id, seq, latency_us, feedback)
-        self.match.tracker.update_feedback(feedback, self.match.now_s)
-
-    def on_lost(self, robot_id: int, seq: int, cause: str) -> None:
-        self.match.stats.on_lost(robot_id, seq, cause)
-
-    def on_cycle(self, t: int, polled: int) -> None:
-        self.match.stats.on_cycle(t, polled)
-
-
 class Match:
     """One simulated game scene, built from a MatchConfig; `run()` plays it."""
 
@@ -165,8 +135,6 @@ class Match:
 
         self.sim = Simulator(self.profile, seed=config.seed, loss=config.loss)
         board = self.sim.add_node("board")
-        self.table = CommandTable(ids)
-        self.stats = LinkStats(ids)
         self.robots: dict[int, SimRobot] = {}
         for robot_id in ids:
             node = self.sim.add_node(f"robot{robot_id}")
@@ -177,9 +145,14 @@ class Match:
             robot.start()
             robot.schedule_on(self.sim)
             self.robots[robot_id] = robot
+        # The wireless board: its scheduler's events go up the serial line, command sets come down it.
+        self.serial = serial_link.EventSerialLink(self.sim, on_pc_data=self._on_pc_data)
+        self.table = CommandTable(ids)
+        self.board_link = BoardLink(self.serial.board_uart, self.table)
+        self.serial.board_link = self.board_link
         self.scheduler = make_scheduler(
-            config.scheme, board.radio, board.clock, board.timer, self.table, _Listener(self),
-            scheduler_config(config.scheme, self.profile),
+            config.scheme, board.radio, board.clock, board.timer, self.table,
+            UplinkListener(self.serial.board_uart), scheduler_config(config.scheme, self.profile),
         )
 
         self.physics = SkillSim(self.field, frame_dt_s=1.0 / PHYSICS_HZ, substeps=2)
@@ -204,32 +177,41 @@ class Match:
         ))
         self.vision = SyntheticVision(self.rng, noise_sigma_m=config.vision_noise_m,
                                       dropout=config.vision_dropout, latency_s=config.vision_latency_s)
+        self.hub_config = HubConfig(frame_period_s=1.0 / VISION_HZ)
         self.team = TeamAI(goalie_id=0 if 0 in ids else None, active=ActiveRole(
-            ActiveConfig(pass_discount=PASS_DISCOUNT), GetBall(loop_get_ball_config())))
-        self.server: RunningServer | None = None
-        if planner_port is None:
-            self.server = spawn_subprocess()
-            planner_port = self.server.port
-        self.planner = PlannerClient("127.0.0.1", planner_port)
-        self.plan_latencies_ms: list[float] = []
-        self.planner_errors = 0
-        self.last_paths: dict[int, list[list[float]]] = {}
-        self.last_cmd_vel: dict[int, np.ndarray] = {}
+            ActiveConfig(pass_discount=PASS_DISCOUNT), GetBall(self.hub_config.get_ball_config())))
+        self.stats = LinkStats(ids)
         self.ai_frames = 0
         self.ai_wall_s = 0.0
-        self.record: IO[str] | None = open(config.record, "w", encoding="utf-8") if config.record else None  # noqa: SIM115
+        # What the scene holds outside itself comes last, each released if a later one fails:
+        # the record file, the planner process, the sim:// name, the board client.
+        self.record: IO[str] | None = None
+        self.server: RunningServer | None = None
+        self.link_name = f"match-{id(self):x}"
+        self.client: BoardClient | None = None
+        self.planner: PlannerClient | None = None
+        try:
+            if config.record is not None:
+                self.record = open(config.record, "w", encoding="utf-8")  # noqa: SIM115
+            if planner_port is None:
+                self.server = spawn_subprocess()
+                planner_port = self.server.port
+            planner = self.planner = PlannerClient("127.0.0.1", planner_port)
+            # The PC side, as on a field: the board client over a serial URL, its events to the
+            # statistics and the tracker, the hub between the team's decisions and the board.
+            serial_link.register(self.link_name, self.serial)
+            events = BoardEvents(self.stats, self.tracker, lambda: self.now_s)
+            client = self.client = BoardClient(f"sim://{self.link_name}", events,
+                                               clock=lambda: self.now_s).open(reader=False)
+        except BaseException:
+            self.close()
+            raise
+        self.hub = Hub(self.field, self.team, planner, client, self.hub_config)
 
     # ----- time -----
     @property
     def now_s(self) -> float:
         return self.sim.now_us / 1e6
-
-    def _every(self, period_us: int, callback: Any, start_us: int = 0) -> None:
-        def fire(t_us: int = start_us) -> None:
-            callback()
-            self.sim.schedule_at(t_us + period_us, lambda: fire(t_us + period_us))
-
-        self.sim.schedule_at(start_us, fire)
 
     # ----- the field -----
     def _physics_frame(self) -> None:
@@ -314,93 +296,19 @@ class Match:
     def _on_frame(self, frame: VisionFrame) -> None:
         started = time.perf_counter()
         self.tracker.update(frame, self.now_s)
-        world = self.tracker.state()
-        if not world.ours:
+        frames = self.hub.decide(self.tracker.state())
+        if not frames:
             return
-        commands = self.team.step(world)
-        radio = self._to_radio(world, commands)
         self.ai_frames += 1
         self.ai_wall_s += time.perf_counter() - started
         due = self.sim.now_us + round(self.config.ai_latency_s * 1e6)
-        self.sim.schedule_at(due, lambda: [self.table.set(cmd) for cmd in radio])
+        self.sim.schedule_at(due, lambda: self.hub.send(frames))
         if self.record is not None:
-            self._record_frame(commands)
+            self._record_frame(self.hub.last_commands)
 
-    def _to_radio(self, world: Any, commands: dict[int, RobotCommand]) -> list[Command]:
-        planned = self._plan(world, commands)
-        out = []
-        for robot_id, command in commands.items():
-            state = world.ours[robot_id]
-            heading = state.heading_rad
-            if command.vel_m_s is not None:
-                vel = command.vel_m_s
-            else:
-                vel = planned.get(robot_id, np.zeros(2))
-            self.last_cmd_vel[robot_id] = np.asarray(vel, dtype=float)
-            if command.omega_rad_s is not None:
-                omega = command.omega_rad_s
-            elif command.target_heading_rad is not None:
-                omega = HEADING_GAIN * wrap_angle(command.target_heading_rad - heading)
-            else:
-                omega = 0.0
-            c, s = math.cos(heading), math.sin(heading)
-            out.append(Command(
-                robot_id=robot_id,
-                vx_m_s=_clamp(c * vel[0] + s * vel[1], 4.0),
-                vy_m_s=_clamp(-s * vel[0] + c * vel[1], 4.0),
-                omega_rad_s=_clamp(omega, OMEGA_MAX_RAD_S),
-                kick_m_s=min(6.5, command.kick_m_s),
-                dribbler=DRIBBLER_ON if command.dribbler else 0.0,
-                kicker_arm=True,
-            ))
-        return out
-
-    def _plan(self, world: Any, commands: dict[int, RobotCommand]) -> dict[int, np.ndarray]:
-        """World-frame velocity commands from the planner service for every target-point command."""
-        wanted = {i: c for i, c in commands.items() if c.target_pos_m is not None}
-        if not wanted:
-            return {}
-        bodies = [(("o", i), s.pos_m) for i, s in world.ours.items()]
-        bodies += [(("t", i), s.pos_m) for i, s in world.theirs.items()]
-        index = {key: k for k, (key, _) in enumerate(bodies)}
-        obstacles = [{"x": float(p[0]), "y": float(p[1]), "r": OBSTACLE_CLEARANCE_M} for _, p in bodies]
-        if world.ball is not None:  # only the Active robot may touch it (teammates ran through it)
-            index[("ball",)] = len(obstacles)
-            obstacles.append({"x": float(world.ball.pos_m[0]), "y": float(world.ball.pos_m[1]), "r": BALL_CLEARANCE_M})
-        active = {i for i, role in self.team.roles.items() if role.name == ACTIVE}
-        half = np.array([self.field.half_length_m - FIELD_MARGIN_M, self.field.half_width_m - FIELD_MARGIN_M])
-        request = []
-        for robot_id, command in wanted.items():
-            state = world.ours[robot_id]
-            request.append({
-                "id": robot_id,
-                "pos": [float(v) for v in np.clip(state.pos_m, -half, half)],
-                # the paper's v_last is the previous command, not the (lagging) measured velocity
-                "vel": [float(v) for v in self.last_cmd_vel.get(robot_id, state.vel_m_s)],
-                "target": [float(v) for v in np.clip(command.target_pos_m, -half, half)],
-                "ignore": [index[("o", robot_id)]] + ([index[("ball",)]] if robot_id in active and ("ball",) in index else []),
-                "allow_defense_area": robot_id == self.team.goalie_id,
-            })
-        started = time.perf_counter()
-        field_size = {"length": 2 * self.field.half_length_m, "width": 2 * self.field.half_width_m}
-        try:
-            replies = self.planner.plan_batch(field_size, obstacles, request, LIMITS, 1.0 / VISION_HZ)
-        except PlannerError:
-            replies = []  # one robot's bad request fails the batch: plan the others one by one
-            for robot in request:
-                try:
-                    replies += self.planner.plan_batch(field_size, obstacles, [robot], LIMITS, 1.0 / VISION_HZ)
-                except PlannerError:
-                    self.planner_errors += 1
-        plans: dict[int, np.ndarray] = {}
-        positions = {robot["id"]: robot["pos"] for robot in request}
-        for plan in replies:
-            robot_id = plan["id"]
-            cmd = np.array(plan["cmd_vel"], dtype=float)
-            plans[robot_id] = stoppable(cmd, path_length_m(plan["path"], positions[robot_id]))
-            self.last_paths[robot_id] = plan["path"]
-        self.plan_latencies_ms.append((time.perf_counter() - started) * 1e3)
-        return plans
+    def _on_pc_data(self) -> None:
+        if self.client is not None:
+            self.client.poll()
 
     def _record_frame(self, commands: dict[int, RobotCommand]) -> None:
         assert self.record is not None
@@ -413,7 +321,7 @@ class Match:
             "theirs": {i: [round(float(r.pos_m[0]), 4), round(float(r.pos_m[1]), 4)]
                        for (ours, i), r in physics.robots.items() if not ours},
             "roles": {i: role.name for i, role in self.team.roles.items()},
-            "paths": {i: path for i, path in self.last_paths.items() if i in commands},
+            "paths": {i: path for i, path in self.hub.last_paths.items() if i in commands},
         }
         self.record.write(json.dumps(line) + "\n")
 
@@ -425,12 +333,9 @@ class Match:
         """Play the scene until a goal (and 0.3 s more) or the duration; returns the summary."""
         self.sim.run_for(ROBOTS_READY_US)  # robots booted and listening before the board starts
         self.scheduler.start()
-        self._every(round(1e6 / PHYSICS_HZ), self._physics_frame, self.sim.now_us)
-        self._every(round(1e6 / VISION_HZ), self._camera, self.sim.now_us)
-        # Everything built so far lives as long as the scene: keep the collector's full passes
-        # off it, or one of them lands in a planner round trip now and then (docs/host_ai.md).
-        gc.collect()
-        gc.freeze()
+        self.sim.every(round(1e6 / PHYSICS_HZ), self._physics_frame)
+        self.sim.every(round(1e6 / VISION_HZ), self._camera)
+        self.sim.every(BOARD_REPORT_EVERY_US, self.board_link.report)
         wall_started = time.perf_counter()
         end_us = round(self.config.duration_s * 1e6)
         step_us = round(progress_every_s * 1e6)
@@ -447,17 +352,28 @@ class Match:
         return self.summary(wall_s)
 
     def close(self) -> None:
-        self.planner.close()
+        """Release what the scene holds: the board client and its sim:// name, the planner
+        connection and process, the record file. Safe to call twice, and on a half-built scene."""
+        if self.client is not None:
+            self.client.close()
+        serial_link.unregister(self.link_name)
+        if self.planner is not None:
+            self.planner.close()
         if self.server is not None:
             self.server.stop()
-            self.server = None
         if self.record is not None:
             self.record.close()
             self.record = None
 
+    def __enter__(self) -> Match:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
     def summary(self, wall_s: float) -> dict[str, Any]:
         snap = self.stats.snapshot()
-        lat = sorted(self.plan_latencies_ms)
+        lat = sorted(self.hub.plan_latencies_ms)
         return {
             "simulated_s": round(self.now_s, 3),
             "wall_s": round(wall_s, 2),
@@ -484,53 +400,20 @@ class Match:
                 "frames": len(lat),
                 "batch_ms_p50": percentile(lat, 0.5),
                 "batch_ms_p99": percentile(lat, 0.99),
-                "errors": self.planner_errors,
+                "errors": self.hub.planner_errors,
+            },
+            "serial": {
+                **vars(self.hub.board.counters),
+                "board_sets": self.board_link.command_sets,
+                "board_bad_frames": self.board_link.bad_frames,
             },
             "ai_ms_per_frame": 1e3 * self.ai_wall_s / max(1, self.ai_frames),
             "link": snap,
         }
 
 
-def loop_get_ball_config() -> GetBallConfig:
-    """Get Ball's estimates made with what this loop delivers: the planner's top speed, the
-    braking the AI counts on, and the loop latency added to the intercept margin (its defaults,
-    3 m/s and 3 m/s^2 with no latency, suit the skill simulator and sent robots to meeting
-    points they could not reach in time)."""
-    default = GetBallConfig()
-    limits = MotionLimits(LIMITS["v_max"], BRAKE_M_S2, default.limits.omega_max_rad_s, default.limits.alpha_max_rad_s2)
-    return GetBallConfig(limits=limits, intercept_margin_s=default.intercept_margin_s + LOOP_LATENCY_S)
-
-
-def path_length_m(path: list[list[float]], start_m: list[float]) -> float:
-    """Length of the planner's path from start_m through its points (0 for an empty path)."""
-    if not path:
-        return 0.0
-    points = np.vstack([np.asarray(start_m, dtype=float), np.asarray(path, dtype=float)])
-    return float(np.sum(np.hypot(*np.diff(points, axis=0).T)))
-
-
-def stoppable(vel_m_s: np.ndarray, to_go_m: float, brake_m_s2: float = BRAKE_M_S2,
-              latency_s: float = LOOP_LATENCY_S) -> np.ndarray:
-    """vel_m_s capped to the speed from which the robot still stops within to_go_m, counting the
-    distance it covers during the loop latency before braking starts (v t + v^2 / 2a = d).
-
-    The planner's own phase decision assumes each command acts at once; through vision, radio
-    and the firmware's ramp it acts tens of ms later, and robots arrived at their targets at
-    full speed (Get Ball ran through its meeting point, positional robots circled their spots).
-    """
-    a, t = brake_m_s2, latency_s
-    # max(0, .): at to_go = 0 rounding can leave the root a hair below a t
-    cap = max(0.0, -a * t + math.sqrt((a * t) ** 2 + 2.0 * a * max(0.0, to_go_m)))
-    speed = float(np.hypot(*vel_m_s))
-    return vel_m_s * (cap / speed) if speed > cap else vel_m_s
-
-
-def _clamp(value: float, limit: float) -> float:
-    return max(-limit, min(limit, float(value)))
-
-
 def render_summary(summary: dict[str, Any]) -> str:
-    o, r, p = summary["outcome"], summary["radio"], summary["planner"]
+    o, r, p, k = summary["outcome"], summary["radio"], summary["planner"], summary["serial"]
 
     def at(value: float | None) -> str:
         return "no" if value is None else f"at {value:.2f} s"
@@ -548,6 +431,9 @@ def render_summary(summary: dict[str, Any]) -> str:
         + ("n/a" if r["loss_pct"] is None else f"{r['loss_pct']:.2f} %"),
         f"planner: {p['frames']} frames, per-frame planning p50 {p['batch_ms_p50'] or 0:.2f} ms, "
         f"p99 {p['batch_ms_p99'] or 0:.2f} ms, {p['errors']} errors; AI {summary['ai_ms_per_frame']:.2f} ms per frame",
+        f"serial link (PC <-> board): command sets sent {k['sets_sent']}, acknowledged {k['sets_delivered']}, "
+        f"dropped {k['sets_dropped']}; {k['bytes_out']} bytes down; {k['frames_in']} frames up "
+        f"({k['bytes_in']} bytes), bad {k['bad_frames']} at the PC, {k['board_bad_frames']} at the board",
     ]
     return "\n".join(lines + ["events:"] + ["  " + e for e in o["events"]])
 
@@ -577,7 +463,7 @@ class _View:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineParser(prog="sim.match", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="mrl-sim match", description=__doc__.splitlines()[0])
     parser.add_argument("--robots", type=int, default=11)
     parser.add_argument("--opponents", type=int, default=11)
     parser.add_argument("--scheme", default="fast", choices=[s for s in SCHEMES if s != "broadcast"])
@@ -596,7 +482,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = parser.parse_args(argv)
     except UsageError as exc:
-        print(f"sim.match: {exc}", file=sys.stderr)
+        print(f"mrl-sim match: {exc}", file=sys.stderr)
         return 2
     config = MatchConfig(robots=args.robots, opponents=args.opponents, scheme=args.scheme,
                          profile=args.profile, loss=args.loss, seed=args.seed,
@@ -604,8 +490,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         match = Match(config)
     except ValueError as exc:
-        print(f"sim.match: {exc}", file=sys.stderr)
+        print(f"mrl-sim match: {exc}", file=sys.stderr)
         return 2
+    # Everything built so far lives as long as the scene: keep the collector's full passes off
+    # it, or one of them lands in a planner round trip now and then (docs/host_ai.md). This is
+    # the process's own choice, made here in its main, not inside the library.
+    gc.collect()
+    gc.freeze()
     view = _View(args.plain)
     try:
         summary = match.run(on_progress=view)

@@ -1,22 +1,16 @@
 """The end-to-end simulation: every station wired together, on a short scene."""
 
 import json
-import math
 
-import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from host_ai.cli import main as host_ai_main
 from sim.match import (
     BALL_START,
-    BRAKE_M_S2,
     Match,
     MatchConfig,
     ball_start,
     render_summary,
-    stoppable,
 )
 
 
@@ -40,6 +34,18 @@ def test_the_radio_accounts_for_every_command(short_run):
     pending = sum(r["pending"] for r in link["robots"])
     assert link["sent"] == link["received"] + link["lost"] + pending
     assert 0 < link["loss_pct"] < 30
+
+
+def test_every_command_set_crossed_the_serial_link_and_was_acknowledged(short_run):
+    match, summary, _ = short_run
+    serial = summary["serial"]
+    assert match.ai_frames - 1 <= serial["sets_sent"] <= match.ai_frames and serial["sets_sent"] >= 100
+    assert serial["board_sets"] == serial["sets_sent"]
+    # the last set may still be on the line when the scene ends
+    assert serial["sets_delivered"] >= serial["sets_sent"] - 1 and serial["sets_dropped"] == 0
+    assert serial["bad_frames"] == 0 and serial["board_bad_frames"] == 0
+    assert serial["frames_in"] > summary["link"]["sent"]  # a SENT and a REPLY or LOST per exchange
+    assert "serial link (PC <-> board)" in render_summary(summary)
 
 
 def test_the_ai_ran_every_camera_frame_through_the_planner(short_run):
@@ -82,24 +88,6 @@ def test_the_active_robot_collects_the_default_scenes_moving_ball_itself():
     assert summary["outcome"]["ball_collected_s"] < 3.3
 
 
-@settings(max_examples=200, deadline=None)
-@given(
-    speed=st.floats(0.0, 4.0),
-    angle=st.floats(-math.pi, math.pi),
-    to_go=st.floats(0.0, 5.0),
-    latency=st.floats(0.0, 0.1),
-)
-def test_a_capped_command_stops_within_the_distance_to_go(speed, angle, to_go, latency):
-    vel = np.array([math.cos(angle), math.sin(angle)]) * speed
-    capped = stoppable(vel, to_go, BRAKE_M_S2, latency)
-    v = float(np.hypot(*capped))
-    assert v <= speed + 1e-9
-    assert v * latency + v * v / (2.0 * BRAKE_M_S2) <= to_go + 1e-9
-    if v < float(np.hypot(*vel)) - 1e-9:  # capped: exactly the stopping speed, same direction
-        assert math.isclose(v * latency + v * v / (2.0 * BRAKE_M_S2), to_go, rel_tol=1e-6, abs_tol=1e-9)
-        assert float(capped @ vel) >= 0.0
-
-
 def test_the_seeded_scenes_are_deterministic_and_seed_1_is_the_default():
     assert ball_start(1) == BALL_START
     assert ball_start(7) == ball_start(7) and ball_start(7) != ball_start(8)
@@ -119,3 +107,29 @@ def test_bad_run_arguments_are_one_line_and_exit_2(argv, capsys):
 def test_bad_replay_arguments_are_one_line_and_exit_2(argv, capsys):
     assert host_ai_main(argv) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+
+def test_a_scene_that_fails_half_built_stops_its_planner_process(monkeypatch):
+    import sim.match as match_module
+
+    spawned = []
+    real_spawn = match_module.spawn_subprocess
+
+    def spawn():
+        spawned.append(real_spawn())
+        return spawned[-1]
+
+    def refuse(name, link):
+        raise ValueError("the test refuses the sim:// name")
+
+    monkeypatch.setattr(match_module, "spawn_subprocess", spawn)
+    monkeypatch.setattr(match_module.serial_link, "register", refuse)
+    with pytest.raises(ValueError, match="refuses"):
+        Match(MatchConfig(robots=2, opponents=0))
+    assert len(spawned) == 1 and spawned[0].process.wait(timeout=5) is not None
+
+
+def test_a_record_that_cannot_be_opened_fails_before_anything_starts(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        Match(MatchConfig(robots=2, record=tmp_path / "no" / "dir" / "run.jsonl"))

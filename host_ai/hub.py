@@ -1,0 +1,229 @@
+"""The production path from the team's decisions to the air: the same code on a real field and in
+the simulated match.
+
+    world (tracker) -> TeamAI (roles, skills) -> RobotCommands (world frame)
+      -> planner requests (one batch per frame, over the planner service's socket)
+      -> velocities capped so each robot can still stop in time -> heading control
+      -> body-frame commands clamped to the robots' limits -> protocol.Command frames
+      -> a BoardClient over `serial_for_url` (a device, `socket://`, or the simulator's `sim://`)
+
+`Hub.decide(world)` runs everything up to the frames; `Hub.send(frames)` hands them to the board
+(the simulated match sends them a processing latency later, on simulated time; a live loop sends
+at once). `BoardEvents` is the board client's listener: every event goes to the link statistics
+and each reply's feedback to the tracker, stamped by the one clock the caller gives.
+
+It does not read vision, own a clock, or open ports: those come in through the constructor.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from host_ai.field import ROBOT_OMEGA_MAX_RAD_S, ROBOT_SPEED_MAX_M_S, Field
+from host_ai.geometry import wrap_angle
+from host_ai.planning.client import PlannerClient, PlannerError
+from host_ai.roles.assignment import ACTIVE
+from host_ai.roles.team import TeamAI
+from host_ai.skills.command import RobotCommand
+from host_ai.skills.get_ball import GetBallConfig
+from host_ai.skills.motion import MotionLimits
+from host_ai.world.state import WorldState
+from protocol.messages import Command, Feedback
+
+
+@dataclass(frozen=True)
+class HubConfig:
+    """How decisions become commands. Units are in the names."""
+
+    v_max_m_s: float = 2.5  # the planner's top speed
+    a_max_m_s2: float = 3.0  # the planner's acceleration
+    brake_m_s2: float = 2.4  # the firmware's limiter brakes at 3 m/s^2; the AI counts on less, for margin
+    # A command acts about 10 ms after its frame arrives (the wheels start 6 ms after the board
+    # gets it, measured, docs/host_ai.md) and holds until the next frame's, 16.7 ms on (33 ms when
+    # vision drops a frame): braking asked for later starts this much later than tracked.
+    loop_latency_s: float = 0.045
+    frame_period_s: float = 1.0 / 60.0  # the planner's dt: one vision frame
+    heading_gain_per_s: float = 5.0  # rad/s per rad of heading error, for target-heading commands
+    omega_max_rad_s: float = ROBOT_OMEGA_MAX_RAD_S
+    speed_max_m_s: float = ROBOT_SPEED_MAX_M_S  # per body axis, what the robots are built for
+    dribbler_on: float = 0.6  # dribbler torque when a skill asks for the dribbler
+    obstacle_clearance_m: float = 0.20  # two robot radii and a margin, centre to centre
+    ball_clearance_m: float = 0.30  # a robot radius, the ball's and a margin for a moving ball
+    field_margin_m: float = 0.02  # starts and targets are pulled this far inside the field lines
+
+    def planner_limits(self) -> dict[str, float]:
+        return {"v_max": self.v_max_m_s, "a_max": self.a_max_m_s2}
+
+    def get_ball_config(self) -> GetBallConfig:
+        """Get Ball's estimates made with what this loop delivers: the planner's top speed, the
+        braking the AI counts on, and the loop latency added to the intercept margin (its
+        defaults, 3 m/s and 3 m/s^2 with no latency, suit the skill simulator and sent robots to
+        meeting points they could not reach in time)."""
+        default = GetBallConfig()
+        limits = MotionLimits(self.v_max_m_s, self.brake_m_s2, default.limits.omega_max_rad_s,
+                              default.limits.alpha_max_rad_s2)
+        return GetBallConfig(limits=limits, intercept_margin_s=default.intercept_margin_s + self.loop_latency_s)
+
+
+class CommandSink(Protocol):
+    def send_commands(self, commands: list[Command]) -> int | None: ...
+
+
+class Hub:
+    """Turns each world state into one set of command frames for the board."""
+
+    def __init__(self, field: Field, team: TeamAI, planner: PlannerClient, board: CommandSink,
+                 config: HubConfig | None = None) -> None:
+        self.field = field
+        self.team = team
+        self.planner = planner
+        self.board = board
+        self.config = config or HubConfig()
+        self.plan_latencies_ms: list[float] = []
+        self.planner_errors = 0
+        self.last_paths: dict[int, list[list[float]]] = {}
+        self.last_cmd_vel: dict[int, np.ndarray] = {}
+        self.last_commands: dict[int, RobotCommand] = {}
+
+    def decide(self, world: WorldState) -> list[Command]:
+        """The team's decisions for this world state, as command frames (empty without robots)."""
+        if not world.ours:
+            return []
+        commands = self.team.step(world)
+        self.last_commands = commands
+        planned = self._plan(world, commands)
+        return [self._frame(world, robot_id, command, planned.get(robot_id))
+                for robot_id, command in commands.items()]
+
+    def send(self, frames: list[Command]) -> int | None:
+        """Hand one command set to the board; its set number, or None when the port is gone."""
+        return self.board.send_commands(frames) if frames else None
+
+    def _frame(self, world: WorldState, robot_id: int, command: RobotCommand, planned: np.ndarray | None) -> Command:
+        c = self.config
+        heading = world.ours[robot_id].heading_rad
+        vel = command.vel_m_s if command.vel_m_s is not None else (planned if planned is not None else np.zeros(2))
+        self.last_cmd_vel[robot_id] = np.asarray(vel, dtype=float)
+        if command.omega_rad_s is not None:
+            omega = command.omega_rad_s
+        elif command.target_heading_rad is not None:
+            omega = c.heading_gain_per_s * wrap_angle(command.target_heading_rad - heading)
+        else:
+            omega = 0.0
+        cos, sin = math.cos(heading), math.sin(heading)
+        return Command(
+            robot_id=robot_id,
+            vx_m_s=_clamp(cos * vel[0] + sin * vel[1], c.speed_max_m_s),
+            vy_m_s=_clamp(-sin * vel[0] + cos * vel[1], c.speed_max_m_s),
+            omega_rad_s=_clamp(omega, c.omega_max_rad_s),
+            kick_m_s=command.kick_m_s,  # RobotCommand holds it within the rules' limit
+            dribbler=c.dribbler_on if command.dribbler else 0.0,
+            kicker_arm=True,
+        )
+
+    def _plan(self, world: WorldState, commands: dict[int, RobotCommand]) -> dict[int, np.ndarray]:
+        """World-frame velocities from the planner service for every target-point command."""
+        c = self.config
+        wanted = {i: cmd for i, cmd in commands.items() if cmd.target_pos_m is not None}
+        if not wanted:
+            return {}
+        bodies = [(("o", i), s.pos_m) for i, s in world.ours.items()]
+        bodies += [(("t", i), s.pos_m) for i, s in world.theirs.items()]
+        index = {key: k for k, (key, _) in enumerate(bodies)}
+        obstacles = [{"x": float(p[0]), "y": float(p[1]), "r": c.obstacle_clearance_m} for _, p in bodies]
+        if world.ball is not None:  # only the Active robot may touch it (teammates ran through it)
+            index[("ball",)] = len(obstacles)
+            obstacles.append({"x": float(world.ball.pos_m[0]), "y": float(world.ball.pos_m[1]),
+                              "r": c.ball_clearance_m})
+        active = {i for i, role in self.team.roles.items() if role.name == ACTIVE}
+        half = np.array([self.field.half_length_m - c.field_margin_m, self.field.half_width_m - c.field_margin_m])
+        request = []
+        for robot_id, command in wanted.items():
+            state = world.ours[robot_id]
+            ball_ignored = robot_id in active and ("ball",) in index
+            request.append({
+                "id": robot_id,
+                "pos": [float(v) for v in np.clip(state.pos_m, -half, half)],
+                # the paper's v_last is the previous command, not the (lagging) measured velocity
+                "vel": [float(v) for v in self.last_cmd_vel.get(robot_id, state.vel_m_s)],
+                "target": [float(v) for v in np.clip(command.target_pos_m, -half, half)],
+                "ignore": [index[("o", robot_id)]] + ([index[("ball",)]] if ball_ignored else []),
+                "allow_defense_area": robot_id == self.team.goalie_id,
+            })
+        started = time.perf_counter()
+        limits = c.planner_limits()
+        try:
+            replies = self.planner.plan_batch(self.field, obstacles, request, limits, c.frame_period_s)
+        except PlannerError:
+            replies = []  # one robot's bad request fails the batch: plan the others one by one
+            for robot in request:
+                try:
+                    replies += self.planner.plan_batch(self.field, obstacles, [robot], limits, c.frame_period_s)
+                except PlannerError:
+                    self.planner_errors += 1
+        plans: dict[int, np.ndarray] = {}
+        positions = {robot["id"]: robot["pos"] for robot in request}
+        for plan in replies:
+            robot_id = plan["id"]
+            cmd = np.array(plan["cmd_vel"], dtype=float)
+            to_go = path_length_m(plan["path"], positions[robot_id])
+            plans[robot_id] = stoppable(cmd, to_go, c.brake_m_s2, c.loop_latency_s)
+            self.last_paths[robot_id] = plan["path"]
+        self.plan_latencies_ms.append((time.perf_counter() - started) * 1e3)
+        return plans
+
+
+class BoardEvents:
+    """The board client's listener: events to the link statistics, feedback to the tracker,
+    stamped with `now_s()` (the simulator's clock in simulation, the PC's on a field)."""
+
+    def __init__(self, stats: Any, tracker: Any, now_s: Callable[[], float]) -> None:
+        self.stats = stats
+        self.tracker = tracker
+        self.now_s = now_s
+
+    def on_sent(self, robot_id: int, seq: int, t: int) -> None:
+        self.stats.on_sent(robot_id, seq, t)
+
+    def on_reply(self, robot_id: int, seq: int, latency_us: int, feedback: Feedback) -> None:
+        self.stats.on_reply(robot_id, seq, latency_us, feedback)
+        self.tracker.update_feedback(feedback, self.now_s())
+
+    def on_lost(self, robot_id: int, seq: int, cause: str) -> None:
+        self.stats.on_lost(robot_id, seq, cause)
+
+    def on_cycle(self, t: int, polled: int) -> None:
+        self.stats.on_cycle(t, polled)
+
+
+def path_length_m(path: list[list[float]], start_m: list[float]) -> float:
+    """Length of the planner's path from start_m through its points (0 for an empty path)."""
+    if not path:
+        return 0.0
+    points = np.vstack([np.asarray(start_m, dtype=float), np.asarray(path, dtype=float)])
+    return float(np.sum(np.hypot(*np.diff(points, axis=0).T)))
+
+
+def stoppable(vel_m_s: np.ndarray, to_go_m: float, brake_m_s2: float, latency_s: float) -> np.ndarray:
+    """vel_m_s capped to the speed from which the robot still stops within to_go_m, counting the
+    distance it covers during the loop latency before braking starts (v t + v^2 / 2a = d).
+
+    The planner's own phase decision assumes each command acts at once; through vision, radio
+    and the firmware's ramp it acts tens of ms later, and robots arrived at their targets at
+    full speed (Get Ball ran through its meeting point, positional robots circled their spots).
+    """
+    a, t = brake_m_s2, latency_s
+    # max(0, .): at to_go = 0 rounding can leave the root a hair below a t
+    cap = max(0.0, -a * t + math.sqrt((a * t) ** 2 + 2.0 * a * max(0.0, to_go_m)))
+    speed = float(np.hypot(*vel_m_s))
+    return vel_m_s * (cap / speed) if speed > cap else vel_m_s
+
+
+def _clamp(value: float, limit: float) -> float:
+    return max(-limit, min(limit, float(value)))

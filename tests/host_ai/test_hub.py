@@ -1,0 +1,175 @@
+"""The hub: team decisions -> planner requests -> clamped body-frame command frames -> the board."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from host_ai.field import KICK_SPEED_MAX_M_S, ROBOT_SPEED_MAX_M_S, Field
+from host_ai.hub import BoardEvents, Hub, HubConfig, path_length_m, stoppable
+from host_ai.planning.client import PlannerError
+from host_ai.roles.assignment import ACTIVE, Role
+from host_ai.skills.command import RobotCommand
+from host_ai.world.state import BallState, RobotState, WorldState
+from protocol.messages import Feedback
+
+CONFIG = HubConfig()
+
+
+class FakeTeam:
+    """Returns the commands a test sets, with the roles it sets."""
+
+    def __init__(self, commands, roles=None, goalie_id=None):
+        self.commands = commands
+        self.roles = roles or {}
+        self.goalie_id = goalie_id
+
+    def step(self, world):
+        return self.commands
+
+
+class FakePlanner:
+    """Answers every robot with a fixed velocity and a straight path to its target; records calls."""
+
+    def __init__(self, cmd_vel=(1.0, 0.0), fail_ids=()):
+        self.cmd_vel = cmd_vel
+        self.fail_ids = set(fail_ids)
+        self.calls = []
+
+    def plan_batch(self, field, obstacles, robots, limits, dt):
+        self.calls.append((field, obstacles, robots, limits, dt))
+        if any(r["id"] in self.fail_ids for r in robots):
+            raise PlannerError("bad_value", "a robot the test refuses")
+        return [{"id": r["id"], "cmd_vel": list(self.cmd_vel), "path": [r["target"]]} for r in robots]
+
+
+class FakeBoard:
+    def __init__(self):
+        self.sets = []
+
+    def send_commands(self, commands):
+        self.sets.append(commands)
+        return len(self.sets)
+
+
+def _world(heading=0.0, ours=None):
+    ours = ours or {0: RobotState(0, np.array([0.0, 0.0]), heading)}
+    ball = BallState(np.array([1.0, 1.0]), np.zeros(2))
+    theirs = {3: RobotState(3, np.array([2.0, 0.0]), math.pi)}
+    return WorldState(0.0, ball, ours, theirs, Field())
+
+
+def _hub(commands, planner=None, roles=None, goalie_id=None):
+    board = FakeBoard()
+    hub = Hub(Field(), FakeTeam(commands, roles, goalie_id), planner or FakePlanner(), board, CONFIG)
+    return hub, board
+
+
+def test_a_velocity_command_becomes_a_body_frame_frame_within_the_robots_limits():
+    # facing +y, a world +x velocity is body -y; 9 m/s is clamped to the robots' top speed, the
+    # rule's top kick speed (RobotCommand refuses more) passes through
+    hub, _ = _hub({0: RobotCommand(vel_m_s=np.array([9.0, 0.0]), omega_rad_s=50.0, kick_m_s=KICK_SPEED_MAX_M_S, dribbler=True)})
+    (frame,) = hub.decide(_world(heading=math.pi / 2))
+    assert frame.robot_id == 0
+    assert frame.vx_m_s == pytest.approx(0.0, abs=1e-9)
+    assert frame.vy_m_s == pytest.approx(-ROBOT_SPEED_MAX_M_S)
+    assert frame.omega_rad_s == CONFIG.omega_max_rad_s
+    assert frame.kick_m_s == KICK_SPEED_MAX_M_S
+    assert frame.dribbler == CONFIG.dribbler_on and frame.kicker_arm
+
+
+def test_a_target_heading_is_turned_with_the_heading_gain():
+    hub, _ = _hub({0: RobotCommand(vel_m_s=np.zeros(2), target_heading_rad=0.1)})
+    (frame,) = hub.decide(_world(heading=0.0))
+    assert frame.omega_rad_s == pytest.approx(CONFIG.heading_gain_per_s * 0.1)
+
+
+def test_target_points_go_to_the_planner_in_one_batch_with_the_whole_field():
+    planner = FakePlanner(cmd_vel=(1.0, 0.0))
+    ours = {0: RobotState(0, np.array([-1.0, 0.0]), 0.0), 1: RobotState(1, np.array([-2.0, 1.0]), 0.0)}
+    commands = {0: RobotCommand(target_pos_m=np.array([3.0, 0.0])), 1: RobotCommand(target_pos_m=np.array([-2.0, 3.0]))}
+    hub, _ = _hub(commands, planner, roles={0: Role(ACTIVE, np.zeros(2))}, goalie_id=1)
+    frames = hub.decide(_world(ours=ours))
+    assert len(planner.calls) == 1
+    field, obstacles, robots, limits, dt = planner.calls[0]
+    assert field == Field() and dt == CONFIG.frame_period_s and limits == CONFIG.planner_limits()
+    assert len(obstacles) == 4  # our two, their one, the ball
+    by_id = {r["id"]: r for r in robots}
+    assert by_id[0]["ignore"] == [0, 3]  # its own body and, for the Active robot, the ball
+    assert by_id[1]["ignore"] == [1] and by_id[1]["allow_defense_area"] and not by_id[0]["allow_defense_area"]
+    assert {f.robot_id for f in frames} == {0, 1}
+    assert hub.last_paths[0] == [[3.0, 0.0]]
+    assert len(hub.plan_latencies_ms) == 1
+
+
+def test_a_refused_batch_is_planned_robot_by_robot_and_the_refused_one_is_counted():
+    planner = FakePlanner(fail_ids={1})
+    ours = {0: RobotState(0, np.array([-1.0, 0.0]), 0.0), 1: RobotState(1, np.array([-2.0, 1.0]), 0.0)}
+    commands = {i: RobotCommand(target_pos_m=np.array([0.0, 2.0])) for i in ours}
+    hub, _ = _hub(commands, planner)
+    frames = {f.robot_id: f for f in hub.decide(_world(ours=ours))}
+    assert hub.planner_errors == 1
+    assert frames[0].vx_m_s != 0.0 and frames[1].vx_m_s == 0.0 and frames[1].vy_m_s == 0.0
+
+
+def test_send_hands_the_set_to_the_board_and_an_empty_world_sends_nothing():
+    hub, board = _hub({0: RobotCommand(vel_m_s=np.array([0.5, 0.0]))})
+    frames = hub.decide(_world())
+    assert hub.send(frames) == 1 and board.sets == [frames]
+    empty = WorldState(0.0, None, {}, {}, Field())
+    assert hub.decide(empty) == [] and hub.send([]) is None and len(board.sets) == 1
+
+
+def test_board_events_reach_the_statistics_and_the_tracker_on_the_callers_clock():
+    seen = []
+
+    class Stats:
+        def on_sent(self, *a):
+            seen.append(("sent", *a))
+
+        def on_reply(self, robot_id, seq, latency_us, fb):
+            seen.append(("reply", robot_id, seq, latency_us))
+
+        def on_lost(self, *a):
+            seen.append(("lost", *a))
+
+        def on_cycle(self, *a):
+            seen.append(("cycle", *a))
+
+    class Tracker:
+        def update_feedback(self, feedback, now_s):
+            seen.append(("feedback", feedback.robot_id, now_s))
+
+    events = BoardEvents(Stats(), Tracker(), lambda: 12.5)
+    events.on_sent(2, 7, 100)
+    events.on_reply(2, 7, 640, Feedback(robot_id=2))
+    events.on_lost(3, 8, "timeout")
+    events.on_cycle(200, 11)
+    assert seen == [("sent", 2, 7, 100), ("reply", 2, 7, 640), ("feedback", 2, 12.5), ("lost", 3, 8, "timeout"),
+                    ("cycle", 200, 11)]
+
+
+def test_path_length_counts_from_the_start():
+    assert path_length_m([[3.0, 4.0], [3.0, 5.0]], [0.0, 0.0]) == pytest.approx(6.0)
+    assert path_length_m([], [1.0, 1.0]) == 0.0
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    speed=st.floats(0.0, 4.0),
+    angle=st.floats(-math.pi, math.pi),
+    to_go=st.floats(0.0, 5.0),
+    latency=st.floats(0.0, 0.1),
+)
+def test_a_capped_command_stops_within_the_distance_to_go(speed, angle, to_go, latency):
+    brake = CONFIG.brake_m_s2
+    vel = np.array([math.cos(angle), math.sin(angle)]) * speed
+    capped = stoppable(vel, to_go, brake, latency)
+    v = float(np.hypot(*capped))
+    assert v <= speed + 1e-9
+    assert v * latency + v * v / (2.0 * brake) <= to_go + 1e-9
+    if v < float(np.hypot(*vel)) - 1e-9:  # capped: exactly the stopping speed, same direction
+        assert math.isclose(v * latency + v * v / (2.0 * brake), to_go, rel_tol=1e-6, abs_tol=1e-9)
+        assert float(capped @ vel) >= 0.0
