@@ -52,7 +52,7 @@ from sim.vision import SyntheticVision
 from sim_radio import Simulator
 from sim_radio.loss import parse_loss_spec
 
-PHYSICS_HZ = 120  # ball, opponents and contacts; our robots' own physics runs at 1 kHz
+PHYSICS_PERIOD_US = 8333  # 120 Hz: ball, opponents and contacts; our robots' own physics runs at 1 kHz
 VISION_HZ = 60
 PASS_DISCOUNT = 0.5  # no attacker here runs to meet a pass, so passes must be clearly better than a shot
 RADIO_FIRMWARE_DELAY_S = 0.004  # command set sent -> command acting: kick 2.3 ms, wheels 6 ms (measured)
@@ -155,7 +155,8 @@ class Match:
             UplinkListener(self.serial.board_uart), scheduler_config(config.scheme, self.profile),
         )
 
-        self.physics = SkillSim(self.field, frame_dt_s=1.0 / PHYSICS_HZ, substeps=2)
+        # the field's physics reads the simulator's clock and steps exactly one physics period
+        self.physics = SkillSim(self.field, frame_dt_s=PHYSICS_PERIOD_US / 1e6, substeps=2, clock=self.sim)
         for robot_id, robot in self.robots.items():
             x, y, heading = robot.pose
             self.physics.add_robot(robot_id, np.array([x, y]), heading, ours=True)
@@ -333,7 +334,7 @@ class Match:
         """Play the scene until a goal (and 0.3 s more) or the duration; returns the summary."""
         self.sim.run_for(ROBOTS_READY_US)  # robots booted and listening before the board starts
         self.scheduler.start()
-        self.sim.every(round(1e6 / PHYSICS_HZ), self._physics_frame)
+        self.sim.every(PHYSICS_PERIOD_US, self._physics_frame)
         self.sim.every(round(1e6 / VISION_HZ), self._camera)
         self.sim.every(BOARD_REPORT_EVERY_US, self.board_link.report)
         wall_started = time.perf_counter()
