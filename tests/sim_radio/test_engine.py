@@ -7,9 +7,9 @@ import math
 
 import pytest
 
-from basestation.profiles import spi_call_us
+from basestation.profiles import get_profile, one_by_one_exchange_us, spi_call_us
 from protocol.compat import TICKS_PERIOD, ticks_add, ticks_diff
-from sim_radio import Delivery, Simulator, flip_byte, get_profile, one_by_one_exchange_us
+from sim_radio import Delivery, Simulator, flip_byte
 from sim_radio.loss import parse_loss_spec
 from sim_radio.testbed import build_one_by_one, slot_us
 from tests.sim_radio.test_loss import gilbert_elliott_sigma

@@ -5,7 +5,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from basestation.profiles import get_profile, spi_call_us
-from sim_radio import MAX_RT, RX_DR, SEND_FAILED, SEND_OK, TX_DS, Delivery, Simulator
+from protocol.radio import MAX_RT, RX_DR, SEND_FAILED, SEND_OK, TX_DS
+from sim_radio import Delivery, Simulator
 
 PTX_ADDRESS = b"PTX01"
 PRX_ADDRESS = b"PRX01"
