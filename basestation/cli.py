@@ -22,7 +22,7 @@ from typing import Any
 
 from basestation.cli_args import OneLineParser, UsageError, positive_float, robot_count
 from basestation.link import BoardClient, LinkError
-from basestation.stats import LinkStats, render_markdown, render_rich
+from basestation.stats import LinkStats, LiveTable, render_markdown
 from basestation.timing import SCHEMES
 from protocol.messages import Command
 
@@ -56,28 +56,7 @@ def board_url(port: str | None, robots: int, scheme: str) -> str:
     return f"sim://{parts.netloc}{parts.path}?{urllib.parse.urlencode(query, safe=':,')}"
 
 
-class _View:
-    """The live table (rich) or plain Markdown snapshots."""
-
-    def __init__(self, plain: bool, title: str) -> None:
-        self.title = title
-        self.live: Any = None
-        if not plain and sys.stdout.isatty():
-            from rich.live import Live
-
-            self.live = Live(refresh_per_second=8, transient=False)
-            self.live.start()
-
-    def show(self, snapshot: dict[str, Any]) -> None:
-        if self.live is not None:
-            self.live.update(render_rich(snapshot, self.title))
-
-    def close(self) -> None:
-        if self.live is not None:
-            self.live.stop()
-
-
-def run(url: str, robots: int, scheme: str, duration_s: float, view: _View) -> dict[str, Any]:
+def run(url: str, robots: int, scheme: str, duration_s: float, view: LiveTable, title: str) -> dict[str, Any]:
     """Command every robot at COMMAND_RATE_HZ for duration_s; the final statistics with the link's counters."""
     broadcast = scheme == "broadcast"
     stats = LinkStats(list(range(robots)))
@@ -91,7 +70,7 @@ def run(url: str, robots: int, scheme: str, duration_s: float, view: _View) -> d
             if now >= next_refresh:
                 with client.events_lock:
                     snap = stats.snapshot(broadcast=broadcast)
-                view.show(snap)
+                view.show(snap, title)
                 next_refresh = now + REFRESH_S
             time.sleep(1 / COMMAND_RATE_HZ)
         time.sleep(0.1)
@@ -110,9 +89,9 @@ def render_link(link: dict[str, int]) -> str:
 
 def cmd_run(args: argparse.Namespace) -> int:
     url = board_url(args.port, args.robots, args.scheme)
-    view = _View(args.plain, f"{args.scheme}, {args.robots} robots, {url}")
+    view = LiveTable(args.plain)
     try:
-        snap = run(url, args.robots, args.scheme, args.duration, view)
+        snap = run(url, args.robots, args.scheme, args.duration, view, f"{args.scheme}, {args.robots} robots, {url}")
     finally:
         view.close()
     print(render_markdown(snap))

@@ -11,6 +11,7 @@ Nothing here talks to a radio or reads a clock.
 from __future__ import annotations
 
 import math
+import sys
 from bisect import bisect_right
 from collections import deque
 from collections.abc import Callable
@@ -289,3 +290,32 @@ def render_rich(snapshot: dict[str, Any], title: str = "basestation") -> Any:
         style = "red" if row[2] not in ("n/a", "0.0") and float(row[2]) >= 50 else None
         table.add_row(*row, style=style)
     return table
+
+
+class LiveTable:
+    """The per-robot table while a run goes on: a rich live view on a terminal; otherwise, with
+    `plain_every_s`, a Markdown snapshot that often (in the caller's time), else nothing."""
+
+    def __init__(self, plain: bool, plain_every_s: float | None = None) -> None:
+        self.plain_every_s = plain_every_s
+        self.last_plain_s: float | None = None
+        self.live: Any = None
+        if not plain and sys.stdout.isatty():
+            from rich.live import Live
+
+            self.live = Live(refresh_per_second=8, transient=False)
+            self.live.start()
+
+    def show(self, snapshot: dict[str, Any], title: str, now_s: float = 0.0) -> None:
+        if self.live is not None:
+            self.live.update(render_rich(snapshot, title))
+        elif self.plain_every_s is not None and (
+                self.last_plain_s is None or now_s - self.last_plain_s >= self.plain_every_s):
+            self.last_plain_s = now_s
+            print(f"\n{title}\n\n{render_markdown(snapshot)}", flush=True)
+
+    def close(self) -> None:
+        if self.live is not None:
+            self.live.stop()
+            self.live = None
+

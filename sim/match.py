@@ -33,7 +33,7 @@ from basestation.board.scheduler import CommandTable, make_scheduler
 from basestation.cli_args import OneLineParser, UsageError
 from basestation.link import BoardClient
 from basestation.profiles import get_profile
-from basestation.stats import LinkStats, percentile, render_markdown, render_rich
+from basestation.stats import LinkStats, LiveTable, percentile, render_markdown
 from basestation.timing import SCHEMES, scheduler_config
 from host_ai.field import Field
 from host_ai.hub import BoardEvents, Hub, HubConfig
@@ -439,30 +439,6 @@ def render_summary(summary: dict[str, Any]) -> str:
     return "\n".join(lines + ["events:"] + ["  " + e for e in o["events"]])
 
 
-class _View:
-    def __init__(self, plain: bool) -> None:
-        self.live: Any = None
-        self.last_plain = -1.0
-        if not plain and sys.stdout.isatty():
-            from rich.live import Live
-
-            self.live = Live(refresh_per_second=8)
-            self.live.start()
-
-    def __call__(self, match: Match) -> None:
-        snap = match.stats.snapshot()
-        title = f"{match.config.scheme} on {match.config.profile}, t = {match.now_s:.1f} s simulated"
-        if self.live is not None:
-            self.live.update(render_rich(snap, title))
-        elif match.now_s - self.last_plain >= PLAIN_TABLE_EVERY_S:
-            self.last_plain = match.now_s
-            print(f"\n{title}\n\n{render_markdown(snap)}", flush=True)
-
-    def close(self) -> None:
-        if self.live is not None:
-            self.live.stop()
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog="mrl-sim match", description=__doc__.splitlines()[0])
     parser.add_argument("--robots", type=int, default=11)
@@ -498,9 +474,14 @@ def main(argv: list[str] | None = None) -> int:
     # the process's own choice, made here in its main, not inside the library.
     gc.collect()
     gc.freeze()
-    view = _View(args.plain)
+    view = LiveTable(args.plain, PLAIN_TABLE_EVERY_S)
+
+    def progress(scene: Match) -> None:
+        title = f"{scene.config.scheme} on {scene.config.profile}, t = {scene.now_s:.1f} s simulated"
+        view.show(scene.stats.snapshot(), title, scene.now_s)
+
     try:
-        summary = match.run(on_progress=view)
+        summary = match.run(on_progress=progress)
     finally:
         view.close()
     print()

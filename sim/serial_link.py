@@ -86,11 +86,12 @@ class PcEnd:
             self._ready.notify_all()
 
 
-class _BoardUart:
-    """The board's end of an EventSerialLink: what basestation.board.pc_link reads and writes."""
+class BoardUart:
+    """A board's UART in simulation, what basestation.board.pc_link reads and writes: bytes from
+    the PC wait in `rx` until read(); what the board writes goes to `on_write`."""
 
-    def __init__(self, link: EventSerialLink) -> None:
-        self.link = link
+    def __init__(self, on_write: Callable[[bytes], None]) -> None:
+        self.on_write = on_write
         self.rx = bytearray()
 
     def read(self) -> bytes | None:
@@ -101,7 +102,7 @@ class _BoardUart:
         return data
 
     def write(self, data: Any) -> None:
-        self.link.board_wrote(bytes(data))
+        self.on_write(bytes(data))
 
 
 class EventSerialLink:
@@ -118,7 +119,7 @@ class EventSerialLink:
         self.sim = simulator
         self.byte_us = UART_BITS_PER_BYTE * 1e6 / baudrate
         self.on_pc_data = on_pc_data
-        self.board_uart = _BoardUart(self)
+        self.board_uart = BoardUart(self.board_wrote)
         self.board_link: Any = None
         self.pc = PcEnd()
         self._down_free_us = 0.0

@@ -21,24 +21,6 @@ from sim import serial_link
 QUERY_DEFAULTS = {"robots": "11", "scheme": "one-by-one", "profile": "nrf24-2mbps", "loss": "none", "seed": "0"}
 
 
-class _PacedEnd:
-    """A PacedBoard's UART on one side, the port's PcEnd on the other."""
-
-    def __init__(self, pc: serial_link.PcEnd) -> None:
-        self.pc = pc
-        self.rx = bytearray()
-
-    def read(self) -> bytes | None:
-        if not self.rx:
-            return None
-        data = bytes(self.rx)
-        self.rx.clear()
-        return data
-
-    def write(self, data: Any) -> None:
-        self.pc.put(bytes(data))
-
-
 class Serial(SerialBase):
     """The port. Writes never block; reads wait up to `timeout` for the first byte."""
 
@@ -65,7 +47,7 @@ class Serial(SerialBase):
         from sim.emulator import PacedBoard
 
         self._pc = serial_link.PcEnd()
-        end = _PacedEnd(self._pc)
+        end = serial_link.BoardUart(self._pc.put)
         try:
             board = PacedBoard(end, settings["scheme"], int(settings["robots"]), settings["profile"],
                                settings["loss"], int(settings["seed"]))
