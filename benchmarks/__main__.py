@@ -1,4 +1,6 @@
-"""Run every benchmark module, or only those named: `python -m benchmarks protocol sim_radio`."""
+"""Run every benchmark module, or only those named: `python -m benchmarks protocol sim_radio`.
+`--import-only` imports them all and runs nothing (make test uses it to keep them in step).
+"""
 
 import importlib
 import pkgutil
@@ -14,6 +16,11 @@ def main(argv: list[str]) -> int:
         for info in pkgutil.iter_modules(benchmarks.__path__)
         if info.name.startswith("bench_")
     )
+    if argv == ["--import-only"]:
+        for name in names:
+            importlib.import_module(f"benchmarks.bench_{name}")
+        print(f"benchmarks: {len(names)} modules import")
+        return 0
     wanted = argv or names
     unknown = [name for name in wanted if name not in names]
     if unknown:

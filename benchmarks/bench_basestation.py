@@ -1,14 +1,14 @@
 """Update rate per scheme and robot count (the paper's Table 1 on mrl-2020; every scheme on
 both profiles), a robot switched off mid-run, and the loss accounting under Gilbert-Elliott loss.
 
-The figures come from the same code as `basestation bench`: the portable schedulers and the
+The figures come from the same code as `mrl-sim bench`: the portable schedulers and the
 firmware's radio handler on sim_radio, 2 simulated seconds per row.
 """
 
 import time
 
-from basestation.cli import bench_markdown, bench_rows
 from sim.board import SimSystem
+from sim.cli import bench_markdown, bench_rows
 
 ROBOTS = [8, 11, 14, 16]
 SECONDS = 2.0
