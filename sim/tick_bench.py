@@ -85,8 +85,9 @@ def run_frames(n):
     for i in range(n):
         radio.rx_fifo.append(frames[i & 7])
         radio.handler(0x40)
-        if len(radio.sent) > 16:
+        if len(radio.sent) > 16:  # the loopback radio keeps what it was given: keep it short
             radio.sent.clear()
+            radio.ack_payloads.clear()
     elapsed = _now_us() - start
     return elapsed / n
 
