@@ -43,17 +43,24 @@ def build_parser() -> OneLineParser:
     return parser
 
 
-def board_url(port: str | None, robots: int, scheme: str) -> str:
-    """The URL to open: --port as given; a sim:// URL gains this command's robots and scheme
-    where it does not set them; no --port is sim:// with them."""
+def board_url(port: str | None, robots: int, scheme: str) -> tuple[str, int, str]:
+    """The URL to open and the robots and scheme to command and tabulate: --port as given with
+    this command's; a sim:// URL gains this command's robots and scheme where it does not set
+    them and, where it does, they are the URL's (one board, one count); no --port is sim://."""
     url = port or "sim://"
     parts = urllib.parse.urlsplit(url)
     if parts.scheme != "sim":
-        return url
+        return url, robots, scheme
     query = dict(urllib.parse.parse_qsl(parts.query, keep_blank_values=True))
     query.setdefault("robots", str(robots))
     query.setdefault("scheme", scheme)
-    return f"sim://{parts.netloc}{parts.path}?{urllib.parse.urlencode(query, safe=':,')}"
+    try:
+        robots = robot_count(query["robots"])
+    except (ValueError, argparse.ArgumentTypeError) as exc:
+        raise UsageError(f"{url}: {exc}") from None
+    if query["scheme"] not in SCHEMES:
+        raise UsageError(f"{url}: unknown scheme {query['scheme']!r} (have {', '.join(SCHEMES)})")
+    return f"sim://{parts.netloc}{parts.path}?{urllib.parse.urlencode(query, safe=':,')}", robots, query["scheme"]
 
 
 def run(url: str, robots: int, scheme: str, duration_s: float, view: LiveTable, title: str) -> dict[str, Any]:
@@ -88,10 +95,10 @@ def render_link(link: dict[str, int]) -> str:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    url = board_url(args.port, args.robots, args.scheme)
+    url, robots, scheme = board_url(args.port, args.robots, args.scheme)
     view = LiveTable(args.plain)
     try:
-        snap = run(url, args.robots, args.scheme, args.duration, view, f"{args.scheme}, {args.robots} robots, {url}")
+        snap = run(url, robots, scheme, args.duration, view, f"{scheme}, {robots} robots, {url}")
     finally:
         view.close()
     print(render_markdown(snap))
@@ -105,6 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
+        board_url(args.port, args.robots, args.scheme)
     except UsageError as exc:
         print(f"basestation: {exc}", file=sys.stderr)
         return 2

@@ -9,10 +9,12 @@ from sim.emulator import Emulator
 
 
 def test_without_a_port_run_opens_the_simulator_with_its_robots_and_scheme():
-    assert board_url(None, 3, "fast") == "sim://?robots=3&scheme=fast"
-    assert board_url("sim://?loss=bern:0.1", 5, "one-by-one") == "sim://?loss=bern:0.1&robots=5&scheme=one-by-one"
-    assert board_url("sim://?robots=4", 5, "fast") == "sim://?robots=4&scheme=fast"
-    assert board_url("/dev/ttyACM0", 5, "fast") == "/dev/ttyACM0"
+    assert board_url(None, 3, "fast") == ("sim://?robots=3&scheme=fast", 3, "fast")
+    assert board_url("sim://?loss=bern:0.1", 5, "one-by-one") == (
+        "sim://?loss=bern:0.1&robots=5&scheme=one-by-one", 5, "one-by-one")
+    # the URL's own settings win: one board, one robot count for the commands and the table
+    assert board_url("sim://?robots=4&scheme=slotted", 5, "fast") == ("sim://?robots=4&scheme=slotted", 4, "slotted")
+    assert board_url("/dev/ttyACM0", 5, "fast") == ("/dev/ttyACM0", 5, "fast")
 
 
 def test_run_on_a_simulated_board_prints_the_table_and_the_link_and_writes_json(tmp_path, capsys):
@@ -40,6 +42,8 @@ def test_run_against_the_emulator_over_a_pty(tmp_path, capsys):
     ["run", "--scheme", "smoke"],
     ["run", "--duration", "nan"],
     ["run", "--loss", "bern:0.1"],  # simulator settings belong in the sim:// URL
+    ["run", "--port", "sim://?robots=40"],
+    ["run", "--port", "sim://?scheme=smoke"],
     ["bench"],  # the rate benchmark is the simulator's (mrl-sim bench)
     ["fly"],
 ])
