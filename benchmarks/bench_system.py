@@ -10,6 +10,7 @@ two cores; a scene stops 0.3 s after a goal. Every figure is measured on each ru
 
 from __future__ import annotations
 
+import gc
 import os
 import statistics
 import time
@@ -26,9 +27,11 @@ WORKERS = 2
 def run_scene(seed: int, duration_s: float = DURATION_S, loss: str = "none") -> dict[str, Any]:
     """One scene's summary with its seed and the planner's raw per-frame latencies."""
     match = Match(MatchConfig(seed=seed, duration_s=duration_s, loss=loss))
+    gc.collect()  # as mrl-sim match's main does: the scene's objects out of full collections
+    gc.freeze()
     summary = match.run()
     summary["seed"] = seed
-    summary["plan_ms"] = list(match.plan_latencies_ms)
+    summary["plan_ms"] = list(match.hub.plan_latencies_ms)
     summary.pop("link", None)
     return summary
 
