@@ -1,3 +1,4 @@
-"""A portable model of the robot's main-board firmware (drivers, control, radio, failsafe) over a HAL,
-with simulated hardware and a physical plant so it is tested without flashing anything.
+"""The robot's main-board firmware (drivers, control, radio, failsafe) over a HAL: the robot image,
+portable to MicroPython; its modules are listed in firmware/manifest.py. The simulated hardware
+and the physical plant it is tested on without flashing are sim's (sim.hal, sim.plant, sim.robot).
 """
