@@ -88,17 +88,23 @@ class PcEnd:
 
 class BoardUart:
     """A board's UART in simulation, what basestation.board.pc_link reads and writes: bytes from
-    the PC wait in `rx` until read(); what the board writes goes to `on_write`."""
+    the PC (`feed`, from any thread) wait until read(); what the board writes goes to `on_write`."""
 
     def __init__(self, on_write: Callable[[bytes], None]) -> None:
         self.on_write = on_write
-        self.rx = bytearray()
+        self._rx = bytearray()
+        self._lock = threading.Lock()
+
+    def feed(self, data: bytes) -> None:
+        with self._lock:
+            self._rx += data
 
     def read(self) -> bytes | None:
-        if not self.rx:
-            return None
-        data = bytes(self.rx)
-        self.rx.clear()
+        with self._lock:
+            if not self._rx:
+                return None
+            data = bytes(self._rx)
+            self._rx.clear()
         return data
 
     def write(self, data: Any) -> None:
@@ -139,7 +145,7 @@ class EventSerialLink:
         self.sim.schedule_at(at_us, lambda: self._to_board(data))
 
     def _to_board(self, data: bytes) -> None:
-        self.board_uart.rx += data
+        self.board_uart.feed(data)
         if self.board_link is not None:
             while self.board_link.poll():
                 pass

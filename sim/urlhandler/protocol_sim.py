@@ -54,13 +54,7 @@ class Serial(SerialBase):
         except ValueError as exc:
             raise SerialException(f"{self.portstr}: {exc}") from None
         self._paced = board.start()
-        lock = board._lock
-
-        def to_board(data: bytes) -> None:
-            with lock:
-                end.rx += data
-
-        self._to_board = to_board
+        self._to_board = end.feed
 
     @staticmethod
     def _parse(url: str) -> tuple[str, dict[str, str]]:
