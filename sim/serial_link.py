@@ -160,9 +160,6 @@ class EventSerialLink:
         if self.on_pc_data is not None:
             self.on_pc_data()
 
-    # what the pyserial port calls
     def attach(self) -> PcEnd:
+        """The PC's end, for the sim:// port that opens this link."""
         return self.pc
-
-    def detach(self) -> None:
-        pass

@@ -75,8 +75,6 @@ class Serial(SerialBase):
         if self._paced is not None:
             self._paced.stop()
             self._paced = None
-        if self._link is not None:
-            self._link.detach()
         self._pc.close()
 
     def _reconfigure_port(self) -> None:

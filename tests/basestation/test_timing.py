@@ -67,3 +67,9 @@ def test_an_unknown_scheme_is_a_clear_error():
     for make in (scheduler_config, robot_radio_settings):
         with pytest.raises(ValueError, match="smoke-signals"):
             make("smoke-signals", DEFAULT_PROFILE)
+
+
+def test_the_scheme_names_are_the_schedulers_the_board_offers():
+    from basestation.board.scheduler import SCHEDULERS
+
+    assert set(SCHEMES) == set(SCHEDULERS)
