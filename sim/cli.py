@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -45,20 +46,22 @@ def scheme_list(text: str) -> list[str]:
     return names
 
 
-def loss_spec(text: str) -> str:
-    try:
-        parse_loss_spec(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-    return text
+def checked_by(validate: Callable[[str], object]) -> Callable[[str], str]:
+    """An argparse type: the text itself once `validate(text)` accepts it; its ValueError is the
+    usage error."""
+
+    def check(text: str) -> str:
+        try:
+            validate(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+        return text
+
+    return check
 
 
-def profile_name(text: str) -> str:
-    try:
-        get_profile(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-    return text
+loss_spec = checked_by(parse_loss_spec)
+profile_name = checked_by(get_profile)
 
 
 def build_parser() -> OneLineParser:
