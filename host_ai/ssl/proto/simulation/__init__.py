@@ -1,0 +1,1 @@
+"""Generated from the .proto files here (python -m tools.protos)."""
