@@ -171,12 +171,23 @@ def start_in_thread(host: str = "127.0.0.1", port: int = 0) -> RunningServer:
 def spawn_subprocess(host: str = "127.0.0.1", port: int = 0) -> RunningServer:
     """Start `python -m host_ai.planning` and wait for its `listening on HOST:PORT` line.
 
-    Use it as `with spawn_subprocess() as server:` so the child ends whatever happens in the
+    The child's stdin is a pipe from this process and it runs with --stdin-watch, so it stops
+    when this process ends in any way (SIGKILL too) and never outlives it listening. Use it as `with spawn_subprocess() as server:` so the child ends whatever happens in the
     block. If it does not start, or waiting for it is interrupted, the child is stopped before
     the error is raised.
     """
     process = subprocess.Popen(
-        [sys.executable, "-m", "host_ai.planning", "--host", host, "--port", str(port)],
+        [
+            sys.executable,
+            "-m",
+            "host_ai.planning",
+            "--host",
+            host,
+            "--port",
+            str(port),
+            "--stdin-watch",
+        ],
+        stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
         text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
@@ -190,6 +201,7 @@ def spawn_subprocess(host: str = "127.0.0.1", port: int = 0) -> RunningServer:
             except subprocess.TimeoutExpired:
                 process.kill()
                 process.wait()
+        process.stdin.close()
         process.stdout.close()
 
     try:

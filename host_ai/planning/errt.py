@@ -26,7 +26,8 @@ class ERRTSettings:
     node_limit: int = 400
     goal_bias: float = 0.15
     waypoint_bias: float = 0.4
-    cache_size: int = 100
+    cache_size: int = 100  # nodes per robot
+    cache_robots: int = 32  # robots the cache remembers (the least recently planned drops out)
     connect_goal: bool = True  # try the segment to the target from nodes that gain on it
     smooth: bool = True
     smooth_spacing_m: float = 0.25  # subdivision for the second shortcut pass
@@ -41,20 +42,28 @@ _NEAREST_BLOCK = 16  # draws whose nearest nodes are found in one numpy call
 
 
 class WaypointCache:
-    """The newest `size` path nodes per robot id (older ones drop out first)."""
+    """The newest `size` path nodes per robot id (older ones drop out first), for at most
+    `robots` ids: adding to one more forgets the id added to longest ago."""
 
-    def __init__(self, size: int) -> None:
+    def __init__(self, size: int, robots: int = ERRTSettings.cache_robots) -> None:
         self.size = size
-        self._points: dict[int, np.ndarray] = {}
+        self.robots = robots
+        self._points: dict[int, np.ndarray] = {}  # insertion order = least recently added first
+
+    def __len__(self) -> int:
+        return len(self._points)
 
     def points(self, robot_id: int) -> np.ndarray:
         return self._points.get(robot_id, np.zeros((0, 2)))
 
     def add(self, robot_id: int, nodes: np.ndarray) -> None:
-        if self.size <= 0 or not len(nodes):
+        if self.size <= 0 or self.robots <= 0 or not len(nodes):
             return
         held = np.vstack([self.points(robot_id), np.asarray(nodes, dtype=float).reshape(-1, 2)])
+        self._points.pop(robot_id, None)
         self._points[robot_id] = held[-self.size :]
+        while len(self._points) > self.robots:
+            del self._points[next(iter(self._points))]
 
 
 def grow_tree(

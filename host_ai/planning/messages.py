@@ -4,14 +4,19 @@
 `ERROR_CODES` and a message naming the offending field; `field_message` writes a Field the way
 the request's "field" is read (every dimension the planner uses); `error_reply` and `ok_reply`
 build the answers, `encode` writes one, and `encode_plans` writes a plan reply with all its paths
-in one vectorised pass (`polylines_json`: most of a reply's bytes are path coordinates). Extra fields are ignored, so clients may send more than this version reads. The format
-is documented in docs/host_ai.md ("Planning" -> "Messages").
+in one vectorised pass (`polylines_json`: most of a reply's bytes are path coordinates). Extra
+fields are ignored, so clients may send more than this version reads. The format is documented
+in docs/host_ai.md ("Planning" -> "Messages").
+
+Every number a request carries is bounded (the module's MAX_* names): a field, a speed, a count
+outside them is refused with `bad_value` before any work is done, so the size of a plan, and
+with it the time and memory to make and send it, is bounded too. An integer beyond any float,
+NaN where a number is read, nesting deeper than the parser recurses: each is a RequestError.
 
 It does not plan and does no I/O.
 """
 
 import json
-import math
 from dataclasses import dataclass
 from dataclasses import field as dataclass_field
 
@@ -19,6 +24,7 @@ import numpy as np
 
 from host_ai.field import Field
 from host_ai.planning.planner import Limits, Plan, PlanRobot
+from protocol.portable import ROBOT_COUNT_MAX, ROBOT_ID_MAX
 
 VERSION = 1
 OPS = ("plan_batch", "plan", "ping", "stats")
@@ -29,10 +35,26 @@ ERROR_CODES = (
     "unknown_op",
     "missing_field",
     "bad_type",  # a field has the wrong JSON type
-    "bad_value",  # NaN/inf, non-positive limit or size, negative radius, duplicate ids, bad ignore
+    "bad_value",  # NaN/inf, a number out of its bounds (MAX_*), too many items, duplicate ids, bad ignore
     "out_of_field",  # a robot's start or target lies off the field
+    "over_budget",  # planning took longer than the server's time budget for one request
+    "busy",  # the server has as many connections as it takes (sent once, then it closes)
     "internal",  # the planner failed (a bug); the server keeps serving
 )
+# The bounds of every number in a request (SI units). An SSL Division A field is 12 x 9 m plus
+# run-off; robots move at up to ~4 m/s and 6 m/s^2. The bounds leave room above all of that and
+# keep a path (points 0.05 m apart) and a reply small: a field side of MAX_FIELD_SIDE_M puts the
+# longest straight path at ~570 points.
+MAX_FIELD_SIDE_M = 20.0  # field length and width, defense depth and width
+MAX_COORDINATE_M = MAX_FIELD_SIDE_M  # |x|, |y| of an obstacle
+MAX_OBSTACLE_RADIUS_M = 5.0
+MAX_OBSTACLES = 128  # both teams' robots and the ball are 23
+MAX_SPEED_M_S = 10.0  # each velocity component, and limits.v_max
+MAX_ACCEL_M_S2 = 50.0  # limits.a_max
+MAX_DT_S = 1.0
+MAX_ROBOTS = ROBOT_COUNT_MAX  # robots per plan_batch; ids are 0..ROBOT_ID_MAX
+MAX_ID_INT = 2**53  # a request id: an integer a JSON double holds exactly, or a short string
+MAX_ID_CHARS = 128
 # The request's "field" object: (wire key, Field attribute). Length and width are required (> 0),
 # the defense area's depth and width optional (>= 0, the Field's defaults when left out).
 FIELD_WIRE = (
@@ -71,25 +93,31 @@ def _get(obj: dict, key: str, where: str) -> object:
     return obj[key]
 
 
-def _number(
-    value: object, where: str, positive: bool = False, minimum: float | None = None
-) -> float:
+def _number(value: object, where: str, low: float, high: float, low_open: bool = False) -> float:
+    """`value` as a float in [low, high] (or (low, high] with `low_open`); compared before it is
+    converted, so an integer too large for a float is refused, not an OverflowError."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise RequestError("bad_type", f"{where} must be a number")
-    number = float(value)
-    if not math.isfinite(number):
+    if value != value:
         raise RequestError("bad_value", f"{where} must be finite")
-    if positive and number <= 0:
-        raise RequestError("bad_value", f"{where} must be > 0")
-    if minimum is not None and number < minimum:
-        raise RequestError("bad_value", f"{where} must be >= {minimum}")
-    return number
+    if value < low or value > high or (low_open and value == low):
+        side = "(" if low_open else "["
+        raise RequestError("bad_value", f"{where} must be in {side}{low:g}, {high:g}]")
+    return float(value)
 
 
-def _point(value: object, where: str) -> np.ndarray:
+def _point(value: object, where: str, bound: float) -> np.ndarray:
     if not isinstance(value, list) or len(value) != 2:
         raise RequestError("bad_type", f"{where} must be [x, y]")
-    return np.array([_number(value[0], f"{where}[0]"), _number(value[1], f"{where}[1]")])
+    return np.array([_number(v, f"{where}[{k}]", -bound, bound) for k, v in enumerate(value)])
+
+
+def _list(value: object, where: str, most: int, what: str) -> list:
+    if not isinstance(value, list):
+        raise RequestError("bad_type", f"{where} must be a list")
+    if len(value) > most:
+        raise RequestError("bad_value", f"{where} lists {len(value)} {what}; at most {most}")
+    return value
 
 
 def _object(value: object, where: str) -> dict:
@@ -118,14 +146,16 @@ def _robot(value: object, where: str, field_: Field, obstacle_count: int) -> Pla
     robot_id = _get(obj, "id", f"{where}.")
     if isinstance(robot_id, bool) or not isinstance(robot_id, int):
         raise RequestError("bad_type", f"{where}.id must be an integer")
+    if not 0 <= robot_id <= ROBOT_ID_MAX:
+        raise RequestError("bad_value", f"{where}.id must be in 0..{ROBOT_ID_MAX}")
     allow = obj.get("allow_defense_area", False)
     if not isinstance(allow, bool):
         raise RequestError("bad_type", f"{where}.allow_defense_area must be true or false")
     state = PlanRobot(
         robot_id,
-        _point(_get(obj, "pos", f"{where}."), f"{where}.pos"),
-        _point(_get(obj, "vel", f"{where}."), f"{where}.vel"),
-        _point(_get(obj, "target", f"{where}."), f"{where}.target"),
+        _point(_get(obj, "pos", f"{where}."), f"{where}.pos", MAX_COORDINATE_M),
+        _point(_get(obj, "vel", f"{where}."), f"{where}.vel", MAX_SPEED_M_S),
+        _point(_get(obj, "target", f"{where}."), f"{where}.target", MAX_COORDINATE_M),
         allow,
         _ignore(obj.get("ignore", []), f"{where}.ignore", obstacle_count),
     )
@@ -142,9 +172,10 @@ def _field(value: object) -> Field:
     sizes = {}
     for wire, name in FIELD_WIRE:
         if wire in _FIELD_REQUIRED:
-            sizes[name] = _number(_get(obj, wire, "field."), f"field.{wire}", positive=True)
+            value = _get(obj, wire, "field.")
+            sizes[name] = _number(value, f"field.{wire}", 0.0, MAX_FIELD_SIDE_M, low_open=True)
         elif wire in obj:
-            sizes[name] = _number(obj[wire], f"field.{wire}", minimum=0.0)
+            sizes[name] = _number(obj[wire], f"field.{wire}", 0.0, MAX_FIELD_SIDE_M)
     return Field(**sizes)
 
 
@@ -156,18 +187,21 @@ def field_message(field_: Field) -> dict[str, float]:
     return {wire: float(getattr(field_, name)) for wire, name in FIELD_WIRE}
 
 
+_OBSTACLE_BOUNDS = (
+    ("x", -MAX_COORDINATE_M, MAX_COORDINATE_M),
+    ("y", -MAX_COORDINATE_M, MAX_COORDINATE_M),
+    ("r", 0.0, MAX_OBSTACLE_RADIUS_M),
+)
+
+
 def _obstacles(value: object) -> np.ndarray:
-    if not isinstance(value, list):
-        raise RequestError("bad_type", "obstacles must be a list")
-    rows = np.zeros((len(value), 3))
-    for k, item in enumerate(value):
+    listed = _list(value, "obstacles", MAX_OBSTACLES, "obstacles")
+    rows = np.zeros((len(listed), 3))
+    for k, item in enumerate(listed):
         obj = _object(item, f"obstacles[{k}]")
-        for col, key in enumerate(("x", "y", "r")):
-            rows[k, col] = _number(
-                _get(obj, key, f"obstacles[{k}]."),
-                f"obstacles[{k}].{key}",
-                minimum=0.0 if key == "r" else None,
-            )
+        for col, (key, low, high) in enumerate(_OBSTACLE_BOUNDS):
+            where = f"obstacles[{k}].{key}"
+            rows[k, col] = _number(_get(obj, key, f"obstacles[{k}]."), where, low, high)
     return rows
 
 
@@ -175,11 +209,13 @@ def parse_request(line: bytes | str) -> Request:
     """One request line -> Request, or RequestError (carrying the request id when it was read)."""
     try:
         message = json.loads(line)
-    except (ValueError, UnicodeDecodeError) as exc:
+    except (ValueError, UnicodeDecodeError) as exc:  # ValueError: also an integer of > 4300 digits
         raise RequestError("bad_json", f"not JSON: {exc}") from None
+    except RecursionError:
+        raise RequestError("bad_json", "not JSON: nested deeper than the parser goes") from None
     if not isinstance(message, dict):
         raise RequestError("bad_json", "a request must be a JSON object")
-    request_id = message.get("id")
+    request_id = _request_id(message.get("id"))
     try:
         return _parse(message, request_id)
     except RequestError as exc:
@@ -187,11 +223,21 @@ def parse_request(line: bytes | str) -> Request:
         raise
 
 
-def _parse(message: dict, request_id: object) -> Request:
-    if request_id is not None and (
-        isinstance(request_id, bool) or not isinstance(request_id, int | str)
-    ):
+def _request_id(value: object) -> object:
+    """The id to answer with; an id that cannot be echoed (NaN, a float, a list, 1e400, a long
+    string) is refused, and its error reply carries id null."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | str):
         raise RequestError("bad_type", "id must be an integer or a string")
+    if isinstance(value, int) and abs(value) > MAX_ID_INT:
+        raise RequestError("bad_value", "an integer id must be within +-2**53")
+    if isinstance(value, str) and len(value) > MAX_ID_CHARS:
+        raise RequestError("bad_value", f"a string id is at most {MAX_ID_CHARS} characters")
+    return value
+
+
+def _parse(message: dict, request_id: object) -> Request:
     version = _get(message, "v", "")
     if isinstance(version, bool) or version != VERSION:
         raise RequestError("bad_version", f"v must be {VERSION}, got {version!r}")
@@ -204,16 +250,14 @@ def _parse(message: dict, request_id: object) -> Request:
     obstacles = _obstacles(_get(message, "obstacles", ""))
     limits_obj = _object(_get(message, "limits", ""), "limits")
     limits = Limits(
-        _number(_get(limits_obj, "v_max", "limits."), "limits.v_max", positive=True),
-        _number(_get(limits_obj, "a_max", "limits."), "limits.a_max", positive=True),
+        _number(_get(limits_obj, "v_max", "limits."), "limits.v_max", 0.0, MAX_SPEED_M_S, True),
+        _number(_get(limits_obj, "a_max", "limits."), "limits.a_max", 0.0, MAX_ACCEL_M_S2, True),
     )
-    dt_s = _number(_get(message, "dt", ""), "dt", positive=True)
+    dt_s = _number(_get(message, "dt", ""), "dt", 0.0, MAX_DT_S, low_open=True)
     if op == "plan":
         robots = [_robot(_get(message, "robot", ""), "robot", field_, len(obstacles))]
     else:
-        listed = _get(message, "robots", "")
-        if not isinstance(listed, list):
-            raise RequestError("bad_type", "robots must be a list")
+        listed = _list(_get(message, "robots", ""), "robots", MAX_ROBOTS, "robots")
         robots = [
             _robot(item, f"robots[{k}]", field_, len(obstacles)) for k, item in enumerate(listed)
         ]

@@ -14,9 +14,14 @@ goalkeeper); a start inside a forbidden region first leaves it by the shortest w
 `escaped`); a target inside one is replaced by the nearest free point (flag `target_blocked`;
 method "none" if there is none).
 
+`plan_batch` takes an optional `expired()` callable, asked between the stages of a batch and
+before each robot's ERRT: when it answers True the batch is abandoned with `PlanningTimeout`
+(the caller's time budget; the planner itself reads no clock).
+
 It does not validate wire input (see `messages`) and does not avoid moving obstacles in time.
 """
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -39,6 +44,10 @@ from host_ai.planning.trajectory import (
     stoppable_speed_m_s,
     tangent_command,
 )
+
+
+class PlanningTimeout(RuntimeError):
+    """The caller's `expired()` said stop; no plan of the batch is returned."""
 
 
 @dataclass(frozen=True)
@@ -132,7 +141,7 @@ class HybridPlanner:
     def __init__(self, settings: PlannerSettings | None = None) -> None:
         self.settings = settings or PlannerSettings()
         self.rng = np.random.default_rng(self.settings.seed)
-        self.cache = WaypointCache(self.settings.errt.cache_size)
+        self.cache = WaypointCache(self.settings.errt.cache_size, self.settings.errt.cache_robots)
         # Sample a hair finer than promised so rounding the reply to 1e-6 m keeps the bound.
         self._sample_spacing_m = self.settings.spacing_m - 1e-5
 
@@ -154,12 +163,19 @@ class HybridPlanner:
         robots: list[PlanRobot],
         limits: Limits,
         dt_s: float,
+        expired: Callable[[], bool] | None = None,
     ) -> list[Plan]:
         """Plans for all robots against the same obstacles, in order.
 
         Rules and the straight line per robot; one parabola search for all robots still
-        unplanned (per defense-area flag); ERRT per robot for the rest.
+        unplanned (per defense-area flag); ERRT per robot for the rest. `expired` (optional) is
+        asked before each of those steps; True raises PlanningTimeout.
         """
+
+        def check() -> None:
+            if expired is not None and expired():
+                raise PlanningTimeout("the batch ran past its time budget")
+
         scenes = {
             allow: self.scene_for(field_, obstacles, allow)
             for allow in {robot.allow_defense_area for robot in robots}
@@ -172,10 +188,13 @@ class HybridPlanner:
         for allow, scene in scenes.items():
             waiting = [t for t in tasks if t.method is None and t.robot.allow_defense_area == allow]
             if waiting and self.settings.use_parabola:
+                check()
                 self._parabolas(waiting, scene, limits)
         for task in tasks:
             if task.method is None:
+                check()
                 self._errt(task)
+        check()
         return self._plans_of(tasks, limits, dt_s)
 
     def _prepare(self, task: _Task) -> None:

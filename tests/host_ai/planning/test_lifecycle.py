@@ -8,7 +8,12 @@ and `stop()` may be called again; no library call freezes the caller's garbage c
 import asyncio
 import gc
 import json
+import os
+import signal
 import socket
+import subprocess
+import sys
+import time
 
 import pytest
 
@@ -73,3 +78,66 @@ def test_a_child_that_cannot_listen_is_stopped_and_reported():
         port = taken.getsockname()[1]
         with pytest.raises(RuntimeError, match="did not start"):
             spawn_subprocess(port=port)
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_stops_the_service_with_its_summary_and_no_traceback(signum):
+    process = subprocess.Popen(
+        [sys.executable, "-m", "host_ai.planning", "--port", "0"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        port = int(process.stdout.readline().rsplit(":", 1)[1])
+        with PlannerClient("127.0.0.1", port) as client:
+            assert client.ping()
+        process.send_signal(signum)
+        out, err = process.communicate(timeout=10)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+    assert process.returncode == 0
+    assert out.startswith("planner stopped: 1 requests, 0 errors")
+    assert "Traceback" not in err
+
+
+PARENT = """
+import sys, time
+from host_ai.planning.client import spawn_subprocess
+server = spawn_subprocess()
+print(server.process.pid, server.port, flush=True)
+time.sleep(60)
+"""
+
+
+def test_a_spawned_service_stops_when_its_parent_is_killed():
+    parent = subprocess.Popen([sys.executable, "-c", PARENT], stdout=subprocess.PIPE, text=True)
+    try:
+        child_pid, port = map(int, parent.stdout.readline().split())
+        parent.kill()
+        parent.wait(timeout=10)
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and _alive(child_pid):
+            time.sleep(0.05)
+        alive = _alive(child_pid)
+    finally:
+        parent.stdout.close()
+        if parent.poll() is None:
+            parent.kill()
+            parent.wait()
+    if alive:
+        os.kill(child_pid, signal.SIGKILL)
+    assert not alive
+    with pytest.raises(ConnectionRefusedError):
+        socket.create_connection(("127.0.0.1", port), timeout=2)
+
+
+def _alive(pid: int) -> bool:
+    """Whether `pid` still runs (an orphan is reaped by init, so a zombie does not linger)."""
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().split(")")[-1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
