@@ -45,7 +45,7 @@ from host_ai.planning.messages import (
 from host_ai.planning.planner import HybridPlanner, PlannerSettings, PlanningTimeout
 
 DEFAULT_PORT = 10_400
-MAX_LINE_BYTES = 1 << 20
+MAX_LINE_BYTES = 1 << 16  # the largest request the bounds allow is ~10 kB; one line is parsed on the loop
 MAX_REPLY_BYTES = 1 << 20
 MAX_PATH_POINTS = 4_000  # 200 m at 0.05 m; the longest straight path on the largest field is ~570
 DEFAULT_BUDGET_S = 0.25  # the worst bounded batch (16 robots, 128 obstacles) measured ~0.2 s
