@@ -106,6 +106,10 @@ HOSTILE = {
     "a robot id of 10**30": (_line(_plan(robot={**ROBOT, "id": 10**30})), "bad_value"),
     "10,000 obstacles": (
         _line(_plan(obstacles=[{"x": 0.0, "y": 0.0, "r": 0.1}] * 10_000)),
+        "too_large",  # 321 kB: over the line limit, refused before it is parsed
+    ),
+    "more obstacles than allowed": (
+        _line(_plan(obstacles=[{"x": 0.0, "y": 0.0, "r": 0.1}] * (MAX_OBSTACLES + 1))),
         "bad_value",
     ),
     "too many robots": (
