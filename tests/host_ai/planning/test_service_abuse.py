@@ -98,8 +98,8 @@ HOSTILE = {
         _line(_plan()).replace(b'"dt": 0.016', b'"dt": 1' + b"0" * 400),
         "bad_value",
     ),
-    "100,000-deep nesting": (
-        b'{"v": 1, "x": ' + b"[" * 100_000 + b"]" * 100_000 + b"}",
+    "30,000-deep nesting": (  # 100,000 deep is over the line limit (too_large)
+        b'{"v": 1, "x": ' + b"[" * 30_000 + b"]" * 30_000 + b"}",
         "bad_json",
     ),
     "a 500 km field": (_line(_plan(field={"length": 5e5, "width": 5e5})), "bad_value"),
