@@ -142,6 +142,13 @@ class BallFilter:
         self._follow_kick_speed(t_s)
         return True
 
+    def mirror(self) -> None:
+        """The same ball seen in the frame turned by half a turn (the AI's frame after a change
+        of side): position and velocity negated; the covariance of a half-turn is unchanged."""
+        self.x = -self.x
+        if self._outlier is not None:
+            self._outlier = (self._outlier[0], -self._outlier[1])
+
     def _outlier_seen(self, z: np.ndarray, t_s: float) -> bool:
         previous = self._outlier
         self._outlier = (t_s, z)
@@ -231,6 +238,12 @@ class RobotFilter:
         qh = _white_accel_noise(dt, self.config.angular_accel_sigma_rad_s2)[np.ix_([0, 2], [0, 2])]
         self.p_heading = fh @ self.p_heading @ fh.T + qh
         self.t_s = t_s
+
+    def mirror(self) -> None:
+        """The same robot in the frame turned by half a turn: position and velocity negated,
+        heading turned by pi (the covariances of a half-turn are unchanged)."""
+        self.x = -self.x
+        self.heading = np.array([wrap_angle(self.heading[0] + math.pi), self.heading[1]])
 
     def update_vision(self, pos_m: Vec, heading_rad: float, t_s: float) -> bool:
         if t_s < self.t_s - _OUT_OF_ORDER_TOLERANCE_S:

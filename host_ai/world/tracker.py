@@ -7,8 +7,9 @@ minus capture time) is measured on every frame; `state()` predicts from the capt
 that measured vision latency plus `command_latency_s` (processing + radio, which the caller
 measures or configures), so a skill plans for where things will be when its command acts.
 
-It does not decode SSL-Vision's protobuf packets (the caller hands in VisionFrame), does not know
-the referee, and does not predict our robots from the commands already in flight.
+It does not decode SSL-Vision's protobuf packets (host_ai.ssl.vision hands in VisionFrame), does
+not read the referee (host_ai.ssl.referee tells it when the side changes), and does not predict
+our robots from the commands already in flight.
 """
 
 from __future__ import annotations
@@ -138,6 +139,32 @@ class Tracker:
         robot.has_ball = bool(feedback.ball_in_dribbler)
         self._feedback_t_s[feedback.robot_id] = t_s
         return True
+
+    def update_ball_contact(self, robot_id: int, contact: bool, t_s: float) -> bool:
+        """A simulator's word that one of our robots has (or has not) the ball at its dribbler
+        (the simulation protocol's `dribbler_ball_contact`), at host time t_s: what radio
+        feedback's ball flag is, without a velocity. False if vision has not seen that robot yet."""
+        if not math.isfinite(t_s):
+            raise VisionInputError(f"ball contact at a non-finite time {t_s!r}")
+        robot = self.ours.get(robot_id)
+        if robot is None:
+            return False
+        robot.has_ball = bool(contact)
+        self._feedback_t_s[robot_id] = t_s
+        return True
+
+    def set_attack_positive_x(self, attack_positive_x: bool) -> None:
+        """The side changed (the referee's `blue_team_on_positive_half`): from now on the vision's
+        frame is mirrored (or no longer mirrored) into the AI's, and every filter is mirrored
+        with it (positions and velocities negated, headings turned by pi; the covariances of a
+        half-turn stay the same), so the world keeps its tracks across the change."""
+        if bool(attack_positive_x) == self.config.attack_positive_x:
+            return
+        self.config.attack_positive_x = bool(attack_positive_x)
+        if self.ball is not None:
+            self.ball.mirror()
+        for f in (*self.ours.values(), *self.theirs.values()):
+            f.mirror()
 
     def state(self, ahead_s: float | None = None) -> WorldState:
         """The world when a command sent now acts: the last receive time plus ahead_s
