@@ -12,31 +12,35 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from protocol.radio import MAX_PAYLOAD_BYTES
+from protocol.radio import DATA_RATES_BPS, MAX_PAYLOAD_BYTES, air_bits
 
-DATA_RATES_BPS = (250_000, 1_000_000, 2_000_000)
-
-# What each radio-interface call moves over SPI, after micropython-lib's nrf24l01 driver (trimmed):
-# (register operations, address writes, payload transfers). A register operation is
-# `spi_register_op_bytes` long, an address write is 1 + address width, a payload transfer 1 + n.
-CALL_SPI_TRANSFERS: dict[str, tuple[int, int, int]] = {
-    "send_start": (2, 0, 1),  # read-modify-write CONFIG (PRIM_RX=0), W_TX_PAYLOAD, then CE pulse
-    "recv": (2, 0, 1),  # R_RX_PL_WID, R_RX_PAYLOAD, clear RX_DR in STATUS
-    "start_listening": (3, 0, 0),  # read-modify-write CONFIG (PRIM_RX=1), clear STATUS, CE high
-    "stop_listening": (1, 0, 0),  # CE low, one register write
-    "open_tx_pipe": (0, 2, 0),  # TX_ADDR and RX_ADDR_P0
-    "open_rx_pipe": (2, 1, 0),  # RX_ADDR_Pn, RX_PW_Pn / EN_RXADDR
-    "write_ack_payload": (0, 0, 1),  # W_ACK_PAYLOAD
-    "set_channel": (1, 0, 0),
-    "set_retries": (1, 0, 0),
-    "observe_tx": (1, 0, 0),
-    "any": (1, 0, 0),  # FIFO_STATUS
-    "send_done": (1, 0, 0),  # STATUS
-    "flush_tx": (1, 0, 0),
-    "flush_rx": (1, 0, 0),
-    "power_up": (2, 0, 0),
-    "power_down": (2, 0, 0),
+# What each radio-interface call moves over SPI with the project's driver (drivers/nrf24l01.py),
+# in its steady state, one entry per CSN-framed transaction or pin write: "command" is a 1-byte
+# command (NOP, FLUSH_*), "reg" a command byte + 1 data byte, "address" 1 + address width,
+# "payload" 1 + n, "pin" one GPIO write (CE). "irq_rx"/"irq_tx" are the driver's interrupt entry
+# (STATUS read and cleared in one transaction; at the end of a transmission CE goes low too).
+# tests/drivers/test_nrf24l01.py holds the driver to this table on the register-level chip.
+CALL_SPI_TRANSFERS: dict[str, tuple[str, ...]] = {
+    "send_start": ("payload", "pin"),  # W_TX_PAYLOAD(_NOACK), CE high
+    "recv": ("reg", "payload"),  # R_RX_PL_WID, R_RX_PAYLOAD
+    "start_listening": ("reg", "pin"),  # CONFIG with PRIM_RX, CE high
+    "stop_listening": ("pin", "reg"),  # CE low, CONFIG without PRIM_RX
+    "open_tx_pipe": ("address", "address"),  # TX_ADDR and RX_ADDR_P0
+    "open_rx_pipe": ("address", "reg"),  # RX_ADDR_P1, EN_RXADDR
+    "write_ack_payload": ("payload",),  # W_ACK_PAYLOAD
+    "set_channel": ("reg",),
+    "set_retries": ("reg",),
+    "observe_tx": ("reg",),
+    "any": ("command",),  # NOP: STATUS.RX_P_NO
+    "send_done": (),  # the IRQ already recorded the outcome
+    "flush_tx": ("command",),
+    "flush_rx": ("command",),
+    "power_up": ("reg",),
+    "power_down": ("pin", "reg"),
+    "irq_rx": ("reg",),  # W_REGISTER STATUS: reads it and clears the flags
+    "irq_tx": ("reg", "pin"),  # ... and CE low: the transmission is over
 }
+TRANSFER_KINDS = ("command", "reg", "address", "payload", "pin")
 
 
 @dataclass(frozen=True)
@@ -53,11 +57,11 @@ class Profile:
     arc: int = 3  # SETUP_RETR reset value
     ack_timeout_us: int = 0  # PTX gives up on an ACK with no address match; 0: 250 us, 500 at 250k
     spi_clock_hz: int = 8_000_000
-    spi_register_op_bytes: int = 2  # command byte + one data byte
     spi_transaction_overhead_us: float = 1.0  # CS toggling and driver call, per transaction
+    gpio_write_us: float = 0.5  # one pin write (CE)
     irq_latency_us: int = 5  # IRQ pin -> handler running
-    mcu_processing_us: float = 20.0  # per received packet (decode, act), charged on recv()
-    mcu_tx_us: float = 0.0  # per packet sent (build it, hand it over), charged on send_start()
+    mcu_processing_us: float = 20.0  # per received packet (decode, act), after R_RX_PAYLOAD
+    mcu_tx_us: float = 0.0  # per packet sent (build it, hand it over), after W_TX_PAYLOAD
     reply_guard_us: int = 20  # margin a one-by-one scheduler adds after the expected reply
     broadcast_period_us: int = 15_000  # the old broadcast scheme's frame period (MRL 2020)
 
@@ -77,9 +81,10 @@ class Profile:
             value = getattr(self, field)
             if not isinstance(value, int) or value < 0:
                 raise ValueError(f"profile {self.name}: {field} must be an integer >= 0")
-        if self.spi_clock_hz <= 0 or self.spi_register_op_bytes < 1:
-            raise ValueError(f"profile {self.name}: SPI clock and op bytes must be positive")
-        if self.spi_transaction_overhead_us < 0 or self.mcu_processing_us < 0 or self.mcu_tx_us < 0:
+        if not 0 < self.spi_clock_hz <= 10_000_000:
+            raise ValueError(f"profile {self.name}: spi_clock_hz must be 1..10 MHz (the chip's limit)")
+        if min(self.spi_transaction_overhead_us, self.gpio_write_us, self.mcu_processing_us,
+               self.mcu_tx_us) < 0:
             raise ValueError(f"profile {self.name}: overheads must be >= 0")
 
     def replace(self, **changes: object) -> Profile:
@@ -106,7 +111,7 @@ PROFILES: dict[str, Profile] = {
         spi_transaction_overhead_us=8.0,
         irq_latency_us=20,
         mcu_processing_us=10.0,
-        mcu_tx_us=100.0,
+        mcu_tx_us=127.0,  # with the rest, MRL's measured 1.08 ms per one-by-one exchange
         reply_guard_us=27,
     ),
 }
@@ -129,21 +134,22 @@ def time_on_air_us(payload_len: int, profile: str | Profile = "nrf24-2mbps") -> 
     p = get_profile(profile)
     if not isinstance(payload_len, int) or not 0 <= payload_len <= MAX_PAYLOAD_BYTES:
         raise ValueError(f"payload length must be 0..{MAX_PAYLOAD_BYTES}, got {payload_len!r}")
-    bits = 8 * (1 + p.address_width_bytes + payload_len + p.crc_bytes) + 9
-    return bits * 1e6 / p.data_rate_bps
+    return air_bits(p.address_width_bytes, payload_len, p.crc_bytes) * 1e6 / p.data_rate_bps
 
 
 def spi_call_us(profile: str | Profile, call: str, payload_len: int = 0) -> float:
-    """Host time one radio-interface call spends on SPI (excluding MCU processing)."""
+    """Host time one radio-interface call spends on SPI and pins (excluding MCU processing)."""
     p = get_profile(profile)
-    ops, addresses, payloads = CALL_SPI_TRANSFERS[call]
     us_per_byte = 8e6 / p.spi_clock_hz
     overhead = p.spi_transaction_overhead_us
-    return (
-        ops * (overhead + p.spi_register_op_bytes * us_per_byte)
-        + addresses * (overhead + (1 + p.address_width_bytes) * us_per_byte)
-        + payloads * (overhead + (1 + payload_len) * us_per_byte)
-    )
+    lengths = {"command": 1, "reg": 2, "address": 1 + p.address_width_bytes, "payload": 1 + payload_len}
+    total = 0.0
+    for kind in CALL_SPI_TRANSFERS[call]:
+        if kind == "pin":
+            total += p.gpio_write_us
+        else:
+            total += overhead + lengths[kind] * us_per_byte
+    return total
 
 
 def one_by_one_exchange_us(
@@ -155,8 +161,10 @@ def one_by_one_exchange_us(
     `stop_listening`, `open_tx_pipe`, `send_start(command)` (+ MCU TX work); TX settling; the
     command on air; the robot's IRQ, `recv` (+ MCU processing), `stop_listening`,
     `send_start(reply)` (+ MCU TX work); TX settling;
-    the reply on air; the base's IRQ and `recv` (+ MCU processing). Each side drains its RX FIFO
-    the way a driver does (`any`, `recv`, `any` finding it empty). The base's own
+    the reply on air; the base's IRQ and `recv` (+ MCU processing). Each IRQ starts with the
+    driver's STATUS read-and-clear (`irq_rx`); each side drains its RX FIFO the way the firmware
+    does (`any`, `recv`, `any` finding it empty). TX settling counts from CE's rise, the last
+    step of `send_start`. The base's own
     `start_listening` after its TX_DS runs in parallel with the robot and is off the critical path.
     A one-by-one slot is this plus `profile.reply_guard_us`.
     """
@@ -170,6 +178,7 @@ def one_by_one_exchange_us(
     # The handlers drain the RX FIFO as a driver does: any() -> recv() -> any() (empty).
     robot_turn = (
         p.irq_latency_us
+        + spi_call_us(p, "irq_rx")
         + 2 * spi_call_us(p, "any")
         + spi_call_us(p, "recv", command_len)
         + p.mcu_processing_us
@@ -178,7 +187,11 @@ def one_by_one_exchange_us(
         + p.mcu_tx_us
     )
     base_read = (
-        p.irq_latency_us + 2 * spi_call_us(p, "any") + spi_call_us(p, "recv", reply_len) + p.mcu_processing_us
+        p.irq_latency_us
+        + spi_call_us(p, "irq_rx")
+        + 2 * spi_call_us(p, "any")
+        + spi_call_us(p, "recv", reply_len)
+        + p.mcu_processing_us
     )
     return (
         base_send

@@ -48,7 +48,8 @@ def ack_window_us(profile: str | Profile) -> int:
     return ceil(
         spi_call_us(p, "open_tx_pipe") + spi_call_us(p, "send_start", FRAME_LEN) + p.settling_us
         + time_on_air_us(FRAME_LEN, p) + p.ack_timeout_us + time_on_air_us(FRAME_LEN, p)
-        + p.irq_latency_us + spi_call_us(p, "recv", FRAME_LEN) + p.mcu_processing_us + p.reply_guard_us
+        + p.irq_latency_us + spi_call_us(p, "irq_tx") + spi_call_us(p, "recv", FRAME_LEN)
+        + p.mcu_processing_us + p.reply_guard_us
     )
 
 
@@ -59,21 +60,24 @@ def slotted_timing(profile: str | Profile) -> dict[str, int]:
     """Slotted scheme: when each robot answers, counted from the IRQ of the frame's last chunk
     (at the board, that chunk's TX_DS; at every robot, its RX_DR: the same air event).
 
-    first_slot_us = robot IRQ handling of the chunk: 2 SPI(any) + SPI(recv, 32 B) + mcu_processing + 10
+    first_slot_us = robot IRQ handling of the chunk: SPI(irq_rx) + 2 SPI(any) + SPI(recv, 32 B)
+                    + mcu_processing + 10
     slot_lead_us  = a robot's SPI(stop_listening) + SPI(send_start, 12 B) + mcu_tx + settling
     reply_slot_us = time_on_air(12) + SLOT_SPACING_GUARD_US
-    slot_guard_us = board IRQ + 2 SPI(any) + SPI(recv, 12 B) + mcu_processing + 10 (the last reply)
+    slot_guard_us = board IRQ + SPI(irq_rx) + 2 SPI(any) + SPI(recv, 12 B) + mcu_processing + 10
+                    (the last reply)
     robot p sends at origin + first_slot_us + p * reply_slot_us; its reply is on air from
     origin + first_slot_us + slot_lead_us + p * reply_slot_us.
     """
     p = get_profile(profile)
     return {
-        "first_slot_us": ceil(2 * spi_call_us(p, "any") + spi_call_us(p, "recv", 32) + p.mcu_processing_us + 10),
+        "first_slot_us": ceil(spi_call_us(p, "irq_rx") + 2 * spi_call_us(p, "any")
+                              + spi_call_us(p, "recv", 32) + p.mcu_processing_us + 10),
         "slot_lead_us": ceil(spi_call_us(p, "stop_listening") + spi_call_us(p, "send_start", FRAME_LEN)
                              + p.mcu_tx_us + p.settling_us),
         "reply_slot_us": ceil(time_on_air_us(FRAME_LEN, p)) + SLOT_SPACING_GUARD_US,
-        "slot_guard_us": ceil(p.irq_latency_us + 2 * spi_call_us(p, "any") + spi_call_us(p, "recv", FRAME_LEN)
-                              + p.mcu_processing_us + 10),
+        "slot_guard_us": ceil(p.irq_latency_us + spi_call_us(p, "irq_rx") + 2 * spi_call_us(p, "any")
+                              + spi_call_us(p, "recv", FRAME_LEN) + p.mcu_processing_us + 10),
     }
 
 

@@ -93,7 +93,7 @@ class RobotConfig:
         # Slotted scheme: the reply for the record at position p is sent at the last chunk's IRQ
         # + slot_first_us + p * slot_spacing_us (the board's slotted_timing first_slot_us and
         # reply_slot_us).
-        self.slot_first_us = 76
+        self.slot_first_us = 74
         self.slot_spacing_us = 95
         self.failsafe_timeout_us = 100000
         self.failsafe_decel_m_s2 = 6.0  # controlled stop after the failsafe trips, then BRAKE

@@ -22,3 +22,18 @@ FIFO_DEPTH = const(3)
 CHANNEL_MAX = const(125)
 PIPE_COUNT = const(6)
 RESET_CHANNEL = const(2)  # RF_CH reset value
+
+# Data rates the chip offers (RF_SETUP.RF_DR_LOW / RF_DR_HIGH).
+DATA_RATES_BPS = (250_000, 1_000_000, 2_000_000)
+
+
+def air_bits(address_width, payload_len, crc_bytes):
+    """Bits of one Enhanced ShockBurst packet: preamble 1 B, address, 9-bit packet control
+    field, payload, CRC (datasheet section 7.3)."""
+    return 8 * (1 + address_width + payload_len + crc_bytes) + 9
+
+
+def air_time_us(address_width, payload_len, crc_bytes, rate_bps):
+    """Whole microseconds the packet occupies the air (rounded up, as the simulator counts)."""
+    bits = air_bits(address_width, payload_len, crc_bytes)
+    return (bits * 1_000_000 + rate_bps - 1) // rate_bps

@@ -24,7 +24,13 @@ from protocol.portable import ROBOT_COUNT_MAX
 from sim_radio import Simulator
 
 LOG_EVERY_COMMANDS = 50  # each robot logs a record (time, battery) every this many commands
-ROBOTS_READY_US = 1_000  # robots are switched on (listening, settled) before the board starts
+
+
+def radios_ready_us(profile: Profile) -> int:
+    """How long after switching on the board waits before its scheduler starts: the chips'
+    start-up (Tpd2stby, the profile's power_up_us) and the robots settled into RX, with margin."""
+    return profile.power_up_us + 1_000
+
 
 
 @dataclass
@@ -93,7 +99,7 @@ class SimSystem:
         self.sim = Simulator(self.profile, seed=seed, trace_path=trace_path, loss=loss)
         self.board = self.sim.add_node("base")
         self.table = CommandTable(robot_ids)
-        self.stats = LinkStats(robot_ids, window_s=window_s)
+        self.stats = LinkStats(robot_ids, window_s=window_s, clock=lambda: self.sim.now_us / 1e6)
         self.listener = self.stats if listener is None else listener
         self.robots: dict[int, SimRobotRadio] = {}
         for robot_id in robot_ids:
@@ -121,7 +127,7 @@ class SimSystem:
 
     def start(self) -> None:
         if not self.started:
-            self.sim.run_for(ROBOTS_READY_US)
+            self.sim.run_for(radios_ready_us(self.profile))
             self.scheduler.start()
             self.started = True
 

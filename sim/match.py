@@ -45,7 +45,7 @@ from host_ai.skills.get_ball import GetBall
 from host_ai.world.kalman import RobotFilterConfig
 from host_ai.world.tracker import Tracker, TrackerConfig, VisionFrame
 from sim import serial_link
-from sim.board import ROBOTS_READY_US, robot_radio_config
+from sim.board import radios_ready_us, robot_radio_config
 from sim.physics import SkillSim
 from sim.robot import SimRobot
 from sim.vision import SyntheticVision
@@ -332,7 +332,7 @@ class Match:
     # ----- running -----
     def run(self, on_progress: Any = None, progress_every_s: float = 0.5) -> dict[str, Any]:
         """Play the scene until a goal (and 0.3 s more) or the duration; returns the summary."""
-        self.sim.run_for(ROBOTS_READY_US)  # robots booted and listening before the board starts
+        self.sim.run_for(radios_ready_us(self.sim.profile))  # chips started, robots listening
         self.scheduler.start()
         self.sim.every(PHYSICS_PERIOD_US, self._physics_frame)
         self.sim.every(round(1e6 / VISION_HZ), self._camera)

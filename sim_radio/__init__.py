@@ -6,6 +6,8 @@ profiles it simulates are production's (basestation.profiles) and the interface 
 protocol.radio's; this package re-exports neither.
 """
 
+from sim_radio.bus import DigitalInOut, Pin, SpiBus
+from sim_radio.chip import Nrf24Chip
 from sim_radio.engine import (
     DROP_CAUSES,
     EVENT_KINDS,
@@ -18,19 +20,21 @@ from sim_radio.engine import (
 )
 from sim_radio.faults import Delivery, Packet, flip_byte
 from sim_radio.loss import parse_loss_spec
-from sim_radio.radio import SimRadio
 
 __all__ = [
     "DROP_CAUSES",
     "EVENT_KINDS",
     "Clock",
     "Delivery",
+    "DigitalInOut",
     "Event",
     "Node",
+    "Nrf24Chip",
     "Packet",
     "Periodic",
-    "SimRadio",
+    "Pin",
     "Simulator",
+    "SpiBus",
     "Timer",
     "flip_byte",
     "parse_loss_spec",

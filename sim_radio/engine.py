@@ -22,12 +22,14 @@ from collections.abc import Callable
 from math import ceil
 from typing import IO, Any
 
-from basestation.profiles import Profile, get_profile, time_on_air_us
+from basestation.profiles import Profile, get_profile
+from drivers.nrf24l01 import NRF24L01
 from protocol.compat import ticks_diff, wrap_ticks
-from protocol.radio import CHANNEL_MAX, FIFO_DEPTH, RX_DR
+from protocol.radio import CHANNEL_MAX
+from sim_radio.bus import DigitalInOut, Pin, SpiBus
+from sim_radio.chip import RX, Nrf24Chip
 from sim_radio.faults import Delivery, Packet
 from sim_radio.loss import LossModel, NoLoss, parse_loss_spec
-from sim_radio.radio import RX, SimRadio
 
 EVENT_KINDS = (
     "tx_start",  # a packet (or ACK) starts on air
@@ -50,6 +52,7 @@ DROP_CAUSES = (
     "powered_off",  # the intended receiver is switched off
     "fault",  # the manipulator dropped it
     "crc",  # corrupted beyond the radio CRC (manipulator), or the sender was cut off mid-packet
+    "format",  # the receiver's data rate, CRC length or payload-length setting differs
     "duplicate",  # the chip's PID/CRC check discarded a retransmission (it is still ACKed)
     "rx_fifo_full",  # the 3-deep RX FIFO was full (the packet is not ACKed)
 )
@@ -97,17 +100,17 @@ class Transmission:
 
     __slots__ = (
         "src", "payload", "address", "channel", "pid", "no_ack", "ack_for", "ack_attempt",
-        "start_us", "end_us", "collided", "aborted", "receivers", "misses", "dst",
+        "start_us", "end_us", "collided", "aborted", "receivers", "misses", "dst", "dpl",
     )
 
     def __init__(
         self,
-        src: SimRadio,
+        src: Nrf24Chip,
         payload: bytes,
         address: bytes,
         channel: int,
         no_ack: bool,
-        ack_for: SimRadio | None,
+        ack_for: Nrf24Chip | None,
         start_us: int,
         end_us: int,
     ) -> None:
@@ -123,9 +126,10 @@ class Transmission:
         self.end_us = end_us
         self.collided = False
         self.aborted = False
-        self.receivers: list[tuple[SimRadio, int, int]] = []
-        self.misses: list[tuple[SimRadio, str]] = []
-        self.dst: SimRadio | None = ack_for
+        self.receivers: list[tuple[Nrf24Chip, int, int]] = []
+        self.misses: list[tuple[Nrf24Chip, str]] = []
+        self.dst: Nrf24Chip | None = ack_for
+        self.dpl = bool(payload) if ack_for is not None else src._sends_dpl()
 
 
 class Clock:
@@ -148,7 +152,7 @@ class Clock:
 
     def ticks_us(self) -> int:
         now = self._sim._now
-        cursor = self._node.radio._cursor_us
+        cursor = self._node.cursor_us
         return wrap_ticks(ceil(cursor) if cursor > now else now)
 
 
@@ -188,17 +192,68 @@ class Timer:
 
 
 class Node:
-    """A radio-carrying device: `radio`, `clock`, `timer`, and `powered` (its supply switch)."""
+    """A radio-carrying device: its MCU's `clock` and `timer`, its nRF24L01+ (`chip`) on the SPI
+    bus `spi` with pins `ce_pin`, `csn_pin` and `irq_pin`, `radio` (the project's driver on that
+    chip, or None for a bare node a third-party driver is given), and `powered` (its supply).
 
-    def __init__(self, sim: Simulator, name: str, index: int, link: LossModel | None) -> None:
+    The MCU's time: radio traffic costs SPI and pin time (sim_radio.bus) at the profile's SPI
+    clock, accumulated in `cursor_us` during a callback, so `clock.ticks_us()` reads the time
+    after those costs, as a real MCU would."""
+
+    def __init__(
+        self, sim: Simulator, name: str, index: int, link: LossModel | None, driver: bool
+    ) -> None:
+        profile = sim.profile
         self.name = name
         self.index = index
         self.link = link
         self._sim = sim
+        self._air = sim
         self._powered = True
+        self._gen = 0  # bumped when the supply goes: pending IRQs and timers are dropped
+        self._sync: Callable[[int], None] | None = None
+        self.cursor_us = 0.0
+        self.us_per_byte = 8e6 / profile.spi_clock_hz
+        self.spi_transaction_us = profile.spi_transaction_overhead_us
+        self.gpio_write_us = profile.gpio_write_us
+        self.mcu_rx_us = profile.mcu_processing_us
+        self.mcu_tx_us = profile.mcu_tx_us
+        self.irq_latency_us = profile.irq_latency_us
         self.clock = Clock(sim, self)
         self.timer = Timer(sim, self)
-        self.radio = SimRadio(sim, self)
+        self.chip = Nrf24Chip(sim, self, profile.power_up_us)
+        self.spi = SpiBus(self)
+        self.ce_pin = Pin(self, "ce")
+        self.csn_pin = Pin(self, "csn")
+        self.irq_pin = Pin(self, "irq")
+        self._driver = driver
+        self.radio: NRF24L01 | None = self._boot_driver() if driver else None
+
+    def spend(self, cost_us: float) -> float:
+        """Charge `cost_us` of MCU time from now (or from where this callback has got to)."""
+        now = self._sim._now
+        t = self.cursor_us
+        if t < now:
+            t = now
+        t += cost_us
+        self.cursor_us = t
+        return t
+
+    def digital_io(self, line: str) -> DigitalInOut:
+        """One of the pins as a `digitalio.DigitalInOut` (for CircuitPython-style drivers)."""
+        return DigitalInOut({"ce": self.ce_pin, "csn": self.csn_pin, "irq": self.irq_pin}[line])
+
+    def _boot_driver(self) -> NRF24L01:
+        """The project's driver, configured from the simulator's profile (the MCU's boot)."""
+        profile = self._sim.profile
+        return NRF24L01(
+            self.spi, self.csn_pin, self.ce_pin, self.irq_pin,
+            data_rate_bps=profile.data_rate_bps,
+            address_width=profile.address_width_bytes,
+            crc_bytes=profile.crc_bytes,
+            ard_us=profile.ard_us,
+            arc=profile.arc,
+        )
 
     @property
     def powered(self) -> bool:
@@ -206,18 +261,24 @@ class Node:
 
     @powered.setter
     def powered(self, on: bool) -> None:
+        """Switch the supply. Off loses the chip's state and the MCU's; on boots: the chip is
+        at its reset values and the node's driver (if it has one) initialises it afresh."""
         on = bool(on)
         if on == self._powered:
             return
         self._powered = on
+        self._gen += 1
+        self.timer.cancel()
+        self.chip._supply_lost()
+        self.cursor_us = float(self._sim._now)
         if on:
-            self.radio._switch_on()
-        else:
-            self.timer.cancel()
-            self.radio._switch_off()
+            self.ce_pin._level = 0
+            self.csn_pin._level = 1
+            if self._driver:
+                self.radio = self._boot_driver()
 
     def __repr__(self) -> str:
-        return f"<Node {self.name} {self.radio.mode}{'' if self._powered else ' off'}>"
+        return f"<Node {self.name} {self.chip.state}{'' if self._powered else ' off'}>"
 
 
 class _Link:
@@ -313,9 +374,8 @@ class Simulator:
         self._heap: list[tuple[int, int, Callable[[Any], None], Any]] = []
         self._seq = itertools.count()
         self._nodes: dict[str, Node] = {}
-        self._owners: dict[bytes, list[tuple[SimRadio, int]]] = {}
+        self._owners: dict[bytes, list[tuple[Nrf24Chip, int]]] = {}
         self._on_air: list[list[Transmission]] = [[] for _ in range(CHANNEL_MAX + 1)]
-        self._air_us = [ceil(time_on_air_us(n, self.profile)) for n in range(33)]
         self._default_loss = parse_loss_spec(loss)
         self._pair_loss: dict[tuple[str, str], LossModel] = {}
         self._links: dict[tuple[int, int], _Link | None] = {}
@@ -331,13 +391,18 @@ class Simulator:
 
     # ----- building -----
 
-    def add_node(self, name: str, link: str | LossModel | None = None) -> Node:
+    def add_node(
+        self, name: str, link: str | LossModel | None = None, driver: bool = True
+    ) -> Node:
+        """A node on the air. With `driver` (the default) its `radio` is the project's driver,
+        initialised from the profile now (the chip is ready `power_up_us` later); without, the
+        chip is at its reset values, for a driver of the caller's (docs/sim_radio.md)."""
         if not isinstance(name, str) or not name:
             raise ValueError("node name must be a non-empty string")
         if name in self._nodes:
             raise ValueError(f"node {name!r} already exists")
         model = None if link is None else parse_loss_spec(link)
-        node = Node(self, name, len(self._nodes), model)
+        node = Node(self, name, len(self._nodes), model, driver)
         self._nodes[name] = node
         self._links.clear()
         return node
@@ -470,8 +535,8 @@ class Simulator:
     def _emit(
         self,
         kind: str,
-        src: SimRadio,
-        dst: SimRadio | None,
+        src: Nrf24Chip,
+        dst: Nrf24Chip | None,
         channel: int,
         length: int,
         cause: str | None = None,
@@ -490,32 +555,46 @@ class Simulator:
         for callback in self._subscribers:
             callback(event)
 
-    # ----- engine internals (called by SimRadio) -----
+    # ----- engine internals (called by Nrf24Chip) -----
 
     def _push(self, t_us: int, fn: Callable[[Any], None], arg: Any) -> None:
         heapq.heappush(self._heap, (t_us, next(self._seq), fn, arg))
 
-    def _pipes_changed(self, radio: SimRadio) -> None:
-        """Re-register `radio` under each distinct RX address it has (lowest pipe wins)."""
+    def _pipes_changed(self, radio: Nrf24Chip) -> None:
+        """Re-register `radio` under each distinct address of its enabled pipes (lowest pipe
+        wins, as in the chip's address match)."""
         for entries in self._owners.values():
             entries[:] = [entry for entry in entries if entry[0] is not radio]
-        for pipe, address in sorted(radio._rx_pipes.items(), reverse=True):
+        for pipe, address in sorted(radio.rx_addresses(), reverse=True):
             entries = self._owners.setdefault(address, [])
             entries[:] = [entry for entry in entries if entry[0] is not radio]
             entries.append((radio, pipe))
 
+    def _carrier(self, channel: int, since_us: int, now_us: int, listener: Nrf24Chip) -> bool:
+        """Someone other than `listener` has been on air on `channel` since `since_us`."""
+        for tx in self._on_air[channel]:
+            if tx.src is not listener and tx.end_us > since_us and tx.start_us <= now_us:
+                return True
+        return False
+
+    def _listeners(self, channel: int) -> list[Nrf24Chip]:
+        return [
+            node.chip for node in self._nodes.values()
+            if node.chip._mode == RX and node.chip._channel == channel
+        ]
+
     def _start_transmission(
         self,
-        radio: SimRadio,
+        radio: Nrf24Chip,
         payload: bytes,
         address: bytes,
         no_ack: bool,
-        ack_for: SimRadio | None,
+        ack_for: Nrf24Chip | None,
     ) -> Transmission:
         now = self._now
         channel = radio._channel
         tx = Transmission(
-            radio, payload, address, channel, no_ack, ack_for, now, now + self._air_us[len(payload)]
+            radio, payload, address, channel, no_ack, ack_for, now, now + radio._air[len(payload)]
         )
         on_air = self._on_air[channel]
         for other in on_air:
@@ -523,7 +602,11 @@ class Simulator:
                 other.collided = True
                 tx.collided = True
         on_air.append(tx)
+        for listener in self._listeners(channel):
+            if listener is not radio:
+                listener._hear_carrier()
         observed = bool(self._subscribers)
+        key = radio._air_key
         if ack_for is None:
             owners = self._owners.get(address)
             if owners:
@@ -538,6 +621,7 @@ class Simulator:
                         and rx._channel == channel
                         and rx._rx_since_us <= now
                         and rx._node._powered
+                        and rx._air_key == key
                     ):
                         receivers.append((rx, pipe, rx._rx_epoch))
                     elif observed:
@@ -545,8 +629,10 @@ class Simulator:
                             cause = "powered_off"
                         elif rx._channel != channel:
                             cause = "channel"
-                        else:
+                        elif rx._mode != RX or rx._rx_since_us > now:
                             cause = "not_listening"
+                        else:
+                            cause = "format"
                         tx.misses.append((rx, cause))
         self._push(tx.end_us, self._end_transmission, tx)
         if observed:
@@ -579,7 +665,7 @@ class Simulator:
         if still_sending:
             src._tx_finished(tx)
 
-    def _link_lost(self, a: SimRadio, b: SimRadio) -> bool:
+    def _link_lost(self, a: Nrf24Chip, b: Nrf24Chip) -> bool:
         ia, ib = a._node.index, b._node.index
         key = (ia, ib) if ia < ib else (ib, ia)
         try:
@@ -600,7 +686,7 @@ class Simulator:
             return None
         return _Link(models, random.Random(f"{self.seed}/{first}/{second}"))
 
-    def _drop_cause(self, tx: Transmission, rx: SimRadio, epoch: int) -> str | None:
+    def _drop_cause(self, tx: Transmission, rx: Nrf24Chip, epoch: int) -> str | None:
         if not rx._node._powered:
             return "powered_off"
         if rx._rx_epoch != epoch:
@@ -614,7 +700,7 @@ class Simulator:
         return None
 
     def _receive(
-        self, tx: Transmission, rx: SimRadio, pipe: int, epoch: int, observed: bool
+        self, tx: Transmission, rx: Nrf24Chip, pipe: int, epoch: int, observed: bool
     ) -> None:
         cause = self._drop_cause(tx, rx, epoch)
         payload = tx.payload
@@ -641,13 +727,14 @@ class Simulator:
         for delivery in later:
             if delivery.crc_ok:
                 self._push(
-                    self._now + delivery.delay_us, self._late_delivery, (tx, rx, delivery.payload)
+                    self._now + delivery.delay_us, self._late_delivery,
+                    (tx, rx, pipe, delivery.payload),
                 )
             elif observed:
                 self._emit("dropped", tx.src, rx, tx.channel, length, "crc")
 
     def _manipulate(
-        self, tx: Transmission, rx: SimRadio, observed: bool
+        self, tx: Transmission, rx: Nrf24Chip, observed: bool
     ) -> list[Delivery] | None:
         packet = Packet(
             src=tx.src._node.name,
@@ -671,19 +758,10 @@ class Simulator:
             self._emit("fault", tx.src, rx, tx.channel, len(tx.payload), None, packet.is_ack)
         return deliveries
 
-    def _late_delivery(self, arg: tuple[Transmission, SimRadio, bytes]) -> None:
-        tx, rx, payload = arg
+    def _late_delivery(self, arg: tuple[Transmission, Nrf24Chip, int, bytes]) -> None:
+        tx, rx, pipe, payload = arg
         observed = bool(self._subscribers)
-        if not rx._node._powered:
-            cause = "powered_off"
-        elif rx._mode != RX or rx._rx_since_us > self._now:
-            cause = "not_listening"
-        elif len(rx._rx_fifo) >= FIFO_DEPTH:
-            cause = "rx_fifo_full"
-        else:
-            cause = None
-            rx._rx_fifo.append(payload)
-            rx._raise_irq(self._now, RX_DR)
+        cause = "powered_off" if not rx._node._powered else rx._deliver_late(pipe, payload)
         if observed:
             kind = "delivered" if cause is None else "dropped"
             self._emit(kind, tx.src, rx, tx.channel, len(tx.payload), cause)
@@ -722,13 +800,13 @@ class Simulator:
                 self._emit("dropped", tx.src, ptx, tx.channel, len(tx.payload), cause, True)
             ptx._attempt_failed()
 
-    def _note(self, kind: str, ptx: SimRadio) -> None:
+    def _note(self, kind: str, ptx: Nrf24Chip) -> None:
         """A PTX-side event ("retransmit", "max_rt") about its current packet."""
         if self._subscribers:
             owners = self._owners.get(ptx._tx_address)
             dst = next((rx for rx, _ in owners or () if rx is not ptx), None)
             self._emit(kind, ptx, dst, ptx._channel, len(ptx._payload))
 
-    def _dropped_at(self, rx: SimRadio, payload: bytes, cause: str) -> None:
+    def _dropped_at(self, rx: Nrf24Chip, payload: bytes, cause: str) -> None:
         if self._subscribers:
             self._emit("dropped", rx, rx, rx._channel, len(payload), cause, True)

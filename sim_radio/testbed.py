@@ -114,5 +114,6 @@ def build_one_by_one(
     base = OneByOneBase(
         base_node.radio, base_node.clock, base_node.timer, robot_count, slot_us(profile)
     )
+    sim.run_for(profile.power_up_us + 200)  # the chips' start-up, then the robots settle in RX
     base.start()
     return sim, base, robots

@@ -24,12 +24,13 @@ import pytest
 
 from tools.sources import MICROPYTHON_BUILTINS, TOPS, Source, imports, load_sources, parents, top
 
-PRODUCTION = ("protocol", "firmware", "basestation", "host_ai")
+PRODUCTION = ("protocol", "drivers", "firmware", "basestation", "host_ai")
 SIMULATION = ("sim", "sim_radio")
 # Layer -> the layers it may import from (its own included). The most specific prefix names a
 # module's layer, so basestation.board is a layer of its own below the PC side of basestation.
 LAYERS = {
     "protocol": {"protocol"},
+    "drivers": {"drivers", "protocol"},
     "firmware": {"firmware", "protocol"},
     "basestation.board": {"basestation.board", "protocol"},
     "basestation": {"basestation", "basestation.board", "firmware", "protocol"},

@@ -13,7 +13,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 MARKER = "# portable"
-SOURCE_DIRS = ("protocol", "basestation", "firmware", "sim_radio", "sim", "host_ai", "tests", "tools")
+SOURCE_DIRS = ("protocol", "drivers", "basestation", "firmware", "sim_radio", "sim", "host_ai", "tests", "tools")
 
 
 def portable_files(root: Path = ROOT) -> list[Path]:

@@ -27,3 +27,4 @@ package(
     ],
     base_path="../..",
 )
+package("drivers", files=["__init__.py", "nrf24l01.py"], base_path="../..")

@@ -71,8 +71,12 @@ def test_profiles_are_frozen_data():
 
 def test_spi_cost_follows_clock_and_bytes():
     profile = get_profile("nrf24-2mbps")  # 8 MHz: 1 us per byte, 1 us per transaction
-    # two register ops (2 B each) and a 13-byte payload transfer, 3 transactions
-    assert spi_call_us(profile, "send_start", 12) == pytest.approx(3 * 1.0 + (4 + 13) * 1.0)
+    # W_TX_PAYLOAD (13 B, one transaction) and the CE pin write
+    assert spi_call_us(profile, "send_start", 12) == pytest.approx(1.0 + 13 * 1.0 + 0.5)
+    # R_RX_PL_WID (2 B) and R_RX_PAYLOAD (13 B), two transactions
+    assert spi_call_us(profile, "recv", 12) == pytest.approx(2 * 1.0 + 15 * 1.0)
+    slow = profile.replace(spi_clock_hz=4_000_000)
+    assert spi_call_us(slow, "recv", 12) == pytest.approx(2 * 1.0 + 15 * 2.0)
 
 
 def test_mrl_profile_costs_about_1_08_ms_per_robot():

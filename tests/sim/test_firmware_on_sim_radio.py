@@ -52,6 +52,7 @@ def setup(config=None, no_ack=True):
     robot.start()
     robot.schedule_on(sim)
     sim.run_for(2000)
+    robot.node = node
     return sim, base, robot
 
 
@@ -76,7 +77,7 @@ def test_fast_mode_feedback_rides_on_the_ack():
     for seq in range(1, 6):
         base.send(sim, seq)
         sim.run_for(3000)
-    assert robot.radio.mode in ("rx", "rx_settling")
+    assert robot.node.chip.state == "rx"
     seqs = [decode_feedback_into(Feedback(), p).seq for _, p in base.received]
     # Each ACK carries the feedback loaded after the previous command.
     assert seqs == [0, 1, 2, 3, 4]

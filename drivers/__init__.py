@@ -1,0 +1,1 @@
+# portable: the hardware drivers shared by the robot image and the board image
