@@ -23,8 +23,13 @@ def make_link(**sim_options):
     tx.radio.open_tx_pipe(ADDRESS)
     rx.radio.open_rx_pipe(1, ADDRESS)
     rx.radio.start_listening()
-    sim.run_for(1000)
+    sim.run_for(ready_us(sim))
     return sim, tx, rx
+
+
+def ready_us(sim):
+    """From the drivers' power-up to a listener that hears: Tpd2stby, then RX settling."""
+    return sim.profile.power_up_us + sim.profile.settling_us + 100
 
 
 def send_many(sim, tx, rx, count, payload=bytes(12)):
@@ -40,11 +45,12 @@ def send_many(sim, tx, rx, count, payload=bytes(12)):
 
 def test_timer_fires_at_its_deadline_with_the_clock_reading_it():
     sim = Simulator()
-    node = sim.add_node("n")
+    node = sim.add_node("n")  # its driver's initialisation has cost the MCU time already
     fired = []
-    node.timer.call_at(ticks_add(node.clock.ticks_us(), 250), lambda: fired.append(sim.now_us))
+    deadline = ticks_add(node.clock.ticks_us(), 250)
+    node.timer.call_at(deadline, lambda: fired.append((sim.now_us, node.clock.ticks_us())))
     sim.run_for(1000)
-    assert fired == [250]
+    assert fired == [(deadline, deadline)]
 
 
 def test_rearming_replaces_and_cancel_forgets():
@@ -280,7 +286,7 @@ def test_per_node_link_quality_beats_the_default():
     for node in (good, lossy):
         node.radio.open_rx_pipe(1, ADDRESS)
         node.radio.start_listening()
-    sim.run_for(1000)
+    sim.run_for(ready_us(sim))
     received = []
     sim.subscribe(lambda e: received.append(e.dst) if e.kind == "delivered" else None)
     for _ in range(400):
