@@ -135,6 +135,24 @@ def field_from_geometry(geometry: Any, base: Field | None = None) -> Field:
     return replace(base, **values)
 
 
+def geometry_from_field(field: Field, ball_model: BallModel | None = None) -> Any:
+    """The SSL_GeometryData describing `field` (m -> mm) and the two-phase ball model: what a
+    simulator publishing SSL-Vision sends (field_from_geometry reads it back)."""
+    packet = SSL_WrapperPacket()
+    size = packet.geometry.field
+    size.field_length, size.field_width = round(field.length_m * MM_PER_M), round(field.width_m * MM_PER_M)
+    size.goal_width, size.goal_depth = round(field.goal_width_m * MM_PER_M), round(field.goal_depth_m * MM_PER_M)
+    size.boundary_width = round(field.boundary_m * MM_PER_M)
+    size.penalty_area_depth = round(field.defense_depth_m * MM_PER_M)
+    size.penalty_area_width = round(field.defense_width_m * MM_PER_M)
+    size.ball_radius, size.max_robot_radius = field.ball_radius_m * MM_PER_M, field.robot_radius_m * MM_PER_M
+    if ball_model is not None:
+        model = packet.geometry.models.straight_two_phase
+        model.acc_slide, model.acc_roll = -ball_model.slide_decel_m_s2, -ball_model.roll_decel_m_s2
+        model.k_switch = ball_model.switch_ratio
+    return packet.geometry
+
+
 def ball_model_from_geometry(geometry: Any, base: BallModel | None = None) -> BallModel | None:
     """The two-phase ball model of the packet's `models.straight_two_phase` (accelerations in
     m/s^2, negative as SSL-Vision sends them; k_switch the fraction of the kick speed where the

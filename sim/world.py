@@ -1,0 +1,221 @@
+"""The simulated field without an AI: what the simulated match plays against and what the SSL
+simulation-protocol server (sim.ssl_server) serves.
+
+    per team: a wireless board (the portable scheduler, on its own radio channel) and its robots
+      (each robot's portable firmware on its plant, SimRobot at 1 kHz), all on one sim_radio air
+    field physics (sim.physics.SkillSim at 120 Hz): the ball, contacts, the dribbler capture
+      rule, kicks; the firmware robots mirrored into it every frame, plus point-mass robots that
+      only the physics moves (the match's opponents)
+
+The air, the robots, the boards and the physics run on one discrete-event clock (the Simulator
+the caller gives); nothing here paces to the wall clock or knows a protocol. A command for a
+team's robot goes into its board's CommandTable, as the board's pc_link puts one there.
+
+The physics keys robots by `(ours, robot_id)`; here `ours` stands for yellow (the match's team),
+so a blue robot is `(False, robot_id)`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from basestation.board.scheduler import CommandTable, make_scheduler
+from basestation.profiles import Profile
+from basestation.timing import scheduler_config
+from host_ai.field import Field
+from host_ai.skills.command import RobotCommand
+from protocol.addresses import DEFAULT_CHANNEL
+from sim.board import radios_ready_us, robot_radio_config
+from sim.physics import SkillSim
+from sim.robot import SimRobot
+from sim_radio import Simulator
+
+PHYSICS_PERIOD_US = 8333  # 120 Hz: ball, opponents and contacts; the firmware robots' own physics runs at 1 kHz
+COLORS = ("yellow", "blue")
+TEAM_CHANNELS = {"yellow": DEFAULT_CHANNEL, "blue": DEFAULT_CHANNEL - 20}
+"""Each team's board on its own channel (2500 and 2480 MHz), as two teams' radios at a venue."""
+
+
+def physics_key(color: str) -> bool:
+    """The physics' `ours` flag for a team colour (yellow is True)."""
+    if color not in COLORS:
+        raise ValueError(f"team colour must be yellow or blue, not {color!r}")
+    return color == "yellow"
+
+
+@dataclass(frozen=True)
+class KickEvent:
+    color: str
+    robot_id: int
+    speed_m_s: float
+    pos_m: tuple[float, float]
+    vel_m_s: tuple[float, float]
+
+
+class SimTeam:
+    """One team's board and its firmware robots on the air."""
+
+    def __init__(self, sim: Simulator, color: str, starts: dict[int, tuple[float, float, float]], scheme: str,
+                 profile: Profile, listener: Any, board_name: str, channel: int) -> None:
+        self.color = color
+        self.ids = list(starts)
+        board = sim.add_node(board_name)
+        self.robots: dict[int, SimRobot] = {}
+        for robot_id, (x, y, heading) in starts.items():
+            node = sim.add_node(f"robot{robot_id}" if board_name == "board" else f"{color}-robot{robot_id}")
+            config = robot_radio_config(scheme, profile)
+            config.channel = channel
+            robot = SimRobot(robot_id, node.radio, node.clock, node.timer, config)
+            robot.set_pose(x, y, heading)
+            robot.start()
+            robot.schedule_on(sim)
+            self.robots[robot_id] = robot
+        self.table = CommandTable(self.ids)
+        self.scheduler = make_scheduler(scheme, board.radio, board.clock, board.timer, self.table, listener,
+                                        scheduler_config(scheme, profile, channel=channel))
+        self.kicks_seen = {robot_id: 0 for robot_id in self.ids}
+
+
+class SimWorld:
+    """The field, its teams of firmware robots and its physics on one simulator. `on_capture(color,
+    robot_id)` is called when a firmware robot takes the ball into its dribbler, `on_kick(event)`
+    when a kick leaves the dribbler with the ball."""
+
+    def __init__(self, sim: Simulator, field: Field, profile: Profile, scheme: str) -> None:
+        self.sim = sim
+        self.field = field
+        self.profile = profile
+        self.scheme = scheme
+        self.teams: dict[str, SimTeam] = {}
+        # the field's physics reads the simulator's clock and steps exactly one physics period
+        self.physics = SkillSim(field, frame_dt_s=PHYSICS_PERIOD_US / 1e6, substeps=2, clock=sim)
+        self.on_capture: Callable[[str, int], None] | None = None
+        self.on_kick: Callable[[KickEvent], None] | None = None
+        self.started = False
+
+    def add_team(self, color: str, starts: dict[int, tuple[float, float, float]], listener: Any,
+                 board_name: str | None = None, channel: int | None = None) -> SimTeam:
+        """A board and firmware robots for `color`, placed at `starts` (id -> x, y, heading);
+        the board's scheduler reports to `listener` (a LinkStats, the serial uplink, ...)."""
+        if color in self.teams:
+            raise ValueError(f"the {color} team is already on the field")
+        key = physics_key(color)
+        team = SimTeam(self.sim, color, starts, self.scheme, self.profile, listener,
+                       board_name or f"board-{color}", TEAM_CHANNELS[color] if channel is None else channel)
+        self.teams[color] = team
+        for robot_id, robot in team.robots.items():
+            x, y, heading = robot.pose
+            self.physics.add_robot(robot_id, np.array([x, y]), heading, ours=key)
+        return team
+
+    def add_body(self, color: str, robot_id: int, x_m: float, y_m: float, heading_rad: float) -> None:
+        """A robot that only the physics moves (by `physics.command`), no firmware, no radio."""
+        self.physics.add_robot(robot_id, np.array([x_m, y_m]), heading_rad, ours=physics_key(color))
+
+    def start(self) -> None:
+        """Robots booted and listening, then the boards' schedulers and the physics frame."""
+        if self.started:
+            return
+        self.started = True
+        self.sim.run_for(radios_ready_us(self.profile))
+        for team in self.teams.values():
+            team.scheduler.start()
+        self.sim.every(PHYSICS_PERIOD_US, self.frame)
+
+    # ----- one physics frame -----
+    steer: Callable[[], None] | None = None
+    """Called in each frame just before the physics steps (the match moves its opponents there)."""
+
+    def frame(self) -> None:
+        physics = self.physics
+        for team in self.teams.values():
+            key = physics_key(team.color)
+            for robot_id, robot in team.robots.items():
+                mirror = physics.robots[(key, robot_id)]
+                x, y, heading = robot.pose
+                vx, vy, omega = robot.velocity
+                mirror.pos_m = np.array([x, y])
+                mirror.heading_rad = heading
+                mirror.vel_m_s = np.array([vx, vy])
+                mirror.omega_rad_s = omega
+                mirror.command = RobotCommand(vel_m_s=mirror.vel_m_s, omega_rad_s=omega)
+                self._launch_kicks(team, robot_id, robot)
+        if self.steer is not None:
+            self.steer()
+        physics.step()
+        for team in self.teams.values():
+            key = physics_key(team.color)
+            for robot_id, robot in team.robots.items():
+                holds = physics.holds_ball(robot_id, ours=key)
+                if holds and not robot.has_ball:
+                    robot.put_ball()
+                    if self.on_capture is not None:
+                        self.on_capture(team.color, robot_id)
+                elif robot.has_ball and not holds:
+                    robot.take_ball()
+
+    def _launch_kicks(self, team: SimTeam, robot_id: int, robot: SimRobot) -> None:
+        kicks = robot.plant.kicks
+        key = physics_key(team.color)
+        while team.kicks_seen[robot_id] < len(kicks):
+            kick = kicks[team.kicks_seen[robot_id]]
+            team.kicks_seen[robot_id] += 1
+            ball = self.physics.ball
+            if kick.ball_speed_m_s <= 0.0 or ball.held_by != (key, robot_id):
+                continue
+            mirror = self.physics.robots[(key, robot_id)]
+            direction = np.array([math.cos(mirror.heading_rad), math.sin(mirror.heading_rad)])
+            ball.vel_m_s = mirror.vel_m_s + kick.ball_speed_m_s * direction
+            ball.switch_speed_m_s = self.physics.ball_model.switch_speed_m_s(float(np.hypot(*ball.vel_m_s)))
+            ball.held_by = None
+            ball.no_capture_until_s = self.physics.t_s + self.physics.capture.kick_cooldown_s
+            robot.take_ball()
+            if self.on_kick is not None:
+                self.on_kick(KickEvent(team.color, robot_id, kick.ball_speed_m_s,
+                                       (float(ball.pos_m[0]), float(ball.pos_m[1])),
+                                       (float(ball.vel_m_s[0]), float(ball.vel_m_s[1]))))
+
+    # ----- what a camera or a protocol reads, and teleports -----
+    def robots_of(self, color: str) -> dict[int, tuple[np.ndarray, float]]:
+        """Every robot of a team on the field (firmware or body): id -> (position, heading)."""
+        key = physics_key(color)
+        return {i: (r.pos_m.copy(), r.heading_rad) for (ours, i), r in self.physics.robots.items() if ours == key}
+
+    def holds_ball(self, color: str, robot_id: int) -> bool:
+        return self.physics.holds_ball(robot_id, ours=physics_key(color))
+
+    def place_ball(self, pos_m: tuple[float, float], vel_m_s: tuple[float, float] = (0.0, 0.0)) -> None:
+        """The ball put down at pos_m with vel_m_s (a moving ball slides first, like a kicked one)."""
+        for team in self.teams.values():
+            for robot in team.robots.values():
+                robot.take_ball()
+        self.physics.set_ball(np.array(pos_m, dtype=float), np.array(vel_m_s, dtype=float))
+
+    def place_robot(self, color: str, robot_id: int, x_m: float, y_m: float, heading_rad: float) -> None:
+        """A robot of the field put at (x, y, heading), standing still."""
+        key = physics_key(color)
+        body = self.physics.robots[(key, robot_id)]
+        team = self.teams.get(color)
+        if team is not None and robot_id in team.robots:
+            team.robots[robot_id].plant.set_pose(x_m, y_m, heading_rad)
+        body.pos_m = np.array([x_m, y_m])
+        body.heading_rad = heading_rad
+        body.vel_m_s = np.zeros(2)
+        body.omega_rad_s = 0.0
+        if self.physics.ball.held_by == (key, robot_id):
+            self.physics.ball.held_by = None
+
+
+def aims_at_goal(field: Field, pos_m: tuple[float, float], vel_m_s: tuple[float, float], positive_x: bool) -> bool:
+    """The ball's straight line reaches the goal line at +x (or -x) between the posts."""
+    sign = 1.0 if positive_x else -1.0
+    vx = sign * vel_m_s[0]
+    if vx <= 0.0:
+        return False
+    y = pos_m[1] + vel_m_s[1] * (field.half_length_m - sign * pos_m[0]) / vx
+    return abs(float(y)) < field.goal_width_m / 2.0
