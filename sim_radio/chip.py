@@ -26,6 +26,7 @@ from protocol.radio import (
     PIPE_COUNT,
     RX_DR,
     TX_DS,
+    air_bits,
     air_time_us,
 )
 
@@ -95,6 +96,10 @@ STANDBY_II = const(3)
 RX = const(4)
 TX = const(5)
 STATE_NAMES = ("power-down", "start-up", "standby-I", "standby-II", "rx", "tx")
+
+
+def _ceil_us(bits, rate_bps):
+    return (bits * 1_000_000 + rate_bps - 1) // rate_bps
 
 
 class Nrf24Chip:
@@ -623,20 +628,30 @@ class Nrf24Chip:
 
     def _send_ack(self, tx, payload):
         start = self._sim._now + SETTLING_US
-        ack_end = start + self._air[len(payload)]
+        air_us = self._ack_air_us(len(tx.payload), len(payload))
+        ack_end = start + air_us
         if ack_end > self._busy_until_us:
             self._busy_until_us = ack_end
         if self._mode == RX:
             self._rx_epoch += 1
             self._rx_since_us = ack_end + SETTLING_US
         self._sim._push(start, self._ack_start, (tx.src, tx.src._attempt, tx.address, payload,
-                                                  self._node._gen))
+                                                  self._node._gen, air_us))
+
+    def _ack_air_us(self, data_len, ack_len):
+        """Whole microseconds the ACK is on air: it ends at the exact end of packet + turnaround
+        + ACK, rounded up once (at 2 Mbit/s every packet is a half microsecond over a whole one;
+        the packet's own rounding up is not counted a second time)."""
+        rate = self._rate_bps
+        data_bits = air_bits(self._aw, data_len, self._crc)
+        both_bits = data_bits + air_bits(self._aw, ack_len, self._crc)
+        return _ceil_us(both_bits, rate) - _ceil_us(data_bits, rate)
 
     def _ack_start(self, arg):
-        ptx, attempt, address, payload, gen = arg
+        ptx, attempt, address, payload, gen, air_us = arg
         if gen != self._node._gen or not self._node._powered:
             return
-        tx = self._sim._start_transmission(self, payload, address, True, ptx)
+        tx = self._sim._start_transmission(self, payload, address, True, ptx, air_us)
         tx.ack_attempt = attempt
         self._on_air = tx
         if ptx._attempt == attempt and ptx._state == TX and ptx._hears_ack(address):

@@ -590,12 +590,14 @@ class Simulator:
         address: bytes,
         no_ack: bool,
         ack_for: Nrf24Chip | None,
+        air_us: int | None = None,
     ) -> Transmission:
+        """`air_us`: the packet's whole microseconds on air, if not the chip's table's."""
         now = self._now
         channel = radio._channel
-        tx = Transmission(
-            radio, payload, address, channel, no_ack, ack_for, now, now + radio._air[len(payload)]
-        )
+        if air_us is None:
+            air_us = radio._air[len(payload)]
+        tx = Transmission(radio, payload, address, channel, no_ack, ack_for, now, now + air_us)
         on_air = self._on_air[channel]
         for other in on_air:
             if other.end_us > now:
