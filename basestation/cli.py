@@ -6,8 +6,12 @@
 `socket://host:port`, or, with the simulator installed, `sim://?robots=11&scheme=fast&loss=ge:0.05`
 (a simulated board for this run; settings robots, scheme, profile, loss, seed). Without --port it
 opens `sim://` with this command's --robots and --scheme. It sends a command set at 60 Hz, shows
-the live per-robot table, then the summary and the link's counters. Bad arguments print one line
-and exit 2; a port that cannot be opened prints one line naming it and exits 1.
+the live per-robot table, then the summary and the link's counters. Time and rates are the PC's
+(its monotonic clock); the summary names each time the board was lost or reset, and the rates are
+over the time it was there. Bad arguments (a --json path that cannot be written among them) print
+one line and exit 2 before anything starts; a port that cannot be opened prints one line naming
+it and exits 1, and so does a board that was lost at the end of the run. SIGINT or SIGTERM ends
+the run early: the summary and --json are still written, exit status 128 + the signal.
 """
 
 from __future__ import annotations
@@ -17,12 +21,19 @@ import json
 import sys
 import time
 import urllib.parse
-from pathlib import Path
 from typing import Any
 
-from basestation.cli_args import OneLineParser, UsageError, positive_float, robot_count
+from basestation.cli_args import (
+    Interrupted,
+    OneLineParser,
+    UsageError,
+    output_path,
+    positive_float,
+    robot_count,
+    stop_on_signals,
+)
 from basestation.link import BoardClient, LinkError
-from basestation.stats import LinkStats, LiveTable, render_markdown
+from basestation.stats import LinkStats, LiveTable, board_line, render_markdown
 from basestation.timing import SCHEMES
 from protocol.messages import Command
 
@@ -34,13 +45,20 @@ def build_parser() -> OneLineParser:
     parser = OneLineParser(prog="basestation", description="SSL wireless board: loss and update rate per robot")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     run = sub.add_parser("run", help="live per-robot loss table")
-    run.add_argument("--port", help="serial URL of the board (default: sim:// with --robots and --scheme)")
+    run.add_argument("--port", type=port_url,
+                     help="serial URL of the board (default: sim:// with --robots and --scheme)")
     run.add_argument("--robots", type=robot_count, default=11)
     run.add_argument("--scheme", choices=SCHEMES, default="one-by-one", help="what the board runs")
     run.add_argument("--duration", type=positive_float, default=10.0, help="seconds")
-    run.add_argument("--json", type=Path, help="write the final statistics here")
+    run.add_argument("--json", type=output_path, help="write the final statistics here")
     run.add_argument("--plain", action="store_true", help="print Markdown snapshots, no live view")
     return parser
+
+
+def port_url(text: str) -> str:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("--port must name a port (leave it out for the simulator)")
+    return text
 
 
 def board_url(port: str | None, robots: int, scheme: str) -> tuple[str, int, str]:
@@ -64,10 +82,12 @@ def board_url(port: str | None, robots: int, scheme: str) -> tuple[str, int, str
 
 
 def run(url: str, robots: int, scheme: str, duration_s: float, view: LiveTable, title: str) -> dict[str, Any]:
-    """Command every robot at COMMAND_RATE_HZ for duration_s; the final statistics with the link's counters."""
+    """Command every robot at COMMAND_RATE_HZ for duration_s (or until SIGINT / SIGTERM: the
+    snapshot's "interrupted" names the signal); the final statistics with the link's counters."""
     broadcast = scheme == "broadcast"
     stats = LinkStats(list(range(robots)))
     client = BoardClient(url, stats).open()
+    interrupted = None
     try:
         started = time.monotonic()
         next_refresh = started
@@ -80,18 +100,24 @@ def run(url: str, robots: int, scheme: str, duration_s: float, view: LiveTable, 
                 view.show(snap, title)
                 next_refresh = now + REFRESH_S
             time.sleep(1 / COMMAND_RATE_HZ)
-        time.sleep(0.1)
+        time.sleep(0.1)  # the events of the last sets
+    except Interrupted as exc:  # within main's stop_on_signals: end the run, keep its figures
+        interrupted = exc
     finally:
+        with client.events_lock:
+            stats.finish()
         client.close()
     snap = stats.snapshot(broadcast=broadcast)
     snap["link"] = vars(client.counters)
+    snap["interrupted"] = None if interrupted is None else str(interrupted)
+    snap["exit_status"] = interrupted.exit_status if interrupted is not None else 0
     return snap
 
 
 def render_link(link: dict[str, int]) -> str:
     return (f"command sets: sent {link['sets_sent']}, delivered {link['sets_delivered']}, "
             f"dropped {link['sets_dropped']}; frames from the board {link['frames_in']}, "
-            f"bad {link['bad_frames']}; reconnects {link['reconnects']}")
+            f"bad {link['bad_frames']}; reconnects {link['reconnects']}, board resets {link['board_resets']}")
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -105,6 +131,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(render_link(snap["link"]))
     if args.json:
         args.json.write_text(json.dumps(snap, indent=2) + "\n")
+    if snap["interrupted"]:
+        print(f"basestation: stopped by {snap['interrupted']}", file=sys.stderr)
+        return snap["exit_status"]
+    if snap["board"]["lost_since_s"] is not None:
+        print(f"basestation: {board_line(snap)}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -117,9 +149,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"basestation: {exc}", file=sys.stderr)
         return 2
     try:
-        return cmd_run(args)
-    except KeyboardInterrupt:
-        return 130
+        with stop_on_signals():
+            return cmd_run(args)
+    except Interrupted as exc:  # a signal before the run began or after it ended
+        print(f"basestation: stopped by {exc}", file=sys.stderr)
+        return exc.exit_status
     except (LinkError, OSError) as exc:  # a port that cannot be opened, a file that cannot be written
         print(f"basestation: {exc}", file=sys.stderr)
         return 1

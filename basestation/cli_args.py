@@ -1,5 +1,8 @@
-"""Argument handling every command of the stack shares (`basestation`, `host-ai`, `mrl-sim`):
-usage errors are one line on stderr and exit status 2, and the checked argument types.
+"""What every command of the stack shares (`basestation`, `host-ai`, `mrl-sim`): usage errors
+are one line on stderr and exit status 2, the checked argument types (an output path is checked
+when the arguments are parsed, before anything starts), and `stop_on_signals`, which turns
+SIGINT and SIGTERM into an `Interrupted` exception so a command stops cleanly (summary printed,
+files flushed) and exits with 128 + the signal's number.
 
 It parses nothing itself and knows no command.
 """
@@ -7,6 +10,12 @@ It parses nothing itself and knows no command.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
+import signal
+import threading
+from collections.abc import Iterator
+from pathlib import Path
 from typing import NoReturn
 
 from protocol.portable import ROBOT_COUNT_MAX
@@ -32,10 +41,13 @@ def robot_count(text: str) -> int:
 
 def robot_counts(text: str) -> list[int]:
     try:
-        return [robot_count(part) for part in text.split(",") if part.strip()]
+        counts = [robot_count(part) for part in text.split(",") if part.strip()]
     except ValueError:
+        counts = []
+    if not counts:
         raise argparse.ArgumentTypeError(
-            f"robots must be a comma-separated list of 1..{ROBOT_COUNT_MAX}, got {text!r}") from None
+            f"robots must be a comma-separated list of 1..{ROBOT_COUNT_MAX}, got {text!r}")
+    return counts
 
 
 def positive_float(text: str) -> float:
@@ -43,3 +55,46 @@ def positive_float(text: str) -> float:
     if not value > 0 or value != value or value == float("inf"):
         raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
     return value
+
+
+def output_path(text: str) -> Path:
+    """A file a command will write: refused now (not after the run) when it cannot be."""
+    path = Path(text)
+    if not text:
+        raise argparse.ArgumentTypeError("an output path must not be empty")
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a directory")
+    parent = path.parent
+    if not parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: no directory {parent}")
+    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise argparse.ArgumentTypeError(f"{text}: not writable")
+    return path
+
+
+class Interrupted(Exception):  # noqa: N818 - it is what happened, not an error
+    """SIGINT or SIGTERM arrived (see stop_on_signals); `exit_status` is 128 + its number."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+        self.exit_status = 128 + signum
+
+
+@contextlib.contextmanager
+def stop_on_signals() -> Iterator[None]:
+    """Within the block, SIGINT and SIGTERM raise Interrupted in the main thread (each handler is
+    restored afterwards). Outside the main thread it does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        raise Interrupted(signum)
+
+    previous = {signum: signal.signal(signum, handler) for signum in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for signum, old in previous.items():
+            signal.signal(signum, old)

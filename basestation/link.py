@@ -6,9 +6,15 @@ listener (normally basestation.stats.LinkStats), so statistics are computed the 
 real board, the emulator and the in-process simulator. Each command set is either acknowledged
 by the board (delivered) or counted as dropped: superseded by a later acknowledged set, timed
 out, or outstanding when the port went away. A reader thread reconnects when the port
-disappears and comes back; without the thread (`open(reader=False)`), whoever owns the clock
+disappears and comes back (the counters, `bad_frames` included, run on across reconnects); without the thread (`open(reader=False)`), whoever owns the clock
 calls `poll()` when bytes may wait (the simulated match does, on simulated time). The ACK
 timeout is measured on the injected `clock` (seconds; default `time.monotonic`).
+
+A board reset shows as its CYCLE clock or its BOARD counters going back (whichever comes first;
+the other one's baseline starts again from the new board): the client counts it
+(`board_resets`), drops the command sets the board had not acknowledged (it forgot them) and calls
+the listener's `on_reset()`. A command set is checked before it is counted: more commands than
+one board serves (protocol.portable.ROBOT_COUNT_MAX) is a ValueError and nothing is sent.
 
 URL schemes beyond pyserial's own come from installed plugins: every entry point in the group
 `mrl_ssl_stack.serial_urls` names a package of pyserial URL handlers (`protocol_<scheme>.py`
@@ -29,6 +35,7 @@ from typing import Any
 import serial
 
 from protocol import decode
+from protocol.compat import ticks_diff
 from protocol.errors import ProtocolError
 from protocol.link import (
     CAUSES,
@@ -43,7 +50,7 @@ from protocol.link import (
     check_message,
 )
 from protocol.messages import Command
-from protocol.portable import COMMAND_LEN, encode_command_into
+from protocol.portable import COMMAND_LEN, ROBOT_COUNT_MAX, encode_command_into
 
 ACK_TIMEOUT_S = 0.5
 URL_HANDLER_GROUP = "mrl_ssl_stack.serial_urls"
@@ -75,10 +82,12 @@ class LinkCounters:
     reconnects: int = 0
     board_bad_frames: int = 0
     board_commands: int = 0
+    board_resets: int = 0  # the board's clock or counters went back
 
 
 class BoardClient:
-    """The PC side of the link. `listener` gets on_sent / on_reply / on_lost / on_cycle."""
+    """The PC side of the link. `listener` gets on_sent / on_reply / on_lost / on_cycle and
+    on_reset."""
 
     def __init__(self, url: str, listener: Any, baudrate: int = 2_000_000, reconnect_s: float = 0.1,
                  clock: Callable[[], float] = time.monotonic) -> None:
@@ -100,6 +109,9 @@ class BoardClient:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._frame = bytearray(COMMAND_LEN)
+        self._bad_frames_before = 0  # bad frames of the deframers of earlier connections
+        self._last_cycle_t: int | None = None
+        self._last_board: tuple[int, int] | None = None
 
     # ----- lifecycle -----
     def open(self, reader: bool = True) -> BoardClient:
@@ -147,7 +159,10 @@ class BoardClient:
     # ----- sending -----
     def send_commands(self, commands: list[Command]) -> int | None:
         """Send one command set; returns its set number, or None (counted dropped) when the
-        port is gone right now."""
+        port is gone right now. A set of more than ROBOT_COUNT_MAX commands (one board's robots,
+        what a COMMANDS frame holds) is a ValueError, raised before anything is counted."""
+        if len(commands) > ROBOT_COUNT_MAX:
+            raise ValueError(f"a command set holds at most {ROBOT_COUNT_MAX} commands, got {len(commands)}")
         frames = []
         for cmd in commands:
             encode_command_into(self._frame, cmd)
@@ -207,6 +222,7 @@ class BoardClient:
         if port is None:
             try:
                 self._port = self._open_port()
+                self._bad_frames_before += self._deframer.bad_frames
                 self._deframer = Deframer(self._on_frame)
                 self.counters.reconnects += 1
             except (serial.SerialException, OSError, ValueError):
@@ -223,7 +239,7 @@ class BoardClient:
             self.counters.bytes_in += len(data)
             with self.events_lock:
                 self._deframer.feed(data)
-            self.counters.bad_frames = self._deframer.bad_frames
+            self.counters.bad_frames = self._bad_frames_before + self._deframer.bad_frames
         self.expire()
         return len(data)
 
@@ -250,14 +266,33 @@ class BoardClient:
                 return
             self.listener.on_lost(body[0], body[1], CAUSES[body[2] - 1])
         elif kind == MSG_CYCLE:
-            self.listener.on_cycle(int.from_bytes(body[0:4], "little"), body[4])
+            t = int.from_bytes(body[0:4], "little")
+            went_back = self._last_cycle_t is not None and ticks_diff(t, self._last_cycle_t) < 0
+            self._last_cycle_t = t
+            if went_back:
+                self._last_board = None  # the new board's counters are the baseline
+                self._board_reset()
+            self.listener.on_cycle(t, body[4])
         elif kind == MSG_SET_ACK:
             self._acknowledged(int.from_bytes(body[0:2], "little"))
         elif kind == MSG_BOARD:
-            self.counters.board_bad_frames = int.from_bytes(body[0:4], "little")
-            self.counters.board_commands = int.from_bytes(body[4:8], "little")
+            board = (int.from_bytes(body[0:4], "little"), int.from_bytes(body[4:8], "little"))
+            went_back = self._last_board is not None and (
+                board[0] < self._last_board[0] or board[1] < self._last_board[1])
+            self._last_board = board
+            self.counters.board_bad_frames, self.counters.board_commands = board
+            if went_back:
+                self._last_cycle_t = None  # the new board's clock is the baseline
+                self._board_reset()
         else:
             self.counters.bad_messages += 1
+
+    def _board_reset(self) -> None:
+        """The board started again: it forgot the sets it had not acknowledged."""
+        self.counters.board_resets += 1
+        with self._lock:
+            self._drop_outstanding()
+        self.listener.on_reset()
 
     def _acknowledged(self, set_seq: int) -> None:
         with self._lock:

@@ -1,17 +1,19 @@
 """Lost-packet statistics per robot and overall, as plain data, and pure renderings of them.
 
-`LinkStats` is a scheduler listener (on_sent / on_reply / on_lost / on_cycle); it keeps exact
-counters (every command sent is, once its slot has ended, either received or lost with one cause,
-never both and never twice), reassembles each robot's local log from the feedback's telemetry
-bytes, and keeps a sliding window of recent outcomes. Its time is the board's (see LinkStats).
-`snapshot()` returns plain dicts; `render_markdown` and `render_rich` only read a snapshot.
-Nothing here talks to a radio or reads a clock.
+`LinkStats` is a scheduler listener (on_sent / on_reply / on_lost / on_cycle, and on_reset from
+the PC's link); it keeps exact counters (every command sent is, once its slot has ended, either
+received or lost with one cause, never both and never twice), reassembles each robot's local log
+from the feedback's telemetry bytes, and keeps a sliding window of recent outcomes. Its time is
+the PC's, from an injected clock (see LinkStats), and it notes when the board was lost (no event
+for `outage_s`) and when it reset. `snapshot()` returns plain dicts; `render_markdown` and
+`render_rich` only read a snapshot. Nothing here talks to a radio.
 """
 
 from __future__ import annotations
 
 import math
 import sys
+import time
 from bisect import bisect_right
 from collections import deque
 from collections.abc import Callable
@@ -19,11 +21,13 @@ from dataclasses import dataclass, field
 from itertools import accumulate
 from typing import Any
 
-from protocol.compat import ticks_diff
 from protocol.messages import Feedback
 from protocol.telemetry import LogAssembler, LogRecord
 
-LOSS_CAUSES = ("timeout", "crc", "gap")
+# The board's causes (protocol.link.CAUSES), and "outage": a command whose outcome never came,
+# because the board reset or the link was gone while its slot ended (settled so pending stays 0 or 1).
+LOSS_CAUSES = ("timeout", "crc", "gap", "outage")
+OUTAGE_S = 0.5  # no event from the board for this long: the board is lost (it cycles at >= 30 Hz)
 
 
 def _interpolated(n: int, q: float, value_at: Callable[[int], float]) -> float | None:
@@ -69,63 +73,139 @@ class RobotCounters:
     recent: deque[tuple[int, bool]] = field(default_factory=deque)  # (slot start us, received)
 
 
+class BoardPresence:
+    """When the board was there, in the PC's seconds from the first event: each event is
+    `seen(now_s)`; a gap of more than `outage_s` between two events, or from the last event to
+    `now_s`, is an outage (from the last event before it), and `reset(now_s)` notes a reset."""
+
+    def __init__(self, outage_s: float) -> None:
+        self.outage_s = outage_s
+        self.last_seen_s: float | None = None
+        self.outages: list[tuple[float, float]] = []  # (lost at, for) of the outages that ended
+        self.resets: list[float] = []
+
+    def seen(self, now_s: float) -> bool:
+        """Note an event; True when it ends an outage."""
+        back = self.last_seen_s is not None and now_s - self.last_seen_s > self.outage_s
+        if back:
+            self.outages.append((self.last_seen_s, now_s - self.last_seen_s))
+        self.last_seen_s = now_s
+        return back
+
+    def lost_since(self, now_s: float) -> float | None:
+        """Since when the board is lost at `now_s` (None: it is there)."""
+        if self.last_seen_s is None or now_s - self.last_seen_s <= self.outage_s:
+            return None
+        return self.last_seen_s
+
+    def absent_s(self, now_s: float) -> float:
+        """Total time lost up to `now_s`, the current outage included."""
+        lost_since = self.lost_since(now_s)
+        ongoing = 0.0 if lost_since is None else now_s - lost_since
+        return sum(duration for _, duration in self.outages) + ongoing
+
+    def snapshot(self, now_s: float) -> dict[str, Any]:
+        return {
+            "lost_since_s": self.lost_since(now_s),
+            "outages": [{"at_s": at, "for_s": duration} for at, duration in self.outages],
+            "resets_at_s": list(self.resets),
+            "absent_s": self.absent_s(now_s),
+        }
+
+
 class LinkStats:
     """Scheduler listener that accounts for every exchange.
 
-    Time is the board's and only the board's: the `t` of on_sent and on_cycle, the board
-    scheduler's `ticks_us()` (forwarded unchanged over the PC link). So on the simulator the
-    statistics are in simulated time and on hardware in the board's time, however late or bunched
-    the events reach the PC; nothing here reads the PC's clock. Two things turn those ticks into
-    `elapsed_s`, and neither is a clock of its own: ticks wrap (every 2**30 us, about 17.9 min, on
-    a microcontroller), so consecutive events' `ticks_diff` are added up (a silence longer than
-    half the period would be misread); and the board's tick origin (its boot) means nothing to a
-    PC that may attach at any moment, so `elapsed_s` counts from the first event seen.
+    Time is the PC's: `clock()` (seconds, monotonic; default `time.monotonic`, the simulator's
+    clock in simulation) read as each event is handled, counted from the first event. The
+    board's own ticks (the `t` of on_sent and on_cycle) are not used for time: a board that
+    resets starts them again, and a hostile frame can say anything. `elapsed_s` is the time from
+    the first event to now (to `finish()` once called); the rates are over the time the board
+    was there (`elapsed_s` without its outages).
 
-    Rates: totals over `elapsed_s`, and over the window: the last `window_s` of board time (all
-    of `elapsed_s` while that is shorter). A cycle counts in the window when it ended inside it,
-    an outcome when its command's slot started inside it, so a steady rate reads the same in the
-    window as over the whole run.
+    The board is lost when no event came for `outage_s`; an event after that ends the outage.
+    `on_reset()` (the link saw the board's clock or counters go back) and the end of an outage
+    settle every pending command as lost with cause "outage": the board has forgotten it, or
+    its outcome was on a link that was gone, so pending stays 0 or 1 per robot.
+
+    Window rates: over the last `window_s` before now (all of `elapsed_s` while that is
+    shorter). A cycle counts in the window when it ended inside it, an outcome when it came
+    inside it, so a steady rate reads the same in the window as over the whole run, and a lost
+    board's window rates fall to 0.
     """
 
-    def __init__(self, robot_ids: list[int], window_s: float = 1.0, track_feedback: bool = True) -> None:
+    def __init__(self, robot_ids: list[int], window_s: float = 1.0, track_feedback: bool = True,
+                 clock: Callable[[], float] = time.monotonic, outage_s: float = OUTAGE_S) -> None:
         if not window_s > 0:
             raise ValueError(f"window_s must be positive, got {window_s!r}")
+        if not outage_s > 0:
+            raise ValueError(f"outage_s must be positive, got {outage_s!r}")
         self.robots = {rid: RobotCounters(rid) for rid in robot_ids}
         self.window_s = window_s
         self._window_us = round(window_s * 1e6)
         self.track_feedback = track_feedback
+        self.clock = clock
+        self.board = BoardPresence(outage_s)
         self.cycles = 0
         self.unmatched = 0
         self.cycle_times_us: deque[tuple[int, int]] = deque()  # (cycle end us, robots polled)
-        self._last_tick: int | None = None
-        self._elapsed_us = 0
-        self.elapsed_s = 0.0
-        """Board time from the first event to the latest one (on_sent / on_cycle)."""
+        self._first_s: float | None = None
+        self._finished_s: float | None = None
 
     # ----- time -----
-    def _advance(self, ticks: int) -> None:
-        if self._last_tick is not None:
-            self._elapsed_us += ticks_diff(ticks, self._last_tick)
-        self._last_tick = ticks
-        self.elapsed_s = self._elapsed_us / 1e6
+    @property
+    def elapsed_s(self) -> float:
+        """PC time from the first event to now (or to `finish()`)."""
+        return 0.0 if self._first_s is None else self._now_s() - self._first_s
+
+    def finish(self) -> None:
+        """End the run now: later snapshots are taken as of this moment."""
+        if self._finished_s is None:
+            self._finished_s = self.clock()
+
+    def _now_s(self) -> float:
+        return self.clock() if self._finished_s is None else self._finished_s
+
+    def _event(self) -> int:
+        """Note an event now; its time in us from the first event."""
+        now = self.clock()
+        if self._first_s is None:
+            self._first_s = now
+        if self.board.seen(now - self._first_s):
+            self._settle_pending()
+        return round((now - self._first_s) * 1e6)
+
+    def _elapsed_us(self) -> int:
+        return round(self.elapsed_s * 1e6)
 
     def _window_start_us(self) -> int:
-        return max(0, self._elapsed_us - self._window_us)
+        return max(0, self._elapsed_us() - self._window_us)
 
-    def _outcome(self, robot: RobotCounters, received: bool) -> bool:
+    def _outcome(self, robot: RobotCounters, received: bool, stamp_us: int) -> bool:
         """False (and counted in `unmatched`) for an outcome with no command outstanding: only
         possible when events were lost on the way (a serial uplink that dropped bytes)."""
         if robot.pending <= 0:
             self.unmatched += 1
             return False
         robot.pending -= 1
-        robot.recent.append((self._elapsed_us, received))
-        _drop_before(robot.recent, self._window_start_us())
+        robot.recent.append((stamp_us, received))
+        _drop_before(robot.recent, stamp_us - self._window_us)
         return True
+
+    def _settle_pending(self) -> None:
+        for robot in self.robots.values():
+            robot.lost["outage"] += robot.pending
+            robot.pending = 0
+
+    def on_reset(self) -> None:
+        """The board reset (its clock or counters went back): what it had pending is gone."""
+        stamp_s = self._event() / 1e6
+        self.board.resets.append(stamp_s)
+        self._settle_pending()
 
     # ----- the listener interface -----
     def on_sent(self, robot_id: int, seq: int, t: int) -> None:
-        self._advance(t)
+        self._event()
         robot = self.robots.get(robot_id)
         if robot is None:
             self.unmatched += 1
@@ -134,8 +214,9 @@ class LinkStats:
         robot.pending += 1
 
     def on_reply(self, robot_id: int, seq: int, latency_us: int, feedback: Feedback) -> None:
+        stamp_us = self._event()
         robot = self.robots.get(robot_id)
-        if robot is None or not self._outcome(robot, True):
+        if robot is None or not self._outcome(robot, True, stamp_us):
             return
         robot.received += 1
         robot.burst = 0
@@ -148,24 +229,29 @@ class LinkStats:
                 robot.last_log = record
 
     def on_lost(self, robot_id: int, seq: int, cause: str) -> None:
+        stamp_us = self._event()
         robot = self.robots.get(robot_id)
-        if robot is None or cause not in robot.lost or not self._outcome(robot, False):
+        if robot is None or cause not in robot.lost or not self._outcome(robot, False, stamp_us):
             return
         robot.lost[cause] += 1
         robot.burst += 1
         robot.burst_max = max(robot.burst_max, robot.burst)
 
     def on_cycle(self, t: int, polled: int) -> None:
-        self._advance(t)
+        stamp_us = self._event()
         self.cycles += 1
-        self.cycle_times_us.append((self._elapsed_us, polled))
-        _drop_until(self.cycle_times_us, self._window_start_us())
+        self.cycle_times_us.append((stamp_us, polled))
+        _drop_until(self.cycle_times_us, stamp_us - self._window_us)
 
     # ----- reading -----
     def snapshot(self, broadcast: bool = False) -> dict[str, Any]:
-        """Everything as plain data. With `broadcast`, the board has no replies: loss is unknown."""
-        elapsed = max(self.elapsed_s, 1e-9)
-        window = min(self.window_s, elapsed)
+        """Everything as plain data, as of now. With `broadcast`, the board has no replies: loss
+        is unknown. Rates are over `present_s`, the time the board was there."""
+        elapsed_s = self.elapsed_s
+        board = self.board.snapshot(elapsed_s)
+        present_s = max(elapsed_s - board["absent_s"], 0.0)
+        elapsed = max(present_s, 1e-9)
+        window = max(min(self.window_s, elapsed_s), 1e-9)
         start_us = self._window_start_us()
         _drop_until(self.cycle_times_us, start_us)
         rows = []
@@ -208,7 +294,9 @@ class LinkStats:
         received = sum(r.received for r in self.robots.values())
         lost = sum(sum(r.lost.values()) for r in self.robots.values())
         return {
-            "elapsed_s": self.elapsed_s,
+            "elapsed_s": elapsed_s,
+            "present_s": present_s,
+            "board": board,
             "cycles": self.cycles,
             "cycle_hz": self.cycles / elapsed,
             "window_cycle_hz": len(self.cycle_times_us) / window,
@@ -265,9 +353,33 @@ def table_rows(snapshot: dict[str, Any]) -> list[list[str]]:
 
 
 def summary_line(snapshot: dict[str, Any]) -> str:
-    return (f"{snapshot['elapsed_s']:.2f} s, {snapshot['cycles']} cycles, cycle rate "
+    line = (f"{snapshot['elapsed_s']:.2f} s, {snapshot['cycles']} cycles, cycle rate "
             f"{snapshot['cycle_hz']:.1f} Hz, sent {snapshot['sent']}, loss "
             f"{_fmt(snapshot['loss_pct'], '.2f')} %")
+    board = board_line(snapshot)
+    return f"{line}; {board}" if board else line
+
+
+MAX_LISTED = 3  # outages and resets named one by one in the summary; the rest are counted
+
+
+def board_line(snapshot: dict[str, Any]) -> str:
+    """The board's outages and resets in words ("" when it was there all along); rates above
+    are over the time it was there."""
+    board = snapshot.get("board")
+    if not board:
+        return ""
+    events = [(o["at_s"], f"board lost at {o['at_s']:.1f} s for {o['for_s']:.1f} s")
+              for o in board["outages"]]
+    events += [(at, f"board reset at {at:.1f} s") for at in board["resets_at_s"]]
+    if board["lost_since_s"] is not None:
+        at = board["lost_since_s"]
+        events.append((at, f"board lost at {at:.1f} s, still lost at the end"))
+    if not events:
+        return ""
+    parts = [text for _, text in sorted(events)]
+    listed = parts[:MAX_LISTED] + ([f"{len(parts) - MAX_LISTED} more"] if len(parts) > MAX_LISTED else [])
+    return ", ".join(listed) + f" (rates over the {snapshot['present_s']:.2f} s it was there)"
 
 
 def render_markdown(snapshot: dict[str, Any]) -> str:

@@ -201,6 +201,9 @@ class BoardEvents:
     def on_cycle(self, t: int, polled: int) -> None:
         self.stats.on_cycle(t, polled)
 
+    def on_reset(self) -> None:
+        self.stats.on_reset()
+
 
 def path_length_m(path: list[list[float]], start_m: list[float]) -> float:
     """Length of the planner's path from start_m through its points (0 for an empty path)."""

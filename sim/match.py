@@ -181,7 +181,7 @@ class Match:
         self.hub_config = HubConfig(frame_period_s=1.0 / VISION_HZ)
         self.team = TeamAI(goalie_id=0 if 0 in ids else None, active=ActiveRole(
             ActiveConfig(pass_discount=PASS_DISCOUNT), GetBall(self.hub_config.get_ball_config())))
-        self.stats = LinkStats(ids)
+        self.stats = LinkStats(ids, clock=lambda: self.now_s)
         self.ai_frames = 0
         self.ai_wall_s = 0.0
         # What the scene holds outside itself comes last, each released if a later one fails:

@@ -1,6 +1,11 @@
 """The `basestation` command: one code path over a serial URL, its outputs, its one-line errors."""
 
 import json
+import signal
+import subprocess
+import sys
+import threading
+import time
 
 import pytest
 
@@ -60,3 +65,67 @@ def test_a_port_that_cannot_be_opened_is_one_line_naming_it_and_exit_1(tmp_path,
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("basestation: cannot open ")
     assert port.split("?")[0] in err[0]
+
+
+def test_a_board_killed_mid_run_is_named_in_the_summary_and_the_exit_status_is_1(tmp_path, capsys):
+    path = tmp_path / "board"
+    out = tmp_path / "run.json"
+    emulator = Emulator(path, "fast", 3).start()
+    killer = threading.Timer(0.8, emulator.stop)
+    killer.start()
+    try:
+        status = main(["run", "--robots", "3", "--scheme", "fast", "--port", str(path), "--duration", "2.5",
+                       "--plain", "--json", str(out)])
+    finally:
+        killer.join()
+        emulator.stop()
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
+    assert status == 1
+    assert len(err) == 1 and "still lost at the end" in err[0]
+    snap = json.loads(out.read_text())
+    assert snap["board"]["lost_since_s"] is not None
+    assert snap["present_s"] < snap["elapsed_s"] - 1.0  # rates over the time the board was there
+    assert "board lost at" in captured.out
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_ends_the_run_with_its_summary_and_json(tmp_path, signum):
+    out = tmp_path / "run.json"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "basestation", "run", "--robots", "2", "--duration", "60", "--plain",
+         "--json", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(2.0)
+        process.send_signal(signum)
+        stdout, stderr = process.communicate(timeout=15)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+    assert process.returncode == 128 + signum
+    assert "command sets: sent" in stdout and "Traceback" not in stderr
+    assert stderr.strip().splitlines() == [f"basestation: stopped by {signal.Signals(signum).name}"]
+    assert json.loads(out.read_text())["interrupted"] == signal.Signals(signum).name
+
+
+@pytest.mark.parametrize("argv", [
+    ["run", "--json", "/nonexistent/dir/x.json"],
+    ["run", "--json", "{tmp}"],  # a directory
+    ["run", "--port", ""],
+    ["run", "--port", "   "],
+    ["run", "--duration", "inf"],
+    ["run", "--duration", "-1"],
+    ["run", "--duration", "0"],
+    ["run", "--robots", "0"],
+    ["run", "--robots", ""],
+    ["run", "--robots", "x"],
+])
+def test_bad_arguments_are_refused_in_one_line_before_anything_starts(tmp_path, capsys, argv):
+    argv = [arg.format(tmp=tmp_path) for arg in argv]
+    started = time.monotonic()
+    assert main(argv) == 2
+    assert time.monotonic() - started < 1.0  # refused before the run, not after it
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("basestation: ")

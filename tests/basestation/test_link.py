@@ -12,6 +12,7 @@ from basestation.link import BoardClient, LinkError
 from basestation.stats import LinkStats
 from protocol.link import Framer
 from protocol.messages import Command, Feedback
+from protocol.portable import ROBOT_COUNT_MAX
 from sim.emulator import Emulator, PtyPort
 
 
@@ -39,6 +40,9 @@ class Recorder:
 
     def on_cycle(self, *args):
         self.events.append(("cycle", *args))
+
+    def on_reset(self):
+        self.events.append(("reset",))
 
 
 @pytest.fixture
@@ -123,3 +127,83 @@ def test_raw_mode_is_set_on_both_ends(pty_pair):
         assert not attrs[3] & tty.ECHO
         assert not attrs[3] & tty.ICANON
     assert os.isatty(pty_pair.slave)
+
+
+@pytest.mark.parametrize("frames, resets", [
+    ([("cycle", 5_000_000, 3), ("cycle", 5_001_000, 3), ("cycle", 1_000, 3)], 1),  # its clock went back
+    ([("board", 4, 900), ("board", 4, 950), ("board", 0, 12)], 1),  # its counters went back
+    ([("cycle", 1_000, 3), ("cycle", 2_000, 3), ("board", 0, 10), ("board", 0, 20)], 0),
+    # one reset seen twice (the clock first, then the counters of the same new board): counted once
+    ([("board", 4, 900), ("cycle", 9_000_000, 3), ("cycle", 500, 3), ("board", 0, 3)], 1),
+    ([("cycle", 9_000_000, 3), ("board", 4, 900), ("board", 0, 3), ("cycle", 500, 3)], 1),
+])
+def test_a_board_whose_clock_or_counters_go_back_has_reset(pty_pair, frames, resets):
+    recorder = Recorder()
+    framer = Framer()
+    with BoardClient(pty_pair.slave_name, recorder) as client:
+        client.send_commands([Command(robot_id=0)])  # outstanding: the reset board forgot it
+        for kind, a, b in frames:
+            pty_pair.write(bytes(getattr(framer, kind)(a, b)))
+        assert wait_for(lambda: client.counters.frames_in == len(frames))
+        assert client.counters.board_resets == resets
+        assert recorder.events.count(("reset",)) == resets
+        assert client.outstanding() == 1 - resets
+        assert client.counters.sets_dropped == resets
+
+
+def test_a_reset_board_behind_the_same_path_settles_pending_and_keeps_time(tmp_path):
+    path = tmp_path / "board"
+    stats = LinkStats(list(range(3)))
+    first = Emulator(path, "one-by-one", 3, seed=1).start()
+    second = None
+    client = BoardClient(str(path), stats).open()
+    try:
+        for _ in range(30):
+            client.send_commands([Command(robot_id=r) for r in range(3)])
+            time.sleep(0.01)
+        first.stop()  # the board goes away and starts again: a fresh clock and counters
+        second = Emulator(path, "one-by-one", 3, seed=2).start()
+        assert wait_for(lambda: client.counters.board_resets == 1, 5.0)
+        for _ in range(30):
+            client.send_commands([Command(robot_id=r) for r in range(3)])
+            time.sleep(0.01)
+        with client.events_lock:
+            snap = stats.snapshot()
+    finally:
+        client.close()
+        if second is not None:
+            second.stop()
+    assert snap["board"]["resets_at_s"] and snap["elapsed_s"] > 0.5
+    for row in snap["robots"]:
+        assert row["pending"] in (0, 1)
+        assert row["sent"] == row["received"] + row["lost"] + row["pending"]
+
+
+def test_bad_frames_are_counted_across_reconnects(tmp_path):
+    path = tmp_path / "board"
+    port = PtyPort()
+    path.symlink_to(port.slave_name)
+    client = BoardClient(str(path), Recorder()).open()
+    try:
+        port.write(b"\x00garbage\x00")
+        assert wait_for(lambda: client.counters.bad_frames == 1)
+        path.unlink()  # unplugged ...
+        port.close()
+        assert wait_for(lambda: not client.connected)
+        port = PtyPort()  # ... and back
+        path.symlink_to(port.slave_name)
+        assert wait_for(lambda: client.connected and client.counters.reconnects == 1)
+        port.write(b"\x00more garbage\x00")
+        assert wait_for(lambda: client.counters.bad_frames == 2)
+    finally:
+        client.close()
+        port.close()
+
+
+@pytest.mark.parametrize("count", [ROBOT_COUNT_MAX + 1, 21, 40])
+def test_a_command_set_it_cannot_frame_is_refused_before_it_is_counted(pty_pair, count):
+    with BoardClient(pty_pair.slave_name, Recorder()) as client:
+        with pytest.raises(ValueError, match=str(ROBOT_COUNT_MAX)):
+            client.send_commands([Command(robot_id=k % 16) for k in range(count)])
+        assert client.counters.sets_sent == 0 and client.counters.bytes_out == 0
+        assert client.send_commands([Command(robot_id=k) for k in range(ROBOT_COUNT_MAX)]) == 1
