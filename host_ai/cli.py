@@ -1,21 +1,27 @@
 """`host-ai`: the AI's command line. `host-ai replay FILE --png OUT.png` draws a recorded run
 (`mrl-sim match --record FILE`) as a picture of the field: every robot's and the ball's track,
 the planned paths at a chosen moment, and the roles then (the paper's Visualizer in its
-simplest useful form). The simulated match itself is the simulation's (`mrl-sim match`).
+simplest useful form). `host-ai watch --vision URL [--referee URL] [--seconds S] [--json FILE]`
+shows, live, what SSL-Vision and the game controller send (host_ai.watch). The simulated match
+itself is the simulation's (`mrl-sim match`).
 
-It reads JSONL only; a line that is not a recorded frame, like a bad argument, is a one-line
-error (exit 2).
+replay reads JSONL only; a line that is not a recorded frame, like a bad argument, is a one-line
+error (exit 2); a socket or file that cannot be opened is a one-line error (exit 1).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
 from typing import Any
 
-from basestation.cli_args import OneLineParser, UsageError
+from basestation.cli_args import OneLineParser, UsageError, positive_float
 from host_ai.field import Field
+from host_ai.ssl.referee import REFEREE_PORT
+from host_ai.ssl.udp import UrlError, parse_udp_url
+from host_ai.ssl.vision import VISION_GROUP, VISION_PORT
 
 
 class ReplayError(Exception):
@@ -97,17 +103,60 @@ def main(argv: list[str] | None = None) -> int:
     replay.add_argument("file", type=Path)
     replay.add_argument("--png", type=Path, required=True)
     replay.add_argument("--at", type=float, help="the moment (s) whose robots and paths are drawn (default: the last)")
+    watch = sub.add_parser("watch", help="show what vision and the referee send")
+    watch.add_argument("--vision", default=f"udp://{VISION_GROUP}:{VISION_PORT}",
+                       help="udp://GROUP:PORT[?interface=ADDR] or udp://HOST:PORT (a simulator: port 10020)")
+    watch.add_argument("--referee", help="udp://224.5.23.1:10003[?interface=ADDR]")
+    watch.add_argument("--seconds", type=positive_float, help="how long to listen (default: until Ctrl-C)")
+    watch.add_argument("--json", type=Path, help="write the last figures as JSON")
+    watch.add_argument("--team", choices=("yellow", "blue"), default="yellow")
+    watch.add_argument("--cameras", type=_camera_ids, help="only these cameras, e.g. 0,1")
+    watch.add_argument("--quiet", action="store_true", help="no live lines, only the end")
     try:
         args = parser.parse_args(argv)
-    except UsageError as exc:
+        if args.command == "watch":
+            vision = parse_udp_url(args.vision)
+            referee = parse_udp_url(args.referee, REFEREE_PORT) if args.referee else None
+    except (UsageError, UrlError) as exc:
         print(f"host-ai: {exc}", file=sys.stderr)
         return 2
+    if args.command == "watch":
+        return watch_main(args, vision, referee)
     try:
         draw(load_frames(args.file), args.png, args.at)
     except (ReplayError, OSError) as exc:
         print(f"host-ai: {exc}", file=sys.stderr)
         return 2
     print(f"wrote {args.png}")
+    return 0
+
+
+def _camera_ids(text: str) -> tuple[int, ...]:
+    try:
+        ids = tuple(int(part) for part in text.split(",") if part.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected camera ids like 0,1, got {text!r}") from None
+    if not ids or min(ids) < 0:
+        raise argparse.ArgumentTypeError(f"expected camera ids like 0,1, got {text!r}")
+    return ids
+
+
+def watch_main(args: argparse.Namespace, vision: Any, referee: Any) -> int:
+    from host_ai.watch import Watch
+
+    try:
+        watcher = Watch(vision, referee, team=args.team, cameras=args.cameras)
+    except OSError as exc:
+        print(f"host-ai: cannot listen on {vision}: {exc}", file=sys.stderr)
+        return 1
+    snapshot = watcher.run(args.seconds, None if args.quiet else lambda text: print(text + "\n", flush=True))
+    print(watcher.render())
+    if args.json:
+        try:
+            args.json.write_text(json.dumps(snapshot, indent=2) + "\n")
+        except OSError as exc:
+            print(f"host-ai: {exc}", file=sys.stderr)
+            return 1
     return 0
 
 

@@ -4,6 +4,8 @@
     mrl-sim bench   [--robots 8,11,14,16] [--schemes ...] [--profile P] [--loss SPEC]
                     [--seconds S] [--json FILE] [--plot FILE.png]             update rate vs the paper
     mrl-sim emulate [--path PATH] [--robots N] [--scheme S] ...               a simulated board on a pty
+    mrl-sim serve   [--host H] [--base-port P] [--vision URL] [--yellow N] [--blue N] ...
+                                                   our world over the SSL simulation protocol
 
 Bad arguments print one line and exit 2; a file that cannot be written is one line and exit 1.
 The production tools (`basestation run`, `host-ai`) reach the simulator only through `sim://`
@@ -69,6 +71,7 @@ def build_parser() -> OneLineParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
 
     sub.add_parser("match", help="the simulated match (make run); mrl-sim match --help", add_help=False)
+    sub.add_parser("serve", help="our world over the SSL simulation protocol; mrl-sim serve --help", add_help=False)
 
     bench = sub.add_parser("bench", help="update rate per scheme and robot count, beside the paper")
     bench.add_argument("--robots", type=robot_counts, default=[8, 11, 14, 16])
@@ -182,7 +185,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
         args, rest = parser.parse_known_args(argv)
-        if args.command != "match" and rest:
+        if args.command not in ("match", "serve") and rest:
             parser.error(f"unrecognized arguments: {' '.join(rest)}")
     except UsageError as exc:
         print(f"mrl-sim: {exc}", file=sys.stderr)
@@ -191,6 +194,10 @@ def main(argv: list[str] | None = None) -> int:
         from sim.match import main as match_main
 
         return match_main(rest)
+    if args.command == "serve":
+        from sim.ssl_server import main as serve_main
+
+        return serve_main(rest)
     try:
         return {"bench": cmd_bench, "emulate": cmd_emulate}[args.command](args)
     except KeyboardInterrupt:
