@@ -384,6 +384,7 @@ class Simulator:
         self._trace: IO[str] | None = None
         self.events_processed = 0
         self._running = False
+        self._until_us = 0  # the running run_until's end: sim_radio.host threads act no later
         self._quoted = _QuotedNames()
         if trace_path is not None:
             self._trace = open(trace_path, "w", encoding="utf-8")  # noqa: SIM115
@@ -476,6 +477,7 @@ class Simulator:
         if self._running:
             raise RuntimeError("run_until called from inside a simulator callback")
         self._running = True
+        self._until_us = t_us
         try:
             self._run(t_us)
         finally:
