@@ -20,6 +20,7 @@ import argparse
 import gc
 import json
 import math
+import signal
 import sys
 import time
 from dataclasses import dataclass, field
@@ -30,7 +31,14 @@ import numpy as np
 
 from basestation.board.pc_link import BoardLink, UplinkListener
 from basestation.board.scheduler import CommandTable, make_scheduler
-from basestation.cli_args import OneLineParser, UsageError
+from basestation.cli_args import (
+    Interrupted,
+    OneLineParser,
+    UsageError,
+    output_path,
+    positive_float,
+    stop_on_signals,
+)
 from basestation.link import BoardClient
 from basestation.profiles import get_profile
 from basestation.stats import LinkStats, LiveTable, percentile, render_markdown
@@ -340,6 +348,7 @@ class Match:
         wall_started = time.perf_counter()
         end_us = round(self.config.duration_s * 1e6)
         step_us = round(progress_every_s * 1e6)
+        interrupted = None
         try:
             while self.sim.now_us < end_us:
                 self.sim.run_until(min(end_us, self.sim.now_us + step_us))
@@ -347,10 +356,14 @@ class Match:
                     on_progress(self)
                 if self.outcome.goal_s is not None and self.now_s > self.outcome.goal_s + 0.3:
                     break
+        except Interrupted as exc:  # SIGINT or SIGTERM under main's stop_on_signals: end here
+            interrupted = exc
         finally:
             wall_s = time.perf_counter() - wall_started
             self.close()
-        return self.summary(wall_s)
+        summary = self.summary(wall_s)
+        summary["interrupted"] = None if interrupted is None else str(interrupted)
+        return summary
 
     def close(self) -> None:
         """Release what the scene holds: the board client and its sim:// name, the planner
@@ -447,20 +460,32 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--profile", default="nrf24-2mbps")
     parser.add_argument("--loss", default="none", help="none, bern:P, ge:P or ge:pgb,pbg,lg,lb")
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--duration", type=float, default=12.0, help="simulated seconds")
-    parser.add_argument("--record", type=Path, help="write a JSONL log for `host-ai replay`")
-    parser.add_argument("--json", type=Path, help="write the summary as JSON")
+    parser.add_argument("--duration", type=positive_float, default=12.0, help="simulated seconds")
+    parser.add_argument("--record", type=output_path, help="write a JSONL log for `host-ai replay`")
+    parser.add_argument("--json", type=output_path, help="write the summary as JSON")
     parser.add_argument("--plain", action="store_true", help="no live table")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    """`mrl-sim match`: usage errors (an output path that cannot be written among them) are one
+    line and exit 2 before anything starts; SIGINT or SIGTERM ends the scene early with its
+    summary printed, the record and --json written and the planner stopped, exit 128 + signal."""
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
     except UsageError as exc:
         print(f"mrl-sim match: {exc}", file=sys.stderr)
         return 2
+    try:
+        with stop_on_signals():
+            return _play(args)
+    except Interrupted as exc:  # before the scene was built or after it ended
+        print(f"mrl-sim match: stopped by {exc}", file=sys.stderr)
+        return exc.exit_status
+
+
+def _play(args: argparse.Namespace) -> int:
     config = MatchConfig(robots=args.robots, opponents=args.opponents, scheme=args.scheme,
                          profile=args.profile, loss=args.loss, seed=args.seed,
                          duration_s=args.duration, record=args.record)
@@ -490,6 +515,9 @@ def main(argv: list[str] | None = None) -> int:
     print(render_summary(summary))
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    if summary["interrupted"]:
+        print(f"mrl-sim match: stopped by {summary['interrupted']}", file=sys.stderr)
+        return 128 + signal.Signals[summary["interrupted"]].value
     return 0
 
 
