@@ -81,9 +81,9 @@ class NRF24L01:
             raise ValueError("address width must be 3..5 bytes")
         if crc_bytes not in (1, 2):
             raise ValueError("CRC must be 1 or 2 bytes (auto-ACK needs a CRC)")
-        self._spi = spi
-        self._csn = csn
-        self._ce = ce
+        self._xfer = spi.write_readinto
+        self._csn = csn.value  # bound methods: one lookup at construction, not per call
+        self._ce = ce.value
         self._irq_pin = irq
         self._out = bytearray(1 + MAX_PAYLOAD_BYTES)
         self._in = bytearray(1 + MAX_PAYLOAD_BYTES)
@@ -122,7 +122,7 @@ class NRF24L01:
     def _transfer(self, n):
         """One CSN-framed transaction of `n` bytes from `_out`; STATUS is `_in[0]` after."""
         self._csn(0)
-        self._spi.write_readinto(self._out_mv[:n], self._in_mv[:n])
+        self._xfer(self._out_mv[:n], self._in_mv[:n])
         self._csn(1)
         return self._in[0]
 

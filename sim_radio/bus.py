@@ -26,8 +26,15 @@ SPI_CLOCK_MAX_HZ = const(10_000_000)  # the chip's SPI limit
 
 
 def _at(node, cost_us):
-    """Spend `cost_us` of the node's MCU time; the instant (whole us) the action happens."""
-    t = ceil(node.spend(cost_us))
+    """Spend `cost_us` of the node's MCU time; the instant (whole us) the action happens.
+    (node.spend, inlined: this runs for every SPI transfer and pin write.)"""
+    t = node.cursor_us
+    now = node._air._now
+    if t < now:
+        t = now
+    t += cost_us
+    node.cursor_us = t
+    t = ceil(t)
     if node._sync is not None:
         node._sync(t)
     return t
@@ -71,12 +78,15 @@ class SpiBus:
         self._clock(out, memoryview(buf)[start:end], n)
 
     def write_readinto(self, out_buf, in_buf, out_start=0, out_end=None, in_start=0, in_end=None):
-        out_end = len(out_buf) if out_end is None else out_end
-        in_end = len(in_buf) if in_end is None else in_end
-        n = out_end - out_start
-        if n != in_end - in_start:
+        if out_start or in_start or out_end is not None or in_end is not None:
+            out_end = len(out_buf) if out_end is None else out_end
+            in_end = len(in_buf) if in_end is None else in_end
+            out_buf = memoryview(out_buf)[out_start:out_end]
+            in_buf = memoryview(in_buf)[in_start:in_end]
+        n = len(out_buf)
+        if n != len(in_buf):
             raise ValueError("write_readinto needs buffers of equal length")
-        self._clock(memoryview(out_buf)[out_start:out_end], memoryview(in_buf)[in_start:in_end], n)
+        self._clock(out_buf, in_buf, n)
 
     # busio.SPI
     def try_lock(self):
@@ -125,39 +135,53 @@ class Pin:
         self._line = line
         self._level = 1 if line == "csn" else 0
         self._handler = None
+        # one `value` per line (an instance attribute), so the hot path has no branch on it
+        self.value = self._ce_value if line == "ce" else (
+            self._csn_value if line == "csn" else self._irq_value)
 
     def init(self, mode=-1, pull=-1, value=None, **kwargs):
         if value is not None:
             self.value(value)
 
-    def value(self, level=None):
-        node = self._node
+    def _ce_value(self, level=None):
         if level is None:
-            if self._line == "irq":
-                return node.chip.irq_level if node._powered else 0
             return self._level
         level = 1 if level else 0
-        if self._line == "irq":
-            raise ValueError("the IRQ line is the chip's output")
+        if level != self._level:
+            self._level = level
+            node = self._node
+            if node._powered:
+                node.chip.set_ce(level, _at(node, node.gpio_write_us))
+        return None
+
+    def _csn_value(self, level=None):
+        if level is None:
+            return self._level
+        level = 1 if level else 0
         if level == self._level:
             return None
         self._level = level
+        node = self._node
         if not node._powered:
             return None
         chip = node.chip
-        if self._line == "ce":
-            chip.set_ce(level, _at(node, node.gpio_write_us))
-        elif level == 0:
+        if level == 0:
             _at(node, node.spi_transaction_us)
             chip.spi_select()
-        else:
-            cmd = chip._cmd
-            chip.spi_deselect(_at(node, 0))
-            if cmd == _R_RX_PAYLOAD:
-                node.spend(node.mcu_rx_us)
-            elif cmd == _W_TX_PAYLOAD or cmd == _W_TX_PAYLOAD_NOACK:
-                node.spend(node.mcu_tx_us)
+            return None
+        cmd = chip._cmd
+        chip.spi_deselect(_at(node, 0))
+        if cmd == _R_RX_PAYLOAD:
+            node.spend(node.mcu_rx_us)
+        elif cmd == _W_TX_PAYLOAD or cmd == _W_TX_PAYLOAD_NOACK:
+            node.spend(node.mcu_tx_us)
         return None
+
+    def _irq_value(self, level=None):
+        if level is not None:
+            raise ValueError("the IRQ line is the chip's output")
+        node = self._node
+        return node.chip.irq_level if node._powered else 0
 
     def __call__(self, level=None):
         return self.value(level)

@@ -83,6 +83,8 @@ _WRITABLE = (
     0x7F, 0x3F, 0x3F, 0x03, 0xFF, 0x7F, 0xBF, 0x70, 0, 0, 0, 0, 0xFF, 0xFF, 0xFF, 0xFF,
     0, 0x3F, 0x3F, 0x3F, 0x3F, 0x3F, 0x3F, 0, 0, 0, 0, 0, 0x3F, 0x07,
 )
+_ZEROS = bytes(64)
+_FLOATING = b"\xff" * 64
 SETTLING_US = const(130)  # Tstby2a: standby -> TX or RX, and every RX <-> TX turn
 CE_PULSE_MIN_US = const(10)  # Thce: a shorter CE pulse starts no transmission
 RPD_VALID_US = const(40)  # AGC time after RX settling before RPD is valid
@@ -143,7 +145,6 @@ class Nrf24Chip:
         self._channel = 2
         self._rx_since_us = 0
         self._rx_epoch = 0
-        self._rpd = False
         self._rpd_from_us = 0
         self._attempt = 0
         self._pid = 0
@@ -160,6 +161,7 @@ class Nrf24Chip:
         self._ack_unconfirmed = 0  # pipes whose ACK payload awaits a new packet (bitmask)
         self._air_key = 0
         self._air = None
+        self._rx_addresses = None
         self._tx_address = None
         self._settings_changed()
 
@@ -175,19 +177,53 @@ class Nrf24Chip:
         """Clock `n` bytes: `mosi[i]` in, `miso[i]` out (either may be None)."""
         if not self._selected:
             if miso is not None:
-                for i in range(n):
-                    miso[i] = 0xFF  # MISO floats high with CSN high
+                miso[0:n] = _FLOATING[:n]  # MISO floats high with CSN high
             return
-        for i in range(n):
-            byte = 0xFF if mosi is None else mosi[i]
-            if self._cmd < 0:
-                self._cmd = byte
-                out = self._status()
-            else:
-                out = self._data_byte(byte)
-            self._pos += 1
+        if self._cmd < 0:
+            cmd = 0xFF if mosi is None else mosi[0]
+            self._cmd = cmd
             if miso is not None:
-                miso[i] = out
+                miso[0] = self._status()
+            if n == 1:
+                self._pos = 1
+                return
+            i = 1
+            index = 0
+        else:
+            cmd = self._cmd
+            i = 0
+            index = self._pos - 1  # data byte index of the first byte here
+        count = n - i
+        self._pos = index + 1 + count
+        if cmd >= W_REGISTER and cmd != R_RX_PAYLOAD and cmd != R_RX_PL_WID:
+            wlen = self._wlen
+            m = MAX_PAYLOAD_BYTES - wlen
+            if count < m:
+                m = count
+            if m > 0 and mosi is not None:
+                self._wbuf[wlen : wlen + m] = mosi[i : i + m]
+                self._wlen = wlen + m
+            if miso is not None:
+                miso[i:n] = _ZEROS[:count]
+            return
+        if miso is None:
+            return
+        if cmd < W_REGISTER:  # R_REGISTER
+            reg = cmd & 0x1F
+            for k in range(count):
+                miso[i + k] = self._read_byte(reg, index + k)
+            return
+        data = b""
+        if self._rx_fifo:
+            payload = self._rx_fifo[0][1]
+            if cmd == R_RX_PAYLOAD:
+                data = payload[index : index + count]
+            elif index == 0:
+                data = bytes((len(payload),))
+        m = len(data)
+        miso[i : i + m] = data
+        if i + m < n:
+            miso[i + m : n] = _ZEROS[: n - i - m]
 
     def spi_deselect(self, t_us):
         if not self._selected:
@@ -195,25 +231,6 @@ class Nrf24Chip:
         self._selected = False
         if self._cmd >= 0:
             self._execute(self._cmd, t_us)
-
-    def _data_byte(self, byte):
-        """MISO for data byte number `self._pos` (1-based) of the current command; store MOSI."""
-        cmd = self._cmd
-        index = self._pos - 1
-        if cmd < 0x20:  # R_REGISTER
-            return self._read_byte(cmd & 0x1F, index)
-        if cmd == R_RX_PAYLOAD:
-            if self._rx_fifo:
-                payload = self._rx_fifo[0][1]
-                if index < len(payload):
-                    return payload[index]
-            return 0
-        if cmd == R_RX_PL_WID:
-            return len(self._rx_fifo[0][1]) if self._rx_fifo else 0
-        if self._wlen < MAX_PAYLOAD_BYTES:
-            self._wbuf[self._wlen] = byte
-            self._wlen += 1
-        return 0
 
     def _read_byte(self, reg, index):
         if reg == RX_ADDR_P0:
@@ -266,7 +283,8 @@ class Nrf24Chip:
             target = self._p0 if reg == RX_ADDR_P0 else self._p1 if reg == RX_ADDR_P1 else self._tx_addr
             for i in range(min(n, 5)):
                 target[i] = buf[i]
-            self._settings_changed()
+            if reg != TX_ADDR:
+                self._settings_changed()
             return
         if reg >= REGISTER_COUNT or not _WRITABLE[reg]:
             return
@@ -302,7 +320,8 @@ class Nrf24Chip:
             self._halt()
             self._state = STANDBY_I
             self._update(t)
-        self._settings_changed()
+        if (old ^ value) & (EN_CRC | CRCO):
+            self._settings_changed()
 
     def _started(self, ready_us):
         if self._state == START_UP and ready_us == self._ready_us:
@@ -328,14 +347,14 @@ class Nrf24Chip:
         )
 
     def _rpd_now(self):
+        """RPD: since RX settled, someone else's carrier was on our channel (every node hears
+        every other above the -64 dBm threshold); valid from 40 us after settling."""
         if self._state != RX:
             return False
-        if self._rpd:
-            return True
         now = self._sim._now
         if now < self._rpd_from_us:
             return False
-        return self._sim._carrier(self._channel, self._rpd_from_us, now, self)
+        return self._sim._carrier(self._channel, self._rx_since_us, now, self)
 
     def _set_flags(self, flags, t):
         self._flags = flags
@@ -429,14 +448,12 @@ class Nrf24Chip:
         self._mode = RX
         self._rx_epoch += 1
         self._rx_since_us = int(start) + SETTLING_US
-        self._rpd = False
         self._rpd_from_us = self._rx_since_us + RPD_VALID_US
 
     def _leave_rx(self):
         if self._mode == RX:
             self._mode = 0
             self._rx_epoch += 1
-            self._rpd = False
 
     def _halt(self):
         """Stop whatever the chip does: TX attempts, listening, an ACK on air."""
@@ -499,7 +516,10 @@ class Nrf24Chip:
             self._air_key = key
             self._air = [air_time_us(self._aw, n, self._crc, self._rate_bps) for n in range(33)]
         self._ack_timeout_us = 500 if self._rate_bps == 250_000 else 250
-        self._sim._pipes_changed(self)
+        addresses = self.rx_addresses()
+        if addresses != self._rx_addresses:
+            self._rx_addresses = addresses
+            self._sim._pipes_changed(self)
 
     def rx_addresses(self):
         """(pipe, address) of every enabled pipe, as the air matches them."""
@@ -666,12 +686,6 @@ class Nrf24Chip:
         self._rx_fifo.append([pipe, payload])
         self._set_flags(self._flags | RX_DR, self._sim._now)
         return None
-
-    def _hear_carrier(self):
-        """Another transmission started on our channel while we listen: RPD goes high once
-        valid (the carrier is above the -64 dBm threshold: every node hears every other)."""
-        if self._mode == RX and self._sim._now >= self._rpd_from_us - RPD_VALID_US:
-            self._rpd = True
 
     def _supply_lost(self):
         """The node's supply went: everything is lost; it comes back as after a power-on

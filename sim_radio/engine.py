@@ -18,6 +18,7 @@ import heapq
 import itertools
 import json
 import random
+from collections import deque
 from collections.abc import Callable
 from math import ceil
 from typing import IO, Any
@@ -56,6 +57,9 @@ DROP_CAUSES = (
     "duplicate",  # the chip's PID/CRC check discarded a retransmission (it is still ACKed)
     "rx_fifo_full",  # the 3-deep RX FIFO was full (the packet is not ACKed)
 )
+
+
+RECENT_PER_CHANNEL = 4  # a PRX's own ACKs interleave with its peers' packets
 
 
 class Event:
@@ -376,6 +380,10 @@ class Simulator:
         self._nodes: dict[str, Node] = {}
         self._owners: dict[bytes, list[tuple[Nrf24Chip, int]]] = {}
         self._on_air: list[list[Transmission]] = [[] for _ in range(CHANNEL_MAX + 1)]
+        # the last few transmissions per channel (RPD; one other sender's suffices)
+        self._recent: list[deque[Transmission]] = [
+            deque(maxlen=RECENT_PER_CHANNEL) for _ in range(CHANNEL_MAX + 1)
+        ]
         self._default_loss = parse_loss_spec(loss)
         self._pair_loss: dict[tuple[str, str], LossModel] = {}
         self._links: dict[tuple[int, int], _Link | None] = {}
@@ -573,17 +581,12 @@ class Simulator:
             entries.append((radio, pipe))
 
     def _carrier(self, channel: int, since_us: int, now_us: int, listener: Nrf24Chip) -> bool:
-        """Someone other than `listener` has been on air on `channel` since `since_us`."""
-        for tx in self._on_air[channel]:
-            if tx.src is not listener and tx.end_us > since_us and tx.start_us <= now_us:
-                return True
+        """Someone other than `listener` has been on air on `channel` since `since_us` (the
+        newest such transmission decides: it is the latest to end)."""
+        for tx in reversed(self._recent[channel]):
+            if tx.src is not listener:
+                return tx.end_us > since_us and tx.start_us <= now_us
         return False
-
-    def _listeners(self, channel: int) -> list[Nrf24Chip]:
-        return [
-            node.chip for node in self._nodes.values()
-            if node.chip._mode == RX and node.chip._channel == channel
-        ]
 
     def _start_transmission(
         self,
@@ -606,9 +609,7 @@ class Simulator:
                 other.collided = True
                 tx.collided = True
         on_air.append(tx)
-        for listener in self._listeners(channel):
-            if listener is not radio:
-                listener._hear_carrier()
+        self._recent[channel].append(tx)
         observed = bool(self._subscribers)
         key = radio._air_key
         if ack_for is None:
