@@ -30,7 +30,6 @@ from typing import IO, Any
 import numpy as np
 
 from basestation.board.pc_link import BoardLink, UplinkListener
-from basestation.board.scheduler import CommandTable, make_scheduler
 from basestation.cli_args import (
     Interrupted,
     OneLineParser,
@@ -42,7 +41,7 @@ from basestation.cli_args import (
 from basestation.link import BoardClient
 from basestation.profiles import get_profile
 from basestation.stats import LinkStats, LiveTable, percentile, render_markdown
-from basestation.timing import SCHEMES, scheduler_config
+from basestation.timing import SCHEMES
 from host_ai.field import Field
 from host_ai.hub import BoardEvents, Hub, HubConfig
 from host_ai.planning.client import PlannerClient, RunningServer, spawn_subprocess
@@ -52,15 +51,14 @@ from host_ai.skills.command import RobotCommand
 from host_ai.skills.get_ball import GetBall
 from host_ai.world.kalman import RobotFilterConfig
 from host_ai.world.tracker import Tracker, TrackerConfig, VisionFrame
+from protocol.addresses import DEFAULT_CHANNEL
 from sim import serial_link
-from sim.board import radios_ready_us, robot_radio_config
-from sim.physics import SkillSim
 from sim.robot import SimRobot
 from sim.vision import SyntheticVision
+from sim.world import COLORS, KickEvent, SimWorld, aims_at_goal, physics_key
 from sim_radio import Simulator
 from sim_radio.loss import parse_loss_spec
 
-PHYSICS_PERIOD_US = 8333  # 120 Hz: ball, opponents and contacts; our robots' own physics runs at 1 kHz
 VISION_HZ = 60
 PASS_DISCOUNT = 0.5  # no attacker here runs to meet a pass, so passes must be clearly better than a shot
 RADIO_FIRMWARE_DELAY_S = 0.004  # command set sent -> command acting: kick 2.3 ms, wheels 6 ms (measured)
@@ -107,6 +105,8 @@ class MatchConfig:
     vision_latency_s: float = 0.015
     ai_latency_s: float = 0.004
     record: Path | None = None
+    team: str = "yellow"
+    """Our colour (the opponents wear the other)."""
 
 
 @dataclass
@@ -134,7 +134,11 @@ class Match:
             raise ValueError(f"scheme must be one of {', '.join(s for s in SCHEMES if s != 'broadcast')}"
                              " (broadcast returns no feedback)")
         parse_loss_spec(config.loss)
+        if config.team not in COLORS:
+            raise ValueError(f"team must be yellow or blue, got {config.team!r}")
         self.config = config
+        self.our_color = config.team
+        self.their_color = next(c for c in COLORS if c != config.team)
         self.field = Field()
         self.profile = get_profile(config.profile)
         self.outcome = Outcome()
@@ -142,42 +146,33 @@ class Match:
         ids = list(range(config.robots))
 
         self.sim = Simulator(self.profile, seed=config.seed, loss=config.loss)
-        board = self.sim.add_node("board")
-        self.robots: dict[int, SimRobot] = {}
-        for robot_id in ids:
-            node = self.sim.add_node(f"robot{robot_id}")
-            robot = SimRobot(robot_id, node.radio, node.clock, node.timer,
-                             robot_radio_config(config.scheme, self.profile))
-            x, y, heading = OUR_START[robot_id]
-            robot.set_pose(x, y, heading)
-            robot.start()
-            robot.schedule_on(self.sim)
-            self.robots[robot_id] = robot
-        # The wireless board: its scheduler's events go up the serial line, command sets come down it.
+        # The field (sim.world): our robots behind the wireless board, whose scheduler's events
+        # go up the serial line and whose command sets come down it; the opponents are bodies
+        # the physics alone moves.
+        self.world = SimWorld(self.sim, self.field, self.profile, config.scheme)
         self.serial = serial_link.EventSerialLink(self.sim, on_pc_data=self._on_pc_data)
-        self.table = CommandTable(ids)
+        team = self.world.add_team(self.our_color, {i: OUR_START[i] for i in ids},
+                                   UplinkListener(self.serial.board_uart), board_name="board", node_prefix="",
+                                   channel=DEFAULT_CHANNEL)
+        self.robots: dict[int, SimRobot] = team.robots
+        self.table = team.table
+        self.scheduler = team.scheduler
         self.board_link = BoardLink(self.serial.board_uart, self.table)
         self.serial.board_link = self.board_link
-        self.scheduler = make_scheduler(
-            config.scheme, board.radio, board.clock, board.timer, self.table,
-            UplinkListener(self.serial.board_uart), scheduler_config(config.scheme, self.profile),
-        )
-
-        # the field's physics reads the simulator's clock and steps exactly one physics period
-        self.physics = SkillSim(self.field, frame_dt_s=PHYSICS_PERIOD_US / 1e6, substeps=2, clock=self.sim)
-        for robot_id, robot in self.robots.items():
-            x, y, heading = robot.pose
-            self.physics.add_robot(robot_id, np.array([x, y]), heading, ours=True)
+        self.physics = self.world.physics
         for robot_id in range(config.opponents):
             x, y = THEIR_START[robot_id]
-            self.physics.add_robot(robot_id, np.array([x, y]), math.pi, ours=False)
+            self.world.add_body(self.their_color, robot_id, x, y, math.pi)
         self.their_spots = {i: np.array(THEIR_START[i]) for i in range(config.opponents)}
         ball_pos, ball_vel = ball_start(config.seed)
-        self.physics.set_ball(np.array(ball_pos), np.array(ball_vel))
-        self.kicks_seen = {robot_id: 0 for robot_id in ids}
+        self.world.place_ball(ball_pos, ball_vel)
+        self.world.steer = self._move_opponents
+        self.world.on_capture = self._on_capture
+        self.world.on_kick = self._on_kick
+        self.world.after_frame = self._check_goal
 
         self.tracker = Tracker(TrackerConfig(
-            our_color="yellow", attack_positive_x=True,
+            our_color=self.our_color, attack_positive_x=True,
             command_latency_s=config.ai_latency_s + RADIO_FIRMWARE_DELAY_S,
             # The feedback's omega comes in 0.2 rad/s steps that the firmware floors (its
             # `// 200`), a -0.1 rad/s bias that tilted the tracked heading by -0.025 rad on
@@ -223,68 +218,29 @@ class Match:
         return self.sim.now_us / 1e6
 
     # ----- the field -----
-    def _physics_frame(self) -> None:
-        physics = self.physics
-        for robot_id, robot in self.robots.items():
-            mirror = physics.robots[(True, robot_id)]
-            x, y, heading = robot.pose
-            vx, vy, omega = robot.velocity
-            mirror.pos_m = np.array([x, y])
-            mirror.heading_rad = heading
-            mirror.vel_m_s = np.array([vx, vy])
-            mirror.omega_rad_s = omega
-            mirror.command = RobotCommand(vel_m_s=mirror.vel_m_s, omega_rad_s=omega)
-            self._launch_kicks(robot_id, robot)
-        self._move_opponents()
-        physics.step()
-        for robot_id, robot in self.robots.items():
-            holds = physics.holds_ball(robot_id, ours=True)
-            if holds and not robot.has_ball:
-                robot.put_ball()
-                if self.outcome.collected_s is None:
-                    self.outcome.collected_s, self.outcome.collected_by = self.now_s, robot_id
-                    self._event(f"ball collected by robot {robot_id}")
-            elif robot.has_ball and not holds:
-                robot.take_ball()
-        self._check_goal()
+    def _on_capture(self, color: str, robot_id: int) -> None:
+        if self.outcome.collected_s is None:
+            self.outcome.collected_s, self.outcome.collected_by = self.now_s, robot_id
+            self._event(f"ball collected by robot {robot_id}")
 
-    def _launch_kicks(self, robot_id: int, robot: SimRobot) -> None:
-        kicks = robot.plant.kicks
-        while self.kicks_seen[robot_id] < len(kicks):
-            kick = kicks[self.kicks_seen[robot_id]]
-            self.kicks_seen[robot_id] += 1
-            ball = self.physics.ball
-            if kick.ball_speed_m_s <= 0.0 or ball.held_by != (True, robot_id):
-                continue
-            mirror = self.physics.robots[(True, robot_id)]
-            direction = np.array([math.cos(mirror.heading_rad), math.sin(mirror.heading_rad)])
-            ball.vel_m_s = mirror.vel_m_s + kick.ball_speed_m_s * direction
-            ball.switch_speed_m_s = self.physics.ball_model.switch_speed_m_s(float(np.hypot(*ball.vel_m_s)))
-            ball.held_by = None
-            ball.no_capture_until_s = self.physics.t_s + self.physics.capture.kick_cooldown_s
-            robot.take_ball()
-            on_goal = self._aims_at_their_goal(ball.pos_m, ball.vel_m_s)
-            if on_goal and self.outcome.shot_s is None:
-                self.outcome.shot_s, self.outcome.shot_by = self.now_s, robot_id
-                self.outcome.shot_speed_m_s = kick.ball_speed_m_s
-            self.outcome.kicks += 1
-            self._event(f"robot {robot_id} {'shot' if on_goal else 'kicked'} at {kick.ball_speed_m_s:.2f} m/s")
-
-    def _aims_at_their_goal(self, pos_m: np.ndarray, vel_m_s: np.ndarray) -> bool:
-        """The ball's straight line reaches their goal line between the posts."""
-        if vel_m_s[0] <= 0.0:
-            return False
-        y = pos_m[1] + vel_m_s[1] * (self.field.half_length_m - pos_m[0]) / vel_m_s[0]
-        return abs(float(y)) < self.field.goal_width_m / 2.0
+    def _on_kick(self, kick: KickEvent) -> None:
+        on_goal = aims_at_goal(self.field, kick.pos_m, kick.vel_m_s, positive_x=True)
+        if on_goal and self.outcome.shot_s is None:
+            self.outcome.shot_s, self.outcome.shot_by = self.now_s, kick.robot_id
+            self.outcome.shot_speed_m_s = kick.speed_m_s
+        self.outcome.kicks += 1
+        self._event(f"robot {kick.robot_id} {'shot' if on_goal else 'kicked'} at {kick.speed_m_s:.2f} m/s")
 
     def _move_opponents(self) -> None:
+        """The world's steering, just before each physics step."""
         ball = self.physics.ball.pos_m
         half_goal = self.field.goal_width_m / 2.0 - self.field.robot_radius_m
         for robot_id, spot in self.their_spots.items():
             target = spot
             if robot_id == 0:  # their goalie follows the ball along its goal line
                 target = np.array([spot[0], max(-half_goal, min(half_goal, float(ball[1]) * 0.5))])
-            self.physics.command(robot_id, RobotCommand(target_pos_m=target, target_heading_rad=math.pi), ours=False)
+            self.physics.command(robot_id, RobotCommand(target_pos_m=target, target_heading_rad=math.pi),
+                                 ours=physics_key(self.their_color))
 
     def _check_goal(self) -> None:
         if self.outcome.goal_s is not None:
@@ -296,10 +252,8 @@ class Match:
 
     # ----- vision and the AI -----
     def _camera(self) -> None:
-        physics = self.physics
-        yellow = {i: (r.pos_m.copy(), r.heading_rad) for (ours, i), r in physics.robots.items() if ours}
-        blue = {i: (r.pos_m.copy(), r.heading_rad) for (ours, i), r in physics.robots.items() if not ours}
-        frame, t_receive = self.vision.frame(self.now_s, physics.ball.pos_m.copy(), yellow, blue)
+        yellow, blue = self.world.robots_of("yellow"), self.world.robots_of("blue")
+        frame, t_receive = self.vision.frame(self.now_s, self.physics.ball.pos_m.copy(), yellow, blue)
         self.sim.schedule_at(round(t_receive * 1e6), lambda: self._on_frame(frame))
 
     def _on_frame(self, frame: VisionFrame) -> None:
@@ -321,14 +275,13 @@ class Match:
 
     def _record_frame(self, commands: dict[int, RobotCommand]) -> None:
         assert self.record is not None
-        physics = self.physics
         line = {
             "t": round(self.now_s, 4),
-            "ball": [round(float(v), 4) for v in physics.ball.pos_m],
-            "ours": {i: [round(float(r.pos_m[0]), 4), round(float(r.pos_m[1]), 4), round(r.heading_rad, 3)]
-                     for (ours, i), r in physics.robots.items() if ours},
-            "theirs": {i: [round(float(r.pos_m[0]), 4), round(float(r.pos_m[1]), 4)]
-                       for (ours, i), r in physics.robots.items() if not ours},
+            "ball": [round(float(v), 4) for v in self.physics.ball.pos_m],
+            "ours": {i: [round(float(pos[0]), 4), round(float(pos[1]), 4), round(heading, 3)]
+                     for i, (pos, heading) in self.world.robots_of(self.our_color).items()},
+            "theirs": {i: [round(float(pos[0]), 4), round(float(pos[1]), 4)]
+                       for i, (pos, _) in self.world.robots_of(self.their_color).items()},
             "roles": {i: role.name for i, role in self.team.roles.items()},
             "paths": {i: path for i, path in self.hub.last_paths.items() if i in commands},
         }
@@ -340,9 +293,7 @@ class Match:
     # ----- running -----
     def run(self, on_progress: Any = None, progress_every_s: float = 0.5) -> dict[str, Any]:
         """Play the scene until a goal (and 0.3 s more) or the duration; returns the summary."""
-        self.sim.run_for(radios_ready_us(self.sim.profile))  # chips started, robots listening
-        self.scheduler.start()
-        self.sim.every(PHYSICS_PERIOD_US, self._physics_frame)
+        self.world.start()  # chips started, robots listening; then the board and the physics
         self.sim.every(round(1e6 / VISION_HZ), self._camera)
         self.sim.every(BOARD_REPORT_EVERY_US, self.board_link.report)
         wall_started = time.perf_counter()

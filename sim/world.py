@@ -61,13 +61,13 @@ class SimTeam:
     """One team's board and its firmware robots on the air."""
 
     def __init__(self, sim: Simulator, color: str, starts: dict[int, tuple[float, float, float]], scheme: str,
-                 profile: Profile, listener: Any, board_name: str, channel: int) -> None:
+                 profile: Profile, listener: Any, board_name: str, node_prefix: str, channel: int) -> None:
         self.color = color
         self.ids = list(starts)
         board = sim.add_node(board_name)
         self.robots: dict[int, SimRobot] = {}
         for robot_id, (x, y, heading) in starts.items():
-            node = sim.add_node(f"robot{robot_id}" if board_name == "board" else f"{color}-robot{robot_id}")
+            node = sim.add_node(f"{node_prefix}robot{robot_id}")
             config = robot_radio_config(scheme, profile)
             config.channel = channel
             robot = SimRobot(robot_id, node.radio, node.clock, node.timer, config)
@@ -99,14 +99,17 @@ class SimWorld:
         self.started = False
 
     def add_team(self, color: str, starts: dict[int, tuple[float, float, float]], listener: Any,
-                 board_name: str | None = None, channel: int | None = None) -> SimTeam:
+                 board_name: str | None = None, node_prefix: str | None = None,
+                 channel: int | None = None) -> SimTeam:
         """A board and firmware robots for `color`, placed at `starts` (id -> x, y, heading);
-        the board's scheduler reports to `listener` (a LinkStats, the serial uplink, ...)."""
+        the board's scheduler reports to `listener` (a LinkStats, the serial uplink, ...). The
+        air's nodes are `board-COLOR` and `COLOR-robotN` unless named otherwise."""
         if color in self.teams:
             raise ValueError(f"the {color} team is already on the field")
         key = physics_key(color)
         team = SimTeam(self.sim, color, starts, self.scheme, self.profile, listener,
-                       board_name or f"board-{color}", TEAM_CHANNELS[color] if channel is None else channel)
+                       board_name or f"board-{color}", f"{color}-" if node_prefix is None else node_prefix,
+                       TEAM_CHANNELS[color] if channel is None else channel)
         self.teams[color] = team
         for robot_id, robot in team.robots.items():
             x, y, heading = robot.pose
@@ -130,6 +133,8 @@ class SimWorld:
     # ----- one physics frame -----
     steer: Callable[[], None] | None = None
     """Called in each frame just before the physics steps (the match moves its opponents there)."""
+    after_frame: Callable[[], None] | None = None
+    """Called at the end of each frame (the match judges goals there)."""
 
     def frame(self) -> None:
         physics = self.physics
@@ -158,6 +163,8 @@ class SimWorld:
                         self.on_capture(team.color, robot_id)
                 elif robot.has_ball and not holds:
                     robot.take_ball()
+        if self.after_frame is not None:
+            self.after_frame()
 
     def _launch_kicks(self, team: SimTeam, robot_id: int, robot: SimRobot) -> None:
         kicks = robot.plant.kicks
