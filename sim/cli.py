@@ -22,11 +22,14 @@ from pathlib import Path
 from typing import Any
 
 from basestation.cli_args import (
+    Interrupted,
     OneLineParser,
     UsageError,
+    output_path,
     positive_float,
     robot_count,
     robot_counts,
+    stop_on_signals,
 )
 from basestation.profiles import PROFILES, get_profile
 from basestation.timing import SCHEMES
@@ -42,6 +45,8 @@ PAPER_TABLE_1 = {
 
 def scheme_list(text: str) -> list[str]:
     names = [part.strip() for part in text.split(",") if part.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError(f"schemes must be a comma-separated list of {', '.join(SCHEMES)}")
     for name in names:
         if name not in SCHEMES:
             raise argparse.ArgumentTypeError(f"unknown scheme {name!r} (have {', '.join(SCHEMES)})")
@@ -62,6 +67,26 @@ def checked_by(validate: Callable[[str], object]) -> Callable[[str], str]:
     return check
 
 
+def plot_path(text: str) -> Path:
+    """An image file matplotlib can write, checked before the benchmark runs."""
+    path = output_path(text)
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    formats = FigureCanvasAgg.get_supported_filetypes()
+    if path.suffix.lstrip(".").lower() not in formats:
+        raise argparse.ArgumentTypeError(f"{text}: not an image type matplotlib writes ({', '.join(sorted(formats))})")
+    return path
+
+
+def emulator_path(text: str) -> Path:
+    """Where the emulator links its pty: in a directory that exists (what is already there is
+    checked by the emulator, which replaces only its own kind of link)."""
+    path = Path(text)
+    if not text or path.is_dir() or not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} must name a file in a directory that exists")
+    return path
+
+
 loss_spec = checked_by(parse_loss_spec)
 profile_name = checked_by(get_profile)
 
@@ -80,11 +105,11 @@ def build_parser() -> OneLineParser:
     bench.add_argument("--loss", type=loss_spec, default="none")
     bench.add_argument("--seconds", type=positive_float, default=2.0, help="simulated seconds per row")
     bench.add_argument("--seed", type=int, default=0)
-    bench.add_argument("--json", type=Path)
-    bench.add_argument("--plot", type=Path)
+    bench.add_argument("--json", type=output_path)
+    bench.add_argument("--plot", type=plot_path, help="an image (.png, .svg, .pdf, ...)")
 
     emulate = sub.add_parser("emulate", help="a simulated board behind a pseudo-terminal")
-    emulate.add_argument("--path", type=Path, default=Path("/tmp/basestation-board"))
+    emulate.add_argument("--path", type=emulator_path, default=Path("/tmp/basestation-board"))
     emulate.add_argument("--robots", type=robot_count, default=11)
     emulate.add_argument("--scheme", choices=SCHEMES, default="one-by-one")
     emulate.add_argument("--profile", type=profile_name, default="nrf24-2mbps")
@@ -172,12 +197,16 @@ def cmd_emulate(args: argparse.Namespace) -> int:
 
     emulator = Emulator(args.path, args.scheme, args.robots, args.profile, args.loss, args.seed)
     print(f"board emulator on {args.path} ({args.scheme}, {args.robots} robots, {args.profile})", flush=True)
+    stopped_by = "its duration"
     try:
         emulator.run(args.duration)
-    except KeyboardInterrupt:
-        pass
+    except Interrupted as exc:  # Ctrl-C or SIGTERM: its normal end when it runs without --duration
+        stopped_by = str(exc)
     finally:
         emulator.vanish()
+    link = emulator.board
+    print(f"board emulator stopped by {stopped_by}: {link.command_sets} command sets from the PC, "
+          f"{link.bad_frames} bad frames", flush=True)
     return 0
 
 
@@ -199,9 +228,11 @@ def main(argv: list[str] | None = None) -> int:
 
         return serve_main(rest)
     try:
-        return {"bench": cmd_bench, "emulate": cmd_emulate}[args.command](args)
-    except KeyboardInterrupt:
-        return 130
+        with stop_on_signals():
+            return {"bench": cmd_bench, "emulate": cmd_emulate}[args.command](args)
+    except Interrupted as exc:
+        print(f"mrl-sim: stopped by {exc}", file=sys.stderr)
+        return exc.exit_status
     except OSError as exc:
         print(f"mrl-sim: {exc}", file=sys.stderr)
         return 1

@@ -5,8 +5,10 @@ with the hardware.
 
 The emulator owns the pty's master end and publishes the slave end under a stable path (a
 symlink), which is what the PC opens. `vanish()` closes the pty and removes the path (a board
-unplugged); `come_back()` makes a new pty at the same path. This module does not parse
-arguments; the `mrl-sim emulate` command wraps it.
+unplugged); `come_back()` makes a new pty at the same path. It never destroys a file: an existing
+path that is not its own link (nor a dangling link to a pty, left by an emulator that was killed)
+is refused with FileExistsError, and a failed publish leaves no temporary link behind. This module
+does not parse arguments; the `mrl-sim emulate` command wraps it.
 """
 
 from __future__ import annotations
@@ -20,6 +22,26 @@ from typing import Any
 
 from basestation.board.pc_link import BoardLink, UplinkListener
 from sim.board import SimSystem
+
+
+def _link_target(path: Path) -> str | None:
+    try:
+        return os.readlink(path)
+    except OSError:  # not there, or not a link
+        return None
+
+
+def _check_publishable(path: Path, ours: str | None) -> None:
+    """Refuse to replace `path` unless it is absent, the link this emulator made (`ours`), or a
+    dangling link to a pty (what a killed emulator leaves)."""
+    if not path.is_symlink() and not path.exists():
+        if not path.parent.is_dir():
+            raise FileNotFoundError(f"{path}: no directory {path.parent}")
+        return
+    target = _link_target(path)
+    if target is not None and (target == ours or (target.startswith("/dev/pts/") and not path.exists())):
+        return
+    raise FileExistsError(f"{path} exists and is not this emulator's link; not replacing it")
 
 
 class PtyPort:
@@ -164,6 +186,8 @@ class Emulator(PacedBoard):
                  profile: str = "nrf24-2mbps", loss: str | None = "none", seed: int = 0,
                  speed: float = 1.0) -> None:
         self.path = Path(path)
+        self._published: str | None = None  # the pty the path links to, while it is ours
+        _check_publishable(self.path, None)
         super().__init__(_SwitchablePort(), scheme, robots, profile, loss, seed, speed)
         self.come_back()
 
@@ -171,20 +195,27 @@ class Emulator(PacedBoard):
     def come_back(self) -> None:
         """(Re)create the pty and publish it at `path`."""
         with self._lock:
+            _check_publishable(self.path, self._published)
             port = PtyPort()
-            tmp = self.path.with_name(self.path.name + ".new")
-            if tmp.is_symlink() or tmp.exists():
-                tmp.unlink()
-            tmp.symlink_to(port.slave_name)
-            os.replace(tmp, self.path)
+            tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.new")
+            try:
+                tmp.symlink_to(port.slave_name)
+                os.replace(tmp, self.path)
+            except BaseException:
+                if tmp.is_symlink():
+                    tmp.unlink()
+                port.close()
+                raise
+            self._published = port.slave_name
             self.uart.port = port
 
     def vanish(self) -> None:
         """Unplug: close the pty and remove the path."""
         with self._lock:
             port, self.uart.port = self.uart.port, None
-            if self.path.is_symlink():
-                self.path.unlink()
+            if self._published is not None and _link_target(self.path) == self._published:
+                self.path.unlink()  # ours still: remove it (a path someone replaced is theirs)
+            self._published = None
             if port is not None:
                 self.uart.dropped_bytes += port.dropped_bytes
                 port.close()
