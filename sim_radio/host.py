@@ -17,7 +17,9 @@ back whenever it must wait for simulated time:
   time (so a loop that spins on the clock advances) and then syncs the same way.
 
 When nothing is due before t (and t is within the current `run_until`) the program carries on
-without a hand-over, so a thread switch happens only when an event lies in its way.
+without a hand-over, so a thread switch happens only when an event lies in its way. The
+program's time is then its node's MCU cursor, ahead of `sim.now_us` (the last event's time), as
+in a callback (sim_radio.engine.Clock): inside a program, read time from `time`/`utime`.
 
 What is patched, exactly: for each module given to `Hosts(modules=...)`, the module's global
 names bound to the `time` module (usually `time`) and those bound to one of `time.sleep`,
@@ -245,7 +247,7 @@ class Program:
         except BaseException as exc:  # noqa: BLE001 (it surfaces in the main thread)
             self.exception = exc
         finally:
-            self.finished_us = self._sim._now
+            self.finished_us = ceil(max(self.node.cursor_us, self._sim._now))
             self.done = True
             self._back.release()
 
@@ -256,9 +258,7 @@ class Program:
         sim = self._sim
         heap = sim._heap
         if t_us <= sim._until_us and (not heap or heap[0][0] > t_us):
-            if t_us > sim._now:
-                sim._now = t_us  # nothing happens before: the simulator is there already
-            return
+            return  # nothing happens before t_us: go on (the node's cursor is ahead of now)
         sim._push(t_us, self._hosts._resume, self)
         self.handovers += 1
         self._back.release()
