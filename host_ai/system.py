@@ -40,6 +40,8 @@ PASS_DISCOUNT = 0.5
 """No attacker here runs to meet a pass, so passes must be clearly better than a shot."""
 DEFAULT_VISION = f"udp://{VISION_GROUP}:{SIMULATED_VISION_PORT}"
 DEFAULT_REFEREE = f"udp://{REFEREE_GROUP}:{REFEREE_PORT}"
+END_AFTER_GOAL_S = 0.3
+"""A run ends this long after vision shows the ball in their goal (the embedded match's rule)."""
 
 
 @dataclass
@@ -68,6 +70,8 @@ class LiveOutcome:
     kick_commanded_s: float | None = None
     kick_by: int | None = None
     kick_m_s: float | None = None
+    goal_s: float | None = None
+    """When the tracked ball was first inside their goal (vision's word, not a referee's)."""
     events: list[str] = field(default_factory=list)
 
 
@@ -150,6 +154,11 @@ class LiveSystem:
 
     def _decide(self, now: float) -> None:
         world = self.tracker.state()
+        if self.outcome.goal_s is None and world.ball is not None:
+            x, y = world.ball.pos_m
+            if x > self.field.half_length_m + self.field.ball_radius_m and abs(y) < self.field.goal_width_m / 2.0:
+                self.outcome.goal_s = self._since_start(now)
+                self._event(now, "GOAL (the tracked ball is in their goal)")
         commands = self.hub.decide(world)
         if not commands:
             return
@@ -163,7 +172,8 @@ class LiveSystem:
                 self._event(now, f"robot {command.robot_id} kicks at {command.kick_m_s:.2f} m/s")
 
     def run(self) -> dict[str, Any]:
-        """Run for the configured duration (or until shortly after the first kick); the summary."""
+        """Run for the configured duration, or until END_AFTER_GOAL_S after a goal (or
+        `stop_after_shot_s` after the first kick); the summary."""
         self.started_s = self.clock()
         self._last_decision_s = -math.inf
         end = self.started_s + self.config.duration_s
@@ -172,9 +182,11 @@ class LiveSystem:
                 now = self.clock()
                 if now >= end:
                     break
-                kicked = self.outcome.kick_commanded_s
+                kicked, goal = self.outcome.kick_commanded_s, self.outcome.goal_s
                 if (kicked is not None and self.config.stop_after_shot_s is not None
                         and now - self.started_s > kicked + self.config.stop_after_shot_s):
+                    break
+                if goal is not None and now - self.started_s > goal + END_AFTER_GOAL_S:
                     break
                 self.step(min(0.01, end - now))
         finally:
@@ -217,6 +229,7 @@ def render_live_summary(summary: dict[str, Any]) -> str:
         + (f" by robot {o['ball_held_by']}" if o["ball_held_by"] is not None else ""),
         f"kick commanded while holding: {at(o['kick_commanded_s'])}"
         + (f" by robot {o['kick_by']} at {o['kick_m_s']:.2f} m/s" if o["kick_by"] is not None else ""),
+        f"goal (tracked ball in their goal): {at(o['goal_s'])}",
         f"AI decisions {summary['decisions']}; planner p50 {p['batch_ms_p50'] or 0:.2f} ms, "
         f"p99 {p['batch_ms_p99'] or 0:.2f} ms, {p['errors']} errors",
         "vision: " + ", ".join(f"camera {c['camera_id']} {c['rate_hz'] or 0:.1f} Hz, latency {c['latency_ms'] or 0:.1f} ms"

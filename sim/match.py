@@ -49,6 +49,15 @@ from host_ai.roles.active import ActiveConfig, ActiveRole
 from host_ai.roles.team import TeamAI
 from host_ai.skills.command import RobotCommand
 from host_ai.skills.get_ball import GetBall
+from host_ai.ssl.simulator import parse_simulator_url
+from host_ai.ssl.udp import UrlError, parse_udp_url
+from host_ai.system import (
+    DEFAULT_VISION,
+    PASS_DISCOUNT,
+    LiveConfig,
+    LiveSystem,
+    render_live_summary,
+)
 from host_ai.world.kalman import RobotFilterConfig
 from host_ai.world.tracker import Tracker, TrackerConfig, VisionFrame
 from protocol.addresses import DEFAULT_CHANNEL
@@ -60,7 +69,6 @@ from sim_radio import Simulator
 from sim_radio.loss import parse_loss_spec
 
 VISION_HZ = 60
-PASS_DISCOUNT = 0.5  # no attacker here runs to meet a pass, so passes must be clearly better than a shot
 RADIO_FIRMWARE_DELAY_S = 0.004  # command set sent -> command acting: kick 2.3 ms, wheels 6 ms (measured)
 FEEDBACK_OMEGA_SIGMA_RAD_S = 100.0
 BOARD_REPORT_EVERY_US = 500_000  # the board's own link counters go up this often
@@ -415,7 +423,71 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--record", type=output_path, help="write a JSONL log for `host-ai replay`")
     parser.add_argument("--json", type=output_path, help="write the summary as JSON")
     parser.add_argument("--plain", action="store_true", help="no live table")
+    parser.add_argument("--team", choices=COLORS, default="yellow", help="our colour")
+    parser.add_argument("--simulator", default="internal", type=_simulator_url,
+                        help="internal (the embedded simulation), ssl-sim://HOST[:BASE] or grsim://HOST:PORT")
+    parser.add_argument("--vision", type=_udp_url,
+                        help=f"with an external simulator: its SSL-Vision (default {DEFAULT_VISION})")
+    parser.add_argument("--referee", type=_udp_url, help="with an external simulator: udp://224.5.23.1:10003")
     return parser
+
+
+INTERNAL_ONLY = ("robots", "opponents", "scheme", "profile", "loss", "seed", "record", "plain")
+"""Settings of the embedded simulation, refused with an external one."""
+
+
+def _simulator_url(text: str) -> str:
+    try:
+        parse_simulator_url(text)
+    except UrlError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def _udp_url(text: str) -> str:
+    try:
+        parse_udp_url(text)
+    except UrlError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def _check_simulator_settings(parser: argparse.ArgumentParser, args: argparse.Namespace) -> bool:
+    """Whether the run is against an external simulator; settings of the other kind are usage errors."""
+    external = parse_simulator_url(args.simulator).kind != "internal"
+    if external:
+        for name in INTERNAL_ONLY:
+            if getattr(args, name) != parser.get_default(name):
+                parser.error(f"--{name} is a setting of the internal simulator, not of {args.simulator}")
+    elif args.vision or args.referee:
+        parser.error("--vision and --referee read an external simulator's streams: "
+                     "give --simulator ssl-sim://HOST[:BASE] or grsim://HOST:PORT")
+    return external
+
+
+def _play_live(args: argparse.Namespace) -> int:
+    """The main job against an external simulator: host_ai.system's live loop."""
+    config = LiveConfig(vision=args.vision or DEFAULT_VISION, referee=args.referee, simulator=args.simulator,
+                        team=args.team, duration_s=args.duration)
+    try:
+        system = LiveSystem(config)
+    except (ValueError, UrlError) as exc:
+        print(f"mrl-sim match: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"mrl-sim match: cannot open the streams: {exc}", file=sys.stderr)
+        return 1
+    print(f"{args.team} on {args.simulator}, vision {config.vision}"
+          + (f", referee {config.referee}" if config.referee else ""), flush=True)
+    status = 0
+    try:
+        summary = system.run()
+    except Interrupted as exc:
+        summary, status = system.summary(), exc.exit_status
+    print(render_live_summary(summary))
+    if args.json:
+        args.json.write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    return status
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -425,12 +497,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
+        external = _check_simulator_settings(parser, args)
     except UsageError as exc:
         print(f"mrl-sim match: {exc}", file=sys.stderr)
         return 2
     try:
         with stop_on_signals():
-            return _play(args)
+            return _play_live(args) if external else _play(args)
     except Interrupted as exc:  # before the scene was built or after it ended
         print(f"mrl-sim match: stopped by {exc}", file=sys.stderr)
         return exc.exit_status
@@ -439,7 +512,7 @@ def main(argv: list[str] | None = None) -> int:
 def _play(args: argparse.Namespace) -> int:
     config = MatchConfig(robots=args.robots, opponents=args.opponents, scheme=args.scheme,
                          profile=args.profile, loss=args.loss, seed=args.seed,
-                         duration_s=args.duration, record=args.record)
+                         duration_s=args.duration, record=args.record, team=args.team)
     try:
         match = Match(config)
     except ValueError as exc:

@@ -87,6 +87,8 @@ class SimulatorCounters:
     """Commands with a non-finite value, not sent."""
     responses: int = 0
     bad_responses: int = 0
+    send_failures: int = 0
+    """Datagrams the system would not send (no route, a name that does not resolve)."""
     errors: int = 0
     last_errors: list[str] = field(default_factory=list)
 
@@ -129,7 +131,11 @@ class SslSimClient:
             out.kick_speed = command.kick_m_s
             out.kick_angle = CHIP_ANGLE_DEG if command.chip and command.kick_m_s > 0 else 0.0
             out.dribbler_speed = command.dribbler * DRIBBLER_RPM_AT_FULL
-        self.sock.sendto(message.SerializeToString(), self.robot_address)
+        try:
+            self.sock.sendto(message.SerializeToString(), self.robot_address)
+        except OSError:
+            self.counters.send_failures += 1
+            return None
         self.counters.sets_sent += 1
         self.counters.commands_sent += len(message.robot_commands)
         return self.counters.sets_sent
@@ -229,7 +235,11 @@ class GrSimClient:
                 veltangent=command.vx_m_s, velnormal=command.vy_m_s, velangular=command.omega_rad_s,
                 spinner=command.dribbler > 0.0, wheelsspeed=False,
             )
-        self.sock.sendto(packet.SerializeToString(), self.address)
+        try:
+            self.sock.sendto(packet.SerializeToString(), self.address)
+        except OSError:
+            self.counters.send_failures += 1
+            return None
         self.counters.sets_sent += 1
         self.counters.commands_sent += len(packet.commands.robot_commands)
         return self.counters.sets_sent
