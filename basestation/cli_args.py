@@ -72,6 +72,25 @@ def output_path(text: str) -> Path:
     return path
 
 
+def image_path(text: str) -> Path:
+    """An image file matplotlib can write (its type from the suffix), checked before the work
+    that draws it."""
+    path = output_path(text)
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    formats = FigureCanvasAgg.get_supported_filetypes()
+    if path.suffix.lstrip(".").lower() not in formats:
+        raise argparse.ArgumentTypeError(f"{text}: not an image type matplotlib writes ({', '.join(sorted(formats))})")
+    return path
+
+
+def finite_float(text: str) -> float:
+    value = float(text)
+    if value != value or value in (float("inf"), float("-inf")):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
+    return value
+
+
 class Interrupted(Exception):  # noqa: N818 - it is what happened, not an error
     """SIGINT or SIGTERM arrived (see stop_on_signals); `exit_status` is 128 + its number."""
 

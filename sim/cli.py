@@ -25,6 +25,7 @@ from basestation.cli_args import (
     Interrupted,
     OneLineParser,
     UsageError,
+    image_path,
     output_path,
     positive_float,
     robot_count,
@@ -67,17 +68,6 @@ def checked_by(validate: Callable[[str], object]) -> Callable[[str], str]:
     return check
 
 
-def plot_path(text: str) -> Path:
-    """An image file matplotlib can write, checked before the benchmark runs."""
-    path = output_path(text)
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    formats = FigureCanvasAgg.get_supported_filetypes()
-    if path.suffix.lstrip(".").lower() not in formats:
-        raise argparse.ArgumentTypeError(f"{text}: not an image type matplotlib writes ({', '.join(sorted(formats))})")
-    return path
-
-
 def emulator_path(text: str) -> Path:
     """Where the emulator links its pty: in a directory that exists (what is already there is
     checked by the emulator, which replaces only its own kind of link)."""
@@ -106,7 +96,7 @@ def build_parser() -> OneLineParser:
     bench.add_argument("--seconds", type=positive_float, default=2.0, help="simulated seconds per row")
     bench.add_argument("--seed", type=int, default=0)
     bench.add_argument("--json", type=output_path)
-    bench.add_argument("--plot", type=plot_path, help="an image (.png, .svg, .pdf, ...)")
+    bench.add_argument("--plot", type=image_path, help="an image (.png, .svg, .pdf, ...)")
 
     emulate = sub.add_parser("emulate", help="a simulated board behind a pseudo-terminal")
     emulate.add_argument("--path", type=emulator_path, default=Path("/tmp/basestation-board"))
