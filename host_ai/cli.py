@@ -5,7 +5,9 @@ simplest useful form). `host-ai watch --vision URL [--referee URL] [--seconds S]
 shows, live, what SSL-Vision and the game controller send (host_ai.watch). The simulated match
 itself is the simulation's (`mrl-sim match`).
 
-replay reads JSONL only; a line that is not a recorded frame, like a bad argument, is a one-line
+replay reads JSONL only; a line that is not a recorded frame (not UTF-8, not JSON, nested too
+deep, a field of the wrong shape: each is checked before anything is drawn), like a bad argument
+(--png not an image type matplotlib writes, or not writable; --at not finite), is a one-line
 error (exit 2); a socket or file that cannot be opened is a one-line error (exit 1).
 """
 
@@ -13,11 +15,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Any
 
-from basestation.cli_args import OneLineParser, UsageError, positive_float
+from basestation.cli_args import OneLineParser, UsageError, finite_float, image_path, positive_float
 from host_ai.field import Field
 from host_ai.ssl.referee import REFEREE_PORT
 from host_ai.ssl.udp import UrlError, parse_udp_url
@@ -29,23 +32,62 @@ class ReplayError(Exception):
 
 
 def load_frames(path: Path) -> list[dict[str, Any]]:
+    """Every frame of a record, each checked to have the shape `draw` reads (ReplayError names
+    the line and the field otherwise)."""
     frames = []
-    with path.open(encoding="utf-8") as handle:
-        for number, line in enumerate(handle, 1):
-            if not line.strip():
+    with path.open("rb") as handle:
+        for number, raw in enumerate(handle, 1):
+            if not raw.strip():
                 continue
             try:
-                frame = json.loads(line)
-                float(frame["t"])
-                [float(v) for v in frame["ball"]]
-                dict(frame["ours"])
-                dict(frame["theirs"])
-            except (ValueError, KeyError, TypeError) as exc:
-                raise ReplayError(f"{path}:{number}: not a recorded frame ({exc})") from None
-            frames.append(frame)
+                frames.append(_frame(json.loads(raw.decode("utf-8"))))
+            except (ValueError, RecursionError) as exc:  # UnicodeDecodeError is a ValueError
+                message = "nested too deep" if isinstance(exc, RecursionError) else exc
+                raise ReplayError(f"{path}:{number}: not a recorded frame ({message})") from None
     if not frames:
         raise ReplayError(f"{path}: no frames")
     return frames
+
+
+def _number(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError(f"{where} must be a finite number")
+    return value
+
+
+def _point(value: Any, where: str, sizes: tuple[int, ...] = (2,)) -> list[float]:
+    if not isinstance(value, list) or len(value) not in sizes:
+        raise ValueError(f"{where} must be a list of {' or '.join(map(str, sizes))} numbers")
+    return [_number(v, f"{where}[{k}]") for k, v in enumerate(value)]
+
+
+def _table(value: Any, where: str) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise ValueError(f"{where} must be an object")
+    return value
+
+
+def _frame(frame: Any) -> dict[str, Any]:
+    """A recorded frame (sim.match's record): t, ball [x, y], ours {id: [x, y, heading]}, theirs
+    {id: [x, y]}, optional roles {id: name} and paths {id: [[x, y], ...]}."""
+    frame = _table(frame, "a frame")
+    for key in ("t", "ball", "ours", "theirs"):
+        if key not in frame:
+            raise ValueError(f"{key} is missing")
+    _number(frame["t"], "t")
+    _point(frame["ball"], "ball")
+    for team in ("ours", "theirs"):
+        for robot_id, pose in _table(frame[team], team).items():
+            _point(pose, f"{team}[{robot_id}]", (2, 3))
+    for robot_id, role in _table(frame.get("roles", {}), "roles").items():
+        if not isinstance(role, str):
+            raise ValueError(f"roles[{robot_id}] must be a string")
+    for robot_id, path in _table(frame.get("paths", {}), "paths").items():
+        if not isinstance(path, list):
+            raise ValueError(f"paths[{robot_id}] must be a list of points")
+        for k, point in enumerate(path):
+            _point(point, f"paths[{robot_id}][{k}]")
+    return frame
 
 
 def draw(frames: list[dict[str, Any]], out: Path, at_s: float | None = None) -> None:
@@ -101,8 +143,8 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     replay = sub.add_parser("replay", help="draw a recorded run")
     replay.add_argument("file", type=Path)
-    replay.add_argument("--png", type=Path, required=True)
-    replay.add_argument("--at", type=float, help="the moment (s) whose robots and paths are drawn (default: the last)")
+    replay.add_argument("--png", type=image_path, required=True, help="the picture (.png, .svg, ...)")
+    replay.add_argument("--at", type=finite_float, help="the moment (s) whose robots and paths are drawn (default: the last)")
     watch = sub.add_parser("watch", help="show what vision and the referee send")
     watch.add_argument("--vision", default=f"udp://{VISION_GROUP}:{VISION_PORT}",
                        help="udp://GROUP:PORT[?interface=ADDR] or udp://HOST:PORT (a simulator: port 10020)")
