@@ -48,3 +48,12 @@ def test_get_ball_and_a_shot_through_the_protocols_against_our_server_in_another
     assert live["planner"]["errors"] == 0
     assert world["counters"]["bad_packets"] == 0 and world["counters"]["errors_sent"] == 0
     assert "ball held (simulator's contact): at" in capsys.readouterr().out
+
+
+def test_settings_of_the_other_kind_of_simulator_are_usage_errors(capsys):
+    assert match_main(["--simulator", "ssl-sim://127.0.0.1", "--loss", "bern:0.1"]) == 2
+    assert "--loss is a setting of the internal simulator" in capsys.readouterr().err
+    assert match_main(["--vision", "udp://127.0.0.1:10020"]) == 2
+    assert "give --simulator ssl-sim://" in capsys.readouterr().err
+    assert match_main(["--simulator", "ssl-sim://"]) == 2
+    assert capsys.readouterr().err.count("\n") == 1

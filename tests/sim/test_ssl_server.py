@@ -150,3 +150,18 @@ def test_bad_datagrams_are_answered_with_errors_and_the_server_goes_on(served):
     response.ParseFromString(client.recv(65536))
     assert [e.code for e in response.errors] == ["BAD_VALUE"]
     assert forward(server, client, 0.0).errors == []
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--yellow", "12"], "yellow robots must be 0..11"),
+    (["--vision", "tcp://127.0.0.1:1"], "expected udp://HOST:PORT"),
+    (["--ball", "1"], "expected X,Y"),
+    (["--duration", "-1"], "--duration must be > 0"),
+    (["--scheme", "broadcast"], "invalid choice"),
+])
+def test_bad_server_settings_are_one_line_and_exit_2(capsys, argv, words):
+    from sim.cli import main
+
+    assert main(["serve", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and words in err

@@ -127,3 +127,11 @@ def test_the_sequence_over_loopback_multicast_arrives_with_each_new_command_once
     state = referee.state
     assert (state.stage, state.command, state.action, state.for_team) == ("NORMAL_FIRST_HALF", "NORMAL_START", "NORMAL_START", None)
     assert state.attack_positive_x is True
+
+
+@given(st.binary(max_size=200))
+def test_no_bytes_stop_the_referee_input(data):
+    referee = RefereeInput("blue")
+    referee.feed(data)
+    assert referee.counters.packets == 1
+    assert referee.feed(referee_packet("STOP", 9)).command_counter == 9

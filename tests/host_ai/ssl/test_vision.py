@@ -237,3 +237,25 @@ def test_the_loopback_multicast_scenario():
     assert (tracker.field.length_m, tracker.field.width_m) == (12.0, 9.0)
     assert (sorted(world.ours), sorted(world.theirs)) == ([1, 2, 3], [0])
     assert vision.robots_seen() == {"yellow": {1, 2, 3}, "blue": {0}}
+
+
+@given(st.floats(6.0, 20.0), st.floats(4.0, 15.0), st.floats(0.5, 2.0), st.floats(0.1, 0.5))
+def test_the_field_survives_a_trip_through_a_geometry_packet(length_m, width_m, goal_m, boundary_m):
+    from host_ai.ssl.vision import field_from_geometry, geometry_from_field
+
+    field = Field(length_m=round(length_m, 3), width_m=round(width_m, 3), goal_width_m=round(goal_m, 3),
+                  boundary_m=round(boundary_m, 3))
+    back = field_from_geometry(geometry_from_field(field, BallModel()))
+    for name in ("length_m", "width_m", "goal_width_m", "goal_depth_m", "boundary_m", "defense_width_m",
+                 "defense_depth_m"):
+        assert math.isclose(getattr(back, name), getattr(field, name), abs_tol=5e-4)
+
+
+@given(st.floats(-1e6, 1e6), st.floats(0.0, 0.1), st.floats(0.0, 0.01), st.floats(0.0, 1e4))
+def test_the_mapped_capture_time_is_the_receive_time_less_processing_and_transmission(offset_s, processing_s,
+                                                                                       delay_s, receive_s):
+    vision, _ = make_input(transmission_delay_s=delay_s)
+    frame = vision.feed(detection(t_capture=receive_s + offset_s, t_sent=receive_s + offset_s + processing_s),
+                        t_receive_s=receive_s + 1.0)
+    assert frame is not None
+    assert math.isclose(frame.t_capture_s, receive_s + 1.0 - processing_s - delay_s, abs_tol=1e-6)

@@ -1,0 +1,66 @@
+"""sim.world: two teams' boards on their own channels drive their own robots; teleports; the
+capture and kick callbacks."""
+
+import math
+
+import pytest
+
+from basestation.profiles import get_profile
+from basestation.stats import LinkStats
+from host_ai.field import Field
+from protocol.messages import Command
+from sim.world import TEAM_CHANNELS, SimWorld, aims_at_goal
+from sim_radio import Simulator
+
+
+def two_team_world():
+    profile = get_profile("nrf24-2mbps")
+    sim = Simulator(profile, seed=3)
+    world = SimWorld(sim, Field(), profile, "fast")
+    stats = {c: LinkStats([0]) for c in ("yellow", "blue")}
+    world.add_team("yellow", {0: (-2.0, 0.0, 0.0)}, stats["yellow"])
+    world.add_team("blue", {0: (2.0, 0.0, math.pi)}, stats["blue"])
+    return sim, world, stats
+
+
+def test_each_teams_board_drives_only_its_own_robot_on_its_own_channel():
+    sim, world, stats = two_team_world()
+    assert TEAM_CHANNELS["yellow"] != TEAM_CHANNELS["blue"]
+    world.start()
+    world.teams["yellow"].table.set(Command(robot_id=0, vx_m_s=1.0, kicker_arm=True))
+    sim.run_for(1_000_000)
+    yellow = world.robots_of("yellow")[0][0]
+    blue = world.robots_of("blue")[0][0]
+    assert yellow[0] > -1.4  # drove forward (+x) about 0.8 m
+    assert abs(blue[0] - 2.0) < 0.01  # same robot id, the other board: it stood still
+    for color in ("yellow", "blue"):
+        snap = stats[color].snapshot()
+        assert snap["received"] > 100 and snap["loss_pct"] == 0.0
+
+
+def test_a_teleported_robot_stands_where_it_was_put_in_the_physics_and_its_plant():
+    sim, world, _ = two_team_world()
+    world.start()
+    world.place_robot("blue", 0, 1.0, -1.0, 0.5)
+    sim.run_for(20_000)
+    pos, heading = world.robots_of("blue")[0]
+    assert pos == pytest.approx([1.0, -1.0], abs=0.01) and heading == pytest.approx(0.5, abs=0.01)
+
+
+def test_a_ball_rolled_onto_a_dribbler_is_captured_and_reported():
+    sim, world, _ = two_team_world()
+    captured = []
+    world.on_capture = lambda color, robot_id: captured.append((color, robot_id))
+    world.start()
+    world.place_ball((-1.2, 0.0), (-1.5, 0.0))  # toward yellow 0's front at -2 m
+    sim.run_for(1_500_000)
+    assert captured == [("yellow", 0)]
+    assert world.holds_ball("yellow", 0)
+
+
+def test_a_shot_is_on_goal_when_its_line_crosses_between_the_posts():
+    field = Field()
+    assert aims_at_goal(field, (0.0, 0.0), (5.0, 0.5), positive_x=True)
+    assert not aims_at_goal(field, (0.0, 0.0), (5.0, 5.0), positive_x=True)
+    assert not aims_at_goal(field, (0.0, 0.0), (5.0, 0.0), positive_x=False)
+    assert aims_at_goal(field, (0.0, 0.0), (-5.0, 0.0), positive_x=False)
