@@ -62,15 +62,22 @@ def _point(value: Any, where: str, sizes: tuple[int, ...] = (2,)) -> list[float]
 
 
 def _table(value: Any, where: str) -> dict[str, Any]:
+    """An object keyed by robot id (JSON keys are strings: "3")."""
     if not isinstance(value, dict):
         raise ValueError(f"{where} must be an object")
+    for key in value:
+        try:
+            int(key)
+        except ValueError:
+            raise ValueError(f"{where} has {key!r} where a robot id belongs") from None
     return value
 
 
 def _frame(frame: Any) -> dict[str, Any]:
     """A recorded frame (sim.match's record): t, ball [x, y], ours {id: [x, y, heading]}, theirs
     {id: [x, y]}, optional roles {id: name} and paths {id: [[x, y], ...]}."""
-    frame = _table(frame, "a frame")
+    if not isinstance(frame, dict):
+        raise ValueError("a frame must be an object")
     for key in ("t", "ball", "ours", "theirs"):
         if key not in frame:
             raise ValueError(f"{key} is missing")
