@@ -231,7 +231,6 @@ class Program:
         self._go = threading.Semaphore(0)  # simulator -> program
         self._back = threading.Semaphore(0)  # program -> simulator
         self._stop = False
-        self._surfaced = False
         self._thread = threading.Thread(target=self._main, name=f"sim-host-{name}", daemon=True)
 
     # ----- the program's thread -----
@@ -266,9 +265,6 @@ class Program:
         if self._stop:
             raise HostStopped
 
-    def _sync(self, t_us: int) -> None:
-        self._wait_until(t_us)
-
     def _sleep_us(self, us: float) -> None:
         if us < 0:
             raise ValueError("sleep length must be non-negative")
@@ -292,6 +288,8 @@ class Program:
         sim = self._sim
         deadline = None if timeout_us is None else sim._now + timeout_us
         while not self.done:
+            if self._hosts._closed:
+                raise RuntimeError(f"program {self.name} was stopped: its Hosts is closed")
             if not sim._heap:
                 raise RuntimeError(f"program {self.name} is waiting for nothing (no event queued)")
             if deadline is not None and sim._now >= deadline:
@@ -299,7 +297,6 @@ class Program:
             end = sim._now + step_us
             sim.run_until(end if deadline is None else min(end, deadline))
         if self.exception is not None:
-            self._surfaced = True
             raise self.exception
         return self.result
 
@@ -366,7 +363,7 @@ class Hosts:
                 raise ValueError(f"node {node.name!r} already runs program {program.name!r}")
         program = Program(self, node, target, args, kwargs, name or node.name)
         self._programs.append(program)
-        node._sync = program._sync
+        node._sync = program._wait_until  # the bus calls it before each action
         program._thread.start()
         self._sim._push(self._sim._now, self._resume, program)
         return program
@@ -387,10 +384,9 @@ class Hosts:
                 "waiting on the simulator (no sleep, clock read or radio access)"
             )
         if program.done:
-            if program.node._sync == program._sync:
+            if program.node._sync == program._wait_until:
                 program.node._sync = None
             if program.exception is not None:
-                program._surfaced = True
                 raise program.exception
 
     def close(self) -> None:
@@ -402,7 +398,7 @@ class Hosts:
         self._closed = True
         stuck = []
         for program in self._programs:
-            if program.node._sync == program._sync:
+            if program.node._sync == program._wait_until:
                 program.node._sync = None
             if not program._thread.is_alive():
                 continue
