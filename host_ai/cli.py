@@ -164,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = parser.parse_args(argv)
         if args.command == "watch":
-            vision = parse_udp_url(args.vision)
+            vision = parse_udp_url(args.vision, VISION_PORT)
             referee = parse_udp_url(args.referee, REFEREE_PORT) if args.referee else None
     except (UsageError, UrlError) as exc:
         print(f"host-ai: {exc}", file=sys.stderr)

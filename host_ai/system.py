@@ -84,7 +84,7 @@ class LiveSystem:
             raise ValueError(f"team must be yellow or blue, not {config.team!r}")
         if not (math.isfinite(config.duration_s) and config.duration_s > 0):
             raise ValueError(f"duration must be > 0, got {config.duration_s}")
-        vision_url = parse_udp_url(config.vision)
+        vision_url = parse_udp_url(config.vision, SIMULATED_VISION_PORT)
         referee_url = parse_udp_url(config.referee, REFEREE_PORT) if config.referee else None
         simulator_url = parse_simulator_url(config.simulator)
         if simulator_url.kind == "internal":

@@ -446,7 +446,7 @@ def _simulator_url(text: str) -> str:
 
 def _udp_url(text: str) -> str:
     try:
-        parse_udp_url(text)
+        parse_udp_url(text, 0)  # the port may be left to the stream's default
     except UrlError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
     return text

@@ -203,6 +203,12 @@ class SslSimClient:
         robot.id.id, robot.id.team = robot_id, Team.Value(team.upper())
         return self.control(command)
 
+    def set_speed(self, speed: float) -> SimulatorResponse:
+        """Simulated seconds per wall second (the simulator refuses a speed <= 0)."""
+        command = SimulatorCommand()
+        command.control.simulation_speed = speed
+        return self.control(command)
+
     def close(self) -> None:
         self.sock.close()
         self.control_sock.close()

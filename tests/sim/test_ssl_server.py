@@ -165,3 +165,20 @@ def test_bad_server_settings_are_one_line_and_exit_2(capsys, argv, words):
     assert main(["serve", *argv]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and words in err
+
+
+def test_our_production_client_teleports_and_sets_the_speed_on_our_server(served):
+    from host_ai.ssl.simulator import SimulatorUrl, SslSimClient
+
+    server, receiver, _ = served
+    client = SslSimClient(SimulatorUrl("ssl-sim", "127.0.0.1", server.ports["control"]), "yellow",
+                          bind_host="127.0.0.1")
+    try:
+        assert list(client.teleport_ball(-2.0, 1.0).errors) == []
+        assert list(client.teleport_robot("yellow", 0, 0.0, 0.0, 1.0).errors) == []
+        assert list(client.set_speed(0.5).errors) == []
+        assert [e.code for e in client.set_speed(0.0).errors] == ["BAD_VALUE"]
+        assert [e.code for e in client.teleport_robot("blue", 7, 0.0, 0.0, 0.0).errors] == ["UNKNOWN_ROBOT"]
+    finally:
+        client.close()
+    assert server.speed == 0.5 and server.counters.teleports == 2
