@@ -18,7 +18,7 @@ from protocol.radio import DATA_RATES_BPS, MAX_PAYLOAD_BYTES, air_bits
 # in its steady state, one entry per CSN-framed transaction or pin write: "command" is a 1-byte
 # command (NOP, FLUSH_*), "reg" a command byte + 1 data byte, "address" 1 + address width,
 # "payload" 1 + n, "pin" one GPIO write (CE). "irq_rx"/"irq_tx" are the driver's interrupt entry
-# (STATUS read and cleared in one transaction; at the end of a transmission CE goes low too).
+# (STATUS read and cleared in one transaction; at the end of a transmission CE goes low first).
 # tests/drivers/test_nrf24l01.py holds the driver to this table on the register-level chip.
 CALL_SPI_TRANSFERS: dict[str, tuple[str, ...]] = {
     "send_start": ("payload", "pin"),  # W_TX_PAYLOAD(_NOACK), CE high
@@ -38,7 +38,7 @@ CALL_SPI_TRANSFERS: dict[str, tuple[str, ...]] = {
     "power_up": ("reg",),
     "power_down": ("pin", "reg"),
     "irq_rx": ("reg",),  # W_REGISTER STATUS: reads it and clears the flags
-    "irq_tx": ("reg", "pin"),  # ... and CE low: the transmission is over
+    "irq_tx": ("pin", "reg"),  # CE low first (the transmission is over), then the same
 }
 TRANSFER_KINDS = ("command", "reg", "address", "payload", "pin")
 

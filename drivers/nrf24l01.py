@@ -258,7 +258,8 @@ class NRF24L01:
 
     def send_done(self):
         """None while sending; SEND_OK or SEND_FAILED once it ended (or None if never sent)."""
-        if self._sending and self._irq_pin is None:
+        if self._sending and self._irq_pin is None and self._command(_NOP) & (TX_DS | MAX_RT):
+            self._ce(0)  # before MAX_RT is cleared (see _on_irq)
             self._service(self._write_reg(_STATUS, IRQ_MASK))
         return self._result
 
@@ -308,6 +309,11 @@ class NRF24L01:
     # ----- interrupts -----
 
     def _on_irq(self, pin):
+        if self._sending:
+            # The interrupt ends the transmission (TX_DS or MAX_RT; with PRIM_RX off, RX_DR comes
+            # only with an ACK payload). CE goes low before MAX_RT is cleared: with CE high the
+            # chip would send the failed payload again at once, ARC_CNT restarted.
+            self._ce(0)
         self._service(self._write_reg(_STATUS, IRQ_MASK))
 
     def _service(self, status):
@@ -317,7 +323,6 @@ class NRF24L01:
             return
         if self._sending and flags & (TX_DS | MAX_RT) and not self._config & _PRIM_RX:
             self._sending = False
-            self._ce(0)
             if flags & MAX_RT:
                 self._command(_FLUSH_TX)  # newest wins: never resend a stale payload later
                 self._result = SEND_FAILED
