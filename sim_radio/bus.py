@@ -147,11 +147,14 @@ class Pin:
         if level is None:
             return self._level
         level = 1 if level else 0
-        if level != self._level:
+        node = self._node
+        if not node._powered:
             self._level = level
-            node = self._node
-            if node._powered:
-                node.chip.set_ce(level, _at(node, node.gpio_write_us))
+        elif level != self._level:
+            self._level = level
+            node.chip.set_ce(level, _at(node, node.gpio_write_us))
+        else:
+            _at(node, node.gpio_write_us)  # the chip sees no edge; the write costs the MCU
         return None
 
     def _csn_value(self, level=None):
