@@ -688,7 +688,12 @@ class Nrf24Chip:
         return None
 
     def _supply_lost(self):
-        """The node's supply went: everything is lost; it comes back as after a power-on
-        reset (registers at their reset values, power-down)."""
+        """The node's supply went or came back (`node._powered` says which). Off: the chip stops
+        dead and what it held is lost, but the air still knows whose address it had, so a packet
+        meant for it is dropped as "powered_off". On: a power-on reset (registers at their reset
+        values, power-down)."""
         self._halt()
-        self._por()
+        if self._node._powered:
+            self._por()
+        else:
+            self._state = POWER_DOWN
