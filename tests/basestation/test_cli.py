@@ -1,6 +1,7 @@
 """The `basestation` command: one code path over a serial URL, its outputs, its one-line errors."""
 
 import json
+import math
 import signal
 import subprocess
 import sys
@@ -8,8 +9,12 @@ import threading
 import time
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+import basestation.cli
 from basestation.cli import board_url, main
+from basestation.timing import SCHEMES
 from sim.emulator import Emulator
 
 
@@ -129,3 +134,37 @@ def test_bad_arguments_are_refused_in_one_line_before_anything_starts(tmp_path, 
     assert time.monotonic() - started < 1.0  # refused before the run, not after it
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("basestation: ")
+
+
+VALUES = st.sampled_from([
+    "", " ", "0", "-1", "1", "3", "16", "17", "1e308", "inf", "nan", "0.2", "x", "fast", "smoke",
+    "one-by-one", "broadcast", "sim://", "sim://?robots=40", "sim://?robots=3&scheme=slotted",
+    "sim://?scheme=smoke", "/nonexistent/dir/f", "{tmp}", "{tmp}/out.json", "é",
+])
+OPTIONS = ["--port", "--robots", "--scheme", "--duration", "--json"]
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(OPTIONS), VALUES), max_size=4), st.booleans())
+def test_any_run_arguments_are_one_line_and_exit_2_or_checked_values(tmp_path_factory, pairs, plain):
+    tmp = tmp_path_factory.mktemp("args")
+    argv = ["run"] + [part.replace("{tmp}", str(tmp)) for pair in pairs for part in pair]
+    argv += ["--plain"] if plain else []
+    started, errors = [], []
+    with pytest.MonkeyPatch.context() as patch:
+        # What would run is replaced by a recorder: this is about the arguments, not the run.
+        patch.setattr(basestation.cli, "cmd_run", lambda args: started.append(args) or 0)
+        patch.setattr("sys.stderr", type("Err", (), {"write": lambda self, t: errors.append(t),
+                                                     "flush": lambda self: None})())
+        status = main(argv)
+    if status != 0:
+        lines = "".join(errors).strip().splitlines()
+        assert status == 2 and len(lines) == 1 and lines[0].startswith("basestation: "), (argv, lines)
+        assert not started
+        return
+    (args,) = started
+    assert math.isfinite(args.duration) and args.duration > 0
+    assert args.port is None or args.port.strip()
+    assert args.json is None or (args.json.parent.is_dir() and not args.json.is_dir())
+    url, robots, scheme = board_url(args.port, args.robots, args.scheme)
+    assert 1 <= robots <= 16 and scheme in SCHEMES
