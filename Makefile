@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 ARGS ?=
 
-.PHONY: all run test test-py test-mpy mpy-check images bench lint clean install
+.PHONY: all run test test-py test-mpy mpy-check images heap bench lint clean install
 
 all: test
 
@@ -34,6 +34,12 @@ mpy-check: $(STAMP)
 # build/robot/ and build/board/ (test-py runs the same checks, tests/tools/test_images.py).
 images: $(STAMP)
 	$(PY) -m tools.images --mpy-cross $(VENV)/bin/mpy-cross --micropython $(VENV)/bin/micropython
+
+# The image heap runs (tools/heap.py): the images built as above, then each on register-level
+# chips under micropython -X heapsize for HEAP_SECONDS simulated seconds; fails if the heap grows.
+HEAP_SECONDS ?= 600
+heap: $(STAMP)
+	$(PY) -m tools.heap --seconds $(HEAP_SECONDS) --mpy-cross $(VENV)/bin/mpy-cross --micropython $(VENV)/bin/micropython $(ARGS)
 
 bench: $(STAMP)
 	$(PY) -m benchmarks $(ARGS)
