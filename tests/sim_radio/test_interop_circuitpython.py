@@ -304,6 +304,7 @@ def test_rf24_send_to_our_driver_with_ack_payloads(loss):
         sent = sender.join(PACKETS * 20_000)
     assert ours.received == [(1, command(i)) for i in range(PACKETS)]  # none lost, none twice
     assert [result for result, *_ in sent] == [reply(i) for i in range(PACKETS)]
+    assert {tuple(flags) for _, *flags in sent} == {(True, True, False)}  # dr, ds, not df
     assert air.count("delivered") == PACKETS
     check_retries(air, "rf24", loss)
 
@@ -318,6 +319,7 @@ def test_our_driver_sends_to_rf24_with_ack_payloads(loss):
         received = receiver.join(PACKETS * 20_000)
         sim.run_for(10_000)  # the last ACK reaches our sender
     assert [payload for payload, _ in received] == [command(i) for i in range(PACKETS)]
+    assert all(flagged for _, flagged in received)  # irq_dr with every packet
     assert ours.results == [SEND_OK] * PACKETS
     assert ours.acks == [reply(i) for i in range(PACKETS)]
     assert air.count("delivered") == PACKETS
@@ -357,7 +359,7 @@ def test_two_rf24_senders_share_one_of_our_receivers():
     assert [result for result, *_ in sent_two] == [reply(i, 2) for i in range(30)]
 
 
-def test_rx_dr_and_our_irq_line_agree():
+def test_our_driver_gets_one_rx_dr_interrupt_per_rf24_packet():
     sim = simulator()
     ours = OurReceiver(sim.add_node("ours"))
     seen = []
