@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from basestation.profiles import CALL_SPI_TRANSFERS, spi_call_us, time_on_air_us
+from basestation.profiles import CALL_SPI_TRANSFERS, get_profile, spi_call_us, time_on_air_us
 from drivers.nrf24l01 import NRF24L01
 from protocol.radio import MAX_RT, RX_DR, SEND_FAILED, SEND_OK, TX_DS
 from sim_radio import Delivery, Simulator
@@ -240,6 +240,23 @@ def test_ack_starts_130_us_after_the_packet_and_ends_on_the_exact_sum():
     assert ack_start.t_us - data_end.t_us == 130
     exact = time_on_air_us(3, sim.profile) + 130 + time_on_air_us(0, sim.profile)
     assert ack_end.t_us - data_start.t_us == exact  # 48.5 + 130 + 36.5
+
+
+@pytest.mark.parametrize("rate", [250_000, 1_000_000, 2_000_000])
+def test_an_acknowledged_send_takes_the_timing_formula_from_ce_rise_to_tx_ds(rate):
+    """The driver sets the profile's data rate; CE's rise to the IRQ on TX_DS (with a 12-byte
+    ACK payload) is settling + packet + turnaround + ACK, to the microsecond."""
+    profile = get_profile("nrf24-2mbps").replace(data_rate_bps=rate)
+    sim, ptx, prx = make_pair(profile)
+    prx.radio.write_ack_payload(1, bytes(12))
+    trace = []
+    ptx.chip.trace = lambda kind, t: trace.append((kind, t))
+    ptx.radio.send_start(bytes(12))
+    sim.run_for(5000)
+    assert ptx.radio.send_done() == SEND_OK and ptx.radio.recv() == bytes(12)
+    assert [kind for kind, _ in trace] == ["ce_rise", "irq"]
+    expected_us = 130 + time_on_air_us(12, profile) + 130 + time_on_air_us(12, profile)
+    assert trace[1][1] - trace[0][1] == expected_us
 
 
 def test_unanswered_packet_retransmits_arc_times_then_max_rt():
