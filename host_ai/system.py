@@ -142,7 +142,8 @@ class LiveSystem:
         ready = select.select(sources, [], [], timeout_s)[0]
         frames = self.vision_rx.read() if self.vision_rx in ready else []
         if self.referee_rx is not None and self.referee_rx in ready:
-            self.referee_rx.read()
+            for state in self.referee_rx.read():
+                self.team.goalie_id = state.ours.goalkeeper_id  # the game controller names our keeper
         if self.sink in ready:
             self.sink.poll()
         now = self.clock()

@@ -133,3 +133,14 @@ def test_a_scene_that_fails_half_built_stops_its_planner_process(monkeypatch):
 def test_a_record_that_cannot_be_opened_fails_before_anything_starts(tmp_path):
     with pytest.raises(FileNotFoundError):
         Match(MatchConfig(robots=2, record=tmp_path / "no" / "dir" / "run.jsonl"))
+
+
+def test_the_scene_can_make_us_the_blue_team():
+    match = Match(MatchConfig(robots=2, opponents=1, duration_s=0.5, team="blue"))
+    frames = []
+    real = match._on_frame
+    match._on_frame = lambda frame: (frames.append(frame), real(frame))
+    match.run()
+    assert frames and {d.robot_id for f in frames for d in f.robots_blue} == {0, 1}
+    assert {d.robot_id for f in frames for d in f.robots_yellow} == {0}
+    assert sorted(match.tracker.state().ours) == [0, 1]
