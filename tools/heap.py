@@ -78,6 +78,32 @@ class HeapRunError(RuntimeError):
     """A run that did not finish (its output is in the message)."""
 
 
+def node_settings(profile: str | Profile) -> dict:
+    """sim_radio.air.AirNode's costs from a profile (the numbers sim_radio.engine's Node reads)."""
+    p = get_profile(profile)
+    return {
+        "spi_clock_hz": p.spi_clock_hz,
+        "spi_transaction_us": p.spi_transaction_overhead_us,
+        "gpio_write_us": p.gpio_write_us,
+        "mcu_rx_us": p.mcu_processing_us,
+        "mcu_tx_us": p.mcu_tx_us,
+        "irq_latency_us": p.irq_latency_us,
+        "power_up_us": p.power_up_us,
+    }
+
+
+def radio_settings(profile: str | Profile) -> dict:
+    """The driver's (drivers.nrf24l01.NRF24L01) settings from a profile, as the engine boots it."""
+    p = get_profile(profile)
+    return {
+        "data_rate_bps": p.data_rate_bps,
+        "address_width": p.address_width_bytes,
+        "crc_bytes": p.crc_bytes,
+        "ard_us": p.ard_us,
+        "arc": p.arc,
+    }
+
+
 def settings(run: str, profile: str | Profile, scheme: str, seconds: int, sample_ms: int,
              warmup_ms: int, robots: int, path: list[str], heapsize: str | None = None,
              tolerance_bytes: int = 0) -> dict:
@@ -96,22 +122,8 @@ def settings(run: str, profile: str | Profile, scheme: str, seconds: int, sample
         "heapsize": heapsize or HEAPSIZES[run],
         "ready_us": radios_ready_us(p),
         "path": path,
-        "node": {
-            "spi_clock_hz": p.spi_clock_hz,
-            "spi_transaction_us": p.spi_transaction_overhead_us,
-            "gpio_write_us": p.gpio_write_us,
-            "mcu_rx_us": p.mcu_processing_us,
-            "mcu_tx_us": p.mcu_tx_us,
-            "irq_latency_us": p.irq_latency_us,
-            "power_up_us": p.power_up_us,
-        },
-        "radio": {
-            "data_rate_bps": p.data_rate_bps,
-            "address_width": p.address_width_bytes,
-            "crc_bytes": p.crc_bytes,
-            "ard_us": p.ard_us,
-            "arc": p.arc,
-        },
+        "node": node_settings(p),
+        "radio": radio_settings(p),
         "scheduler": dict(vars(config)),
         "robot_config": robot_radio_settings(scheme, p),
     }
