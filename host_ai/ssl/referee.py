@@ -135,6 +135,8 @@ class RefereeInput:
         self.state: RefereeState | None = None
         self.commands: list[tuple[int, str]] = []
         """Every new command as (counter, name), in the order they came."""
+        self.last_receive_s: float | None = None
+        """When the last packet the input took arrived (the caller's clock)."""
 
     def feed(self, data: bytes, t_receive_s: float | None = None) -> RefereeState | None:
         """One datagram; the new state, or None when the packet was skipped."""
@@ -142,7 +144,7 @@ class RefereeInput:
         message = Referee()
         try:
             message.MergeFromString(data)
-        except (DecodeError, RuntimeWarning, ValueError):
+        except (DecodeError, ValueError):
             self.counters.malformed += 1
             return None
         if not message.IsInitialized():
@@ -155,6 +157,7 @@ class RefereeInput:
         if self.tracker is not None and self.tracker.config.attack_positive_x != state.attack_positive_x:
             self.tracker.set_attack_positive_x(state.attack_positive_x)
         self.state = state
+        self.last_receive_s = t_receive_s
         return state
 
     def _state(self, m: Any) -> RefereeState:

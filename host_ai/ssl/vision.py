@@ -204,7 +204,7 @@ class VisionInput:
         packet = SSL_WrapperPacket()
         try:
             packet.MergeFromString(data)
-        except (DecodeError, RuntimeWarning, ValueError):
+        except (DecodeError, ValueError):
             self.counters.malformed += 1
             return None
         if not packet.IsInitialized():
