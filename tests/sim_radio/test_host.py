@@ -212,9 +212,10 @@ def test_a_program_that_never_waits_raises_host_timeout():
     sim = Simulator()
     node = sim.add_node("n", driver=False)
 
+    release = threading.Event()
+
     def program():
-        end = time.monotonic() + 0.6  # the real clock: this program never gives time back
-        while time.monotonic() < end:
+        while not release.is_set():  # never sleeps, reads CLOCK or touches the radio
             pass
 
     hosts = Hosts(sim, wall_timeout_s=0.1)
@@ -223,8 +224,9 @@ def test_a_program_that_never_waits_raises_host_timeout():
         sim.run_until(100)
     with pytest.raises(HostTimeout, match="did not stop"):
         hosts.close()
+    release.set()
     for thread in host_threads():
-        thread.join(5)  # it ends on its own
+        thread.join(5)
     assert host_threads() == []
 
 
