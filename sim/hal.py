@@ -68,16 +68,24 @@ class SimCounter:
         return self.count
 
 
+PULSES_KEPT = 16  # a simulated peripheral keeps no unbounded log (the heap runs)
+
+
 class SimPulse:
-    """A one-pulse timer output; remembers every fired width and tells `on_fire`, if set."""
+    """A one-pulse timer output; `fires` counts the pulses, `fired_us` keeps the widths of the
+    last PULSES_KEPT, and `on_fire`, if set, is told each one."""
 
     def __init__(self):
+        self.fires = 0
         self.fired_us = []
         self.on_fire = None
 
     def fire(self, width_us):
         if width_us <= 0:
             raise ValueError("pulse width must be positive: " + str(width_us))
+        self.fires += 1
+        if len(self.fired_us) >= PULSES_KEPT:
+            self.fired_us.pop(0)
         self.fired_us.append(width_us)
         if self.on_fire is not None:
             self.on_fire(width_us)
