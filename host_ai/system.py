@@ -94,7 +94,7 @@ class LiveSystem:
         self.field = Field()
         self.outcome = LiveOutcome()
         self.tracker = Tracker(TrackerConfig(our_color=config.team, command_latency_s=config.command_latency_s))
-        self.vision = VisionInput(self.tracker, cameras=config.cameras)
+        self.vision = VisionInput(self.tracker, cameras=config.cameras, on_geometry=self._on_geometry)
         self.referee = RefereeInput(config.team, self.tracker)
         self.hub_config = HubConfig(frame_period_s=1.0 / 60.0)
         self.team = TeamAI(goalie_id=0, active=ActiveRole(
@@ -122,6 +122,11 @@ class LiveSystem:
             self.close()
             raise
         self.hub = Hub(self.field, self.team, self.planner, self.sink, self.hub_config)
+
+    def _on_geometry(self, field: Field, _ball_model: object) -> None:
+        """The vision's field becomes the one the AI plans on (the tracker already has it)."""
+        self.field = field
+        self.hub.field = field
 
     def _ball_contact(self, robot_id: int, contact: bool) -> None:
         now = self.clock()

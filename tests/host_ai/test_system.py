@@ -41,3 +41,18 @@ def test_the_referee_names_our_keeper_and_our_side():
             system.close()
     assert system.team.goalie_id == 5
     assert system.tracker.config.attack_positive_x is False  # blue defends the positive half
+
+
+def test_the_vision_geometry_becomes_the_field_the_hub_plans_on():
+    from tests.host_ai.ssl.test_vision import geometry_packet
+
+    vision = loopback_group("224.5.23.2")
+    with start_in_thread() as planner:
+        system = LiveSystem(LiveConfig(vision=str(vision), simulator=f"ssl-sim://127.0.0.1:{free_udp_port()}"),
+                            planner_port=planner.port)
+        try:
+            system.vision.feed(geometry_packet(length_mm=9000, width_mm=6000), 1.0)
+        finally:
+            system.close()
+    assert (system.hub.field.length_m, system.hub.field.width_m) == (9.0, 6.0)
+    assert system.tracker.field is system.hub.field
