@@ -3,7 +3,7 @@ STATUS, reads a clock) runs unmodified against a node's simulated nRF24L01+.
 
 CPython only. Each program (a function that builds the driver and uses it) runs in its own
 thread, bound to one node, but never beside the simulator: exactly one of {the simulator, the
-program threads} runs at any moment, handed over with one semaphore pair per program. A
+program threads} runs at any moment, handed over with one pair of locks per program. A
 program runs inside a simulator event (its wake-up), at that event's time, and its node's MCU
 cursor advances as its SPI and pin traffic costs time (sim_radio.bus). It gives the simulator
 back whenever it must wait for simulated time:
@@ -228,8 +228,12 @@ class Program:
         self._target = target
         self._args = args
         self._kwargs = kwargs
-        self._go = threading.Semaphore(0)  # simulator -> program
-        self._back = threading.Semaphore(0)  # program -> simulator
+        # two locks used as binary semaphores (held = "wait here"; a plain lock is released by
+        # the other thread, much cheaper than threading.Semaphore's Python-level Condition)
+        self._go = threading.Lock()  # simulator -> program
+        self._back = threading.Lock()  # program -> simulator
+        self._go.acquire()
+        self._back.acquire()
         self._stop = False
         self._thread = threading.Thread(target=self._main, name=f"sim-host-{name}", daemon=True)
 
@@ -379,6 +383,7 @@ class Hosts:
         program._go.release()
         if not program._back.acquire(timeout=self.wall_timeout_s):
             self._closed = True  # it still runs: nothing may run beside it any more
+            program._stop = True  # its next wait ends it
             raise HostTimeout(
                 f"program {program.name} ran {self.wall_timeout_s:g} s of wall time without "
                 "waiting on the simulator (no sleep, clock read or radio access)"
