@@ -758,6 +758,27 @@ def test_ack_payloads_go_out_per_pipe():
     assert fifo(prx) & TX_EMPTY
 
 
+@pytest.mark.parametrize(("setup", "rate", "ack_wait_us"), [(RF_2MBPS, 2_000_000, 250),
+                                                          (RF_1MBPS, 1_000_000, 250),
+                                                          (RF_250KBPS, 250_000, 500)])
+def test_an_unanswered_ptx_waits_250_us_for_an_ack_500_at_250_kbps(setup, rate, ack_wait_us):
+    """With ARD at 250 us the ACK wait decides: the next attempt settles from the wait's end,
+    and MAX_RT comes at the last attempt's end + the wait."""
+    sim = Simulator(get_profile("nrf24-2mbps").replace(data_rate_bps=rate))
+    ptx = Wire(sim, sim.add_node("ptx", driver=False))
+    seen = events_of(sim, {"tx_start", "tx_end"})
+    falls = []
+    ptx.node.chip.trace = lambda kind, t: falls.append(t) if kind == "irq" else None
+    ptx.write(RF_SETUP, setup)
+    ptx.as_ptx()
+    ptx.write(SETUP_RETR, 0x01)
+    ptx.send(bytes(12))
+    sim.run_for(10_000)
+    (start1, end1, start2, end2) = (e.t_us for e in seen)
+    assert start2 - end1 == ack_wait_us + 130
+    assert falls == [end2 + ack_wait_us] and ptx.status() & MAX_RT
+
+
 def test_the_sender_waits_for_the_ack_on_pipe_0():
     sim, ptx, prx = bare_pair()
     ptx.write(RX_ADDR_P0, *b"WRONG")
