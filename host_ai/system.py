@@ -30,7 +30,13 @@ from host_ai.planning.client import PlannerClient, RunningServer, spawn_subproce
 from host_ai.roles.active import ActiveConfig, ActiveRole
 from host_ai.roles.team import TeamAI
 from host_ai.skills.get_ball import GetBall
-from host_ai.ssl.referee import REFEREE_GROUP, REFEREE_PORT, RefereeInput, RefereeReceiver
+from host_ai.ssl.referee import (
+    REFEREE_GROUP,
+    REFEREE_PORT,
+    RefereeInput,
+    RefereeReceiver,
+    attack_positive_x,
+)
 from host_ai.ssl.simulator import GrSimClient, SslSimClient, parse_simulator_url
 from host_ai.ssl.udp import UrlError, parse_udp_url
 from host_ai.ssl.vision import SIMULATED_VISION_PORT, VISION_GROUP, VisionInput, VisionReceiver
@@ -56,6 +62,8 @@ class LiveConfig:
     """Processing, the simulator's (or the radio's) delay and one frame's hold: how far ahead the
     tracker predicts."""
     decide_hz: float = 70.0
+    blue_on_positive_half: bool = True
+    """The sides until a referee packet says otherwise (our server's: yellow defends -x)."""
     stop_after_shot_s: float | None = None
     """End this long after the first kick commanded while holding the ball (None: run on)."""
 
@@ -93,9 +101,11 @@ class LiveSystem:
         self.clock = clock
         self.field = Field()
         self.outcome = LiveOutcome()
-        self.tracker = Tracker(TrackerConfig(our_color=config.team, command_latency_s=config.command_latency_s))
+        attack = attack_positive_x(config.team, config.blue_on_positive_half)
+        self.tracker = Tracker(TrackerConfig(our_color=config.team, attack_positive_x=attack,
+                                             command_latency_s=config.command_latency_s))
         self.vision = VisionInput(self.tracker, cameras=config.cameras, on_geometry=self._on_geometry)
-        self.referee = RefereeInput(config.team, self.tracker)
+        self.referee = RefereeInput(config.team, self.tracker, default_attack_positive_x=attack)
         self.hub_config = HubConfig(frame_period_s=1.0 / 60.0)
         self.team = TeamAI(goalie_id=0, active=ActiveRole(
             ActiveConfig(pass_discount=PASS_DISCOUNT), GetBall(self.hub_config.get_ball_config())))

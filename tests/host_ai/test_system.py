@@ -56,3 +56,13 @@ def test_the_vision_geometry_becomes_the_field_the_hub_plans_on():
             system.close()
     assert (system.hub.field.length_m, system.hub.field.width_m) == (9.0, 6.0)
     assert system.tracker.field is system.hub.field
+
+
+def test_without_a_referee_blue_attacks_minus_x_as_on_our_server():
+    vision = loopback_group("224.5.23.2")
+    with start_in_thread() as planner:
+        for team, attack in (("yellow", True), ("blue", False)):
+            system = LiveSystem(LiveConfig(vision=str(vision), team=team,
+                                           simulator=f"ssl-sim://127.0.0.1:{free_udp_port()}"), planner_port=planner.port)
+            system.close()
+            assert system.tracker.config.attack_positive_x is attack
