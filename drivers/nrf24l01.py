@@ -215,7 +215,7 @@ class NRF24L01:
         return (self._command(_NOP) >> 1) & 7 != _RX_EMPTY
 
     def recv_into(self, buf):
-        """Pop the oldest packet into `buf`; its length. ValueError on an empty FIFO."""
+        """Pop the oldest packet into `buf`; its length. RuntimeError on an empty FIFO."""
         self._out[0] = _R_RX_PL_WID
         self._out[1] = _NOP
         status = self._transfer(2)

@@ -212,6 +212,13 @@ def test_a_driver_without_an_irq_pin_polls_status_in_send_done():
     assert radio.send_done() is None
     sim.run_for(1000)
     assert radio.send_done() == SEND_OK and prx.radio.recv() == b"polled"
+    radio.open_tx_pipe(b"NOONE")
+    radio.send_start(b"lost")
+    sim.run_for(5000)
+    assert radio.send_done() == SEND_FAILED
+    sim.run_for(5000)
+    assert radio.observe_tx() == (1, 3)  # no attempt after the poll cleared MAX_RT
+    assert Wire(sim, node).reg(FIFO_STATUS) & TX_EMPTY
 
 
 # ----- auto-ACK and retransmission -----
