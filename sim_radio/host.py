@@ -17,9 +17,9 @@ back whenever it must wait for simulated time:
   time (so a loop that spins on the clock advances) and then syncs the same way.
 
 When nothing is due before t (and t is within the current `run_until`) the program carries on
-without a hand-over, so a thread switch happens only when an event lies in its way. The
-program's time is then its node's MCU cursor, ahead of `sim.now_us` (the last event's time), as
-in a callback (sim_radio.engine.Clock): inside a program, read time from `time`/`utime`.
+without a hand-over, so a thread switch happens only when an event lies in its way; the
+simulator's clock then moves to the whole microsecond at or below the node's MCU cursor (the
+cursor keeps its fraction, as in a callback), so `sim.now_us` and the chip follow the program.
 
 What is patched, exactly: for each module given to `Hosts(modules=...)`, the module's global
 names bound to the `time` module (usually `time`) and those bound to one of `time.sleep`,
@@ -261,7 +261,13 @@ class Program:
         sim = self._sim
         heap = sim._heap
         if t_us <= sim._until_us and (not heap or heap[0][0] > t_us):
-            return  # nothing happens before t_us: go on (the node's cursor is ahead of now)
+            # nothing is due before t_us: the simulator is there already. Its clock follows to
+            # the whole us below the node's cursor (the chip reads it, e.g. for RPD), which
+            # keeps the cursor's fraction for the next cost.
+            now = int(self.node.cursor_us)
+            if now > sim._now:
+                sim._now = now
+            return
         sim._push(t_us, self._hosts._resume, self)
         self.handovers += 1
         self._back.release()

@@ -8,8 +8,10 @@ import types
 
 import pytest
 
+from basestation.profiles import get_profile
 from sim_radio import Simulator
 from sim_radio.host import CLOCK, Hosts, HostStopped, HostTimeout
+from tests.sim_radio.wire import CONFIG, CRCO, EN_CRC, PRIM_RX, PWR_UP, RPD, Wire
 
 
 def nop(node):
@@ -62,6 +64,40 @@ def test_utime_names_read_and_sleep_on_the_node_clock():
         elapsed_us, ms = hosts.start(node, program).join()
     assert elapsed_us == 2251
     assert ms == 2  # at 2253 us
+
+
+def test_inside_a_program_the_simulators_clock_follows_its_node():
+    sim = Simulator()
+    node = sim.add_node("n", driver=False)
+
+    def program():
+        CLOCK.sleep(0.0005)
+        nop(node)  # 1 us CSN + 1 us byte at 8 MHz
+        return sim.now_us
+
+    with Hosts(sim) as hosts:
+        assert hosts.start(node, program).join() == 502
+
+
+def test_a_program_reads_rpd_at_its_own_time():
+    """A 250 kbit/s packet is on air when the program starts listening; RPD, read 300 us later
+    (past settling and AGC), has seen its carrier, with no simulator event in between."""
+    sim = Simulator(get_profile("nrf24-2mbps").replace(name="slow", data_rate_bps=250_000))
+    sender = sim.add_node("sender")
+    sender.radio.open_tx_pipe(b"SCAN0")
+    sim.schedule_at(3000, lambda: sender.radio.send_start(bytes(32), no_ack=True))
+    node = sim.add_node("scanner", driver=False)
+    wire = Wire(sim, node)
+
+    def scanner():
+        wire.write(CONFIG, EN_CRC | CRCO | PWR_UP | PRIM_RX)
+        CLOCK.sleep((3300 - CLOCK.ticks_us()) / 1e6)
+        wire.ce(1)
+        CLOCK.sleep(0.0003)
+        return wire.reg(RPD)
+
+    with Hosts(sim) as hosts:
+        assert hosts.start(node, scanner).join() == 1
 
 
 def test_a_polling_program_sees_an_event_exactly_when_the_simulator_reaches_it():
