@@ -12,11 +12,25 @@ import threading
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from host_ai.field import Field
 from host_ai.planning.client import PlannerClient
 from host_ai.planning.errt import WaypointCache
-from host_ai.planning.messages import ERROR_CODES, MAX_OBSTACLES, MAX_ROBOTS
+from host_ai.planning.messages import (
+    ERROR_CODES,
+    MAX_ACCEL_M_S2,
+    MAX_DT_S,
+    MAX_FIELD_SIDE_M,
+    MAX_OBSTACLES,
+    MAX_ROBOTS,
+    MAX_SPEED_M_S,
+    RequestError,
+    encode,
+    error_reply,
+    parse_request,
+)
 from host_ai.planning.planner import HybridPlanner, Limits, Plan, PlannerSettings, PlanRobot
 from host_ai.planning.service import PlannerService
 
@@ -296,3 +310,43 @@ def test_the_planners_cache_stays_bounded_however_many_ids_it_sees():
         robot = PlanRobot(robot_id, np.array([-3.0, 0.0]), np.zeros(2), np.array([3.0, 0.0]))
         planner.plan(field, wall, robot, Limits(3.0, 3.0), 0.016)
     assert 0 < len(planner.cache) <= planner.settings.errt.cache_robots
+
+
+NUMBER_SLOTS = [
+    ("dt",), ("limits", "v_max"), ("limits", "a_max"), ("field", "length"), ("field", "width"),
+    ("field", "defense_depth"), ("field", "defense_width"), ("robot", "pos", 0), ("robot", "vel", 1),
+    ("robot", "target", 0), ("robot", "id"), ("obstacles", 0, "x"), ("obstacles", 0, "r"), ("id",),
+]
+HOSTILE_NUMBERS = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-(10**400), 10**400),
+    st.sampled_from([0, -0.0, 1e308, -1e308, 2**53 + 1, 10**30, 5e-324]),
+)
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(NUMBER_SLOTS), HOSTILE_NUMBERS), min_size=1, max_size=4))
+def test_any_number_anywhere_is_refused_with_a_known_code_or_within_its_bounds(changes):
+    message = _plan(obstacles=[{"x": 0.5, "y": 0.5, "r": 0.2}])
+    message["robot"] = {**ROBOT, "pos": list(ROBOT["pos"]), "vel": list(ROBOT["vel"]),
+                        "target": list(ROBOT["target"])}
+    message["field"], message["limits"] = dict(message["field"]), dict(message["limits"])
+    for slot, value in changes:
+        holder = message
+        for key in slot[:-1]:
+            holder = holder[key]
+        holder[slot[-1]] = value
+    # Python's json writes NaN, Infinity and any int; the service must answer each.
+    line = json.dumps(message).encode()
+    try:
+        request = parse_request(line)
+    except RequestError as exc:
+        assert exc.code in ERROR_CODES
+        reply = json.loads(encode(error_reply(exc.code, exc.message, exc.request_id)))
+        assert _is_error_shape(reply)
+        return
+    assert 0 < request.dt_s <= MAX_DT_S
+    assert 0 < request.field.length_m <= MAX_FIELD_SIDE_M and 0 < request.field.width_m <= MAX_FIELD_SIDE_M
+    assert 0 < request.limits.v_max_m_s <= MAX_SPEED_M_S and 0 < request.limits.a_max_m_s2 <= MAX_ACCEL_M_S2
+    assert np.isfinite(request.obstacles).all() and np.isfinite(request.robots[0].vel).all()
+    assert 0 <= request.robots[0].robot_id <= 15
