@@ -1,11 +1,11 @@
-# portable: the image heap runs; this script runs under `micropython -X heapsize=128K`
+# portable: the image heap runs; this script runs under `micropython -X heapsize=...`
 """Run a device image on register-level chips inside a microcontroller-sized heap and watch it.
 
-    micropython -X heapsize=128K -m heap_run SETTINGS.json
+    micropython -X heapsize=192K -m heap_run SETTINGS.json
 
 tools/heap.py (`make heap`) builds the images with mpy-cross, compiles this script and the
-simulated parts beside them (sim_radio.chip, .bus, .air and sim.hal) into build/heap/ and fills the
-settings from the radio profile; it is the way to run this. Two runs:
+simulated parts beside them (sim_radio.chip, .bus, .air and sim.hal) into build/heap/ and writes
+the settings from the radio profile; it is the way to run this. Two runs:
 
 - `robot`: one robot's firmware (firmware.robot.Robot on sim.hal's peripherals) ticked at its
   control rate, its radio our driver on a chip; the board image's scheduler on a second chip
@@ -14,12 +14,13 @@ settings from the radio profile; it is the way to run this. Two runs:
   robot image's radio handler (firmware.radio_link.RadioLink, all sharing one RobotConfig) on
   its own chip, with a feedback filled from the last command.
 
-Every `sample_s` of simulated time it collects and reads `gc.mem_alloc()`. It prints one line
-`heap key=value ...` with the bytes after collect at the start (once the radios are up and the
-scheduler runs), at the end and the peak and lowest of the samples, the peak of the first and
-the second half, the simulated and the wall time, and a `counts` line of what the radios did.
-It exits 1 when the second half's peak is above the first half's (the heap grew). It does not
-model loss, the plant or the PC link.
+After `warmup_ms` of simulated time, every `sample_ms` it collects and reads `gc.mem_alloc()`.
+It prints a line `heap key=value ...` (bytes after collect once the radios are up, after the
+warm-up, at the end, the peak and lowest sample, the peak of the first and of the second half,
+simulated and wall time), a line `share ...` (what the heap was built from: the image's code
+and objects, its peers', the simulation's) and a line `counts ...` (what the radios did). It
+exits 1 when the second half's peak exceeds the first half's by more than `tolerance_bytes`
+(the heap grew), 2 on an exception. It does not model loss, the plant or the PC link.
 """
 
 import gc
@@ -249,8 +250,6 @@ def run(settings):
             peaks[half] = used
         if used < low:
             low = used
-        if settings.get("print_samples"):
-            print("sample", (t - ready_us) // 1000, used)
     wall_ms = ticks_diff(ticks_ms(), wall_start)
     heap = {
         "run": settings["run"], "scheme": settings["scheme"],
