@@ -60,7 +60,7 @@ def test_the_robot_image_runs_its_control_and_radio_without_the_heap_growing(rob
 def test_the_board_image_serves_16_robots_without_the_heap_growing(board_run):
     assert not board_run.grew, board_run.line()
     counts = board_run.counts
-    assert int(counts["replies"]) == int(counts["sent"]) - 1  # the last one still in flight
+    assert 0 <= int(counts["sent"]) - int(counts["replies"]) <= 1  # the last may be in flight
     assert int(counts["accepted"]) >= int(counts["replies"]) and counts["lost"] == "0"
 
 
