@@ -181,9 +181,12 @@ class Pin:
         return None
 
     def _irq_value(self, level=None):
+        """Read the IRQ line: a pin access like a write (so a driver polling the line, not
+        STATUS, lets simulated time pass)."""
         if level is not None:
             raise ValueError("the IRQ line is the chip's output")
         node = self._node
+        _at(node, node.gpio_write_us)
         return node.chip.irq_level if node._powered else 0
 
     def __call__(self, level=None):
