@@ -73,14 +73,19 @@ class CameraStats:
     """The last frame's capture time on our clock."""
     last_vision_capture_s: float | None = None
     """The last frame's capture time on the vision host's clock (what frame order is judged by)."""
-    latency_s: float | None = None
-    """Receive minus capture time (our clock) of the last frame: the vision's processing plus
-    the transmission delay."""
+    latencies_s: deque = field(default_factory=lambda: deque(maxlen=60))
+    """Receive minus capture time (our clock) of the camera's last frames."""
     balls: int = 0
     robots_yellow: int = 0
     robots_blue: int = 0
     receive_times_s: deque = field(default_factory=lambda: deque(maxlen=120))
     offsets_s: deque = field(default_factory=lambda: deque(maxlen=60))
+
+    @property
+    def latency_s(self) -> float | None:
+        """The median of the last frames' receive minus capture time: the vision's processing
+        plus the transmission delay (a single frame's also holds this machine's jitter)."""
+        return statistics.median(self.latencies_s) if self.latencies_s else None
 
     @property
     def rate_hz(self) -> float | None:
@@ -254,7 +259,8 @@ class VisionInput:
             return None
         stats = self.camera.get(camera_id)
         if stats is None:
-            stats = self.camera[camera_id] = CameraStats(camera_id, offsets_s=deque(maxlen=self.offset_window))
+            stats = self.camera[camera_id] = CameraStats(camera_id, offsets_s=deque(maxlen=self.offset_window),
+                                                         latencies_s=deque(maxlen=self.offset_window))
         last = stats.last_frame_number
         if last is not None and frame.frame_number + self.restart_frames < last:
             stats.offsets_s.clear()  # the vision restarted: its clock and numbering begin anew
@@ -279,7 +285,7 @@ class VisionInput:
         stats.last_frame_number = frame.frame_number
         stats.last_capture_s = t_capture
         stats.last_vision_capture_s = frame.t_capture
-        stats.latency_s = t_receive_s - vision_frame.t_capture_s
+        stats.latencies_s.append(t_receive_s - vision_frame.t_capture_s)
         stats.receive_times_s.append(t_receive_s)
         stats.balls = len(vision_frame.balls)
         stats.robots_yellow = len(vision_frame.robots_yellow)

@@ -71,6 +71,13 @@ class BallFilterConfig:
     """Below this speed the kick speed is forgotten (the next motion is a new kick)."""
     carried_accel_sigma_m_s2: float = 6.0
     """Process noise while a robot of ours reports the ball in its dribbler (no friction model)."""
+    phase_check_min_frames: int = 10
+    phase_check_max_frames: int = 60
+    phase_check_ratio: float = 0.5
+    """A ball first seen moving is taken for one just kicked (sliding); a twin filter that takes
+    it for rolling runs beside it for up to phase_check_max_frames, and after at least
+    phase_check_min_frames the twin's state is adopted if its summed innovation (NIS) is below
+    phase_check_ratio times the filter's own (0 frames: no twin)."""
 
 
 class BallFilter:
@@ -93,7 +100,16 @@ class BallFilter:
         """When the last kick (restart) happened, while the ball may still be sliding from it."""
         self.carried = False
         """Set by the tracker while one of our robots holds the ball."""
+        self.rolling = False
+        """The ball was found rolling when first seen: it rolls from its highest speed on, until
+        it stops or a kick is seen."""
         self._outlier: tuple[float, np.ndarray] | None = None
+        self._twin: BallFilter | None = None
+        self._nis = [0.0, 0.0, 0]  # own, twin's, frames
+        if self.config.phase_check_max_frames > 0:
+            twin = self._copy()
+            twin.rolling = True
+            self._twin = twin
 
     @property
     def pos_m(self) -> Vec:
@@ -105,6 +121,8 @@ class BallFilter:
 
     @property
     def switch_speed_m_s(self) -> float:
+        if self.rolling:
+            return self.kick_speed_m_s
         return self.model.switch_speed_m_s(self.kick_speed_m_s)
 
     def predict_to(self, t_s: float) -> None:
@@ -134,20 +152,48 @@ class BallFilter:
             return False
         self.predict_to(t_s)
         z = np.asarray(z_m, dtype=float)
-        if _mahalanobis_sq(self.x, self.p, z, _H_POS, self._r()) > self.config.gate_sq:
+        nis = _mahalanobis_sq(self.x, self.p, z, _H_POS, self._r())
+        if nis > self.config.gate_sq:
+            self._twin = None  # a kick (or an outlier) ends the phase check: it was not rolling
             return self._outlier_seen(z, t_s)
         self._outlier = None
         self.x, self.p = _kalman_update(self.x, self.p, z, _H_POS, self._r())
         self.t_seen_s = t_s
         self._follow_kick_speed(t_s)
+        if self._twin is not None:
+            self._check_phase(z, t_s, nis)
         return True
 
+    def _check_phase(self, z: np.ndarray, t_s: float, nis: float) -> None:
+        """Feed the rolling twin the same detection; adopt it, or drop it, once it is clear."""
+        twin, c = self._twin, self.config
+        twin.predict_to(t_s)
+        twin_nis = _mahalanobis_sq(twin.x, twin.p, z, _H_POS, twin._r())
+        if self.carried or twin_nis > c.gate_sq:
+            self._twin = None
+            return
+        twin.x, twin.p = _kalman_update(twin.x, twin.p, z, _H_POS, twin._r())
+        twin._follow_kick_speed(t_s)
+        totals = self._nis
+        totals[0] += nis
+        totals[1] += twin_nis
+        totals[2] += 1
+        if totals[2] < c.phase_check_min_frames:
+            return
+        if totals[1] < c.phase_check_ratio * totals[0]:
+            self.x, self.p, self.kick_speed_m_s = twin.x, twin.p, twin.kick_speed_m_s
+            self.rolling, self.t_kick_s = True, None
+            self._twin = None
+        elif totals[0] < c.phase_check_ratio * totals[1] or totals[2] >= c.phase_check_max_frames:
+            self._twin = None
     def mirror(self) -> None:
         """The same ball seen in the frame turned by half a turn (the AI's frame after a change
         of side): position and velocity negated; the covariance of a half-turn is unchanged."""
         self.x = -self.x
         if self._outlier is not None:
             self._outlier = (self._outlier[0], -self._outlier[1])
+        if self._twin is not None:
+            self._twin.mirror()
 
     def _outlier_seen(self, z: np.ndarray, t_s: float) -> bool:
         previous = self._outlier
@@ -164,6 +210,7 @@ class BallFilter:
         self.t_s = self.t_seen_s = t_s
         self.kick_speed_m_s = float(np.hypot(*velocity))
         self.t_kick_s = previous[0] - 0.5 * (t_s - previous[0])
+        self.rolling = False
         self._outlier = None
         return True
 
@@ -175,6 +222,7 @@ class BallFilter:
         if speed < self.config.stopped_speed_m_s:
             self.kick_speed_m_s = 0.0
             self.t_kick_s = None
+            self.rolling = False
             return
         if self.t_kick_s is not None:
             since = t_s - self.t_kick_s
@@ -194,6 +242,8 @@ class BallFilter:
         twin.__dict__.update(self.__dict__)
         twin.x = self.x.copy()
         twin.p = self.p.copy()
+        twin._twin = None
+        twin._nis = list(self._nis)
         return twin
 
 

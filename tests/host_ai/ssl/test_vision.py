@@ -172,7 +172,9 @@ def test_no_bytes_stop_the_input(data):
 def test_the_loopback_multicast_scenario():
     """60 frames from two interleaved cameras over 224.5.23.2 on 127.0.0.1: vision clock +1234.5 s,
     4 ms processing, a ball rolling at 1 m/s, one frame out of order, one robot seen by both
-    cameras, a geometry packet over 1.4 KiB."""
+    cameras, a geometry packet over 1.4 KiB. The frames carry the cameras' own capture stamps
+    (on a third clock), as SSL-Vision's do, so this machine's scheduling jitter between the
+    sender's clock and the receive stamp does not reach the capture times."""
     url = loopback_group("224.5.23.2")
     tracker = Tracker(TrackerConfig(command_latency_s=0.0))
     vision = VisionInput(tracker)
@@ -192,17 +194,15 @@ def test_the_loopback_multicast_scenario():
                 while time.monotonic() < t_local + PROCESSING_S:
                     time.sleep(0.0005)
                 camera = k % 2
-                # set rolling along +x from -1 m at 1 m/s as sim.physics sets a ball (the two-phase
-                # model from that speed); the tracker takes a ball first seen moving for one just
-                # kicked (docs/ssl_interfaces.md, "Limits")
-                model = BallModel()
-                travelled, speed = model.travel(1.0, model.switch_speed_m_s(1.0), t_local - start)
+                # rolling along +x from -1 m at 1 m/s (already past its sliding phase, so it slows
+                # at the two-phase model's rolling 0.26 m/s^2)
+                travelled, speed = BallModel().travel(1.0, 1.0, t_local - start)
                 ball_x_mm = 1000.0 * (-1.0 + float(travelled))
                 yellow = [(3, -200.0, 0.0, 0.0)] + ([(1, -2500.0, 1000.0, 0.5)] if camera == 0 else [(2, 2500.0, -1000.0, -0.5)])
                 blue = [(0, 3000.0, 500.0, 3.14)] if camera == 1 else []
                 noise_x, noise_y = rng.normal(0.0, 2.0, 2)  # SSL-Vision's few millimetres of noise
                 data = detection(camera_id=camera, frame_number=k // 2, t_capture=t_local + VISION_OFFSET_S,
-                                 t_sent=t_local + VISION_OFFSET_S + PROCESSING_S,
+                                 t_sent=t_local + VISION_OFFSET_S + PROCESSING_S, t_capture_camera=t_local - 50.0,
                                  balls=[(ball_x_mm + noise_x, 250.0 + noise_y)],
                                  yellow=yellow, blue=blue)
                 truth.append((t_local, ball_x_mm / 1000.0, float(speed)))

@@ -261,3 +261,31 @@ def test_a_negative_command_latency_is_refused():
     tracker = Tracker()
     with pytest.raises(ValueError):
         tracker.command_latency_s = -0.01
+
+
+def _ball_track(speed_m_s, switch_m_s, frames=60, dt=1 / 120, noise_mm=2.0, seed=12):
+    """A tracker fed a ball moving from (-1, 0.25) m with the two-phase model (switch speed
+    given: speed itself for a ball already rolling); the last truth and the tracker."""
+    from host_ai.world.ball_model import BallModel
+
+    model, rng = BallModel(), np.random.default_rng(seed)
+    tracker = Tracker(TrackerConfig(command_latency_s=0.0))
+    for k in range(frames):
+        t = k * dt
+        travelled, speed = model.travel(speed_m_s, switch_m_s, t)
+        n = rng.normal(0.0, noise_mm, 2)
+        tracker.update(VisionFrame(t, balls=(BallDetection(1000.0 * (-1.0 + float(travelled)) + n[0], 250.0 + n[1]),)),
+                       t + 0.004)
+    return float(speed), tracker.state_at(t), tracker
+
+
+def test_a_ball_first_seen_rolling_is_found_rolling():
+    speed, world, tracker = _ball_track(1.0, 1.0)
+    assert tracker.ball.rolling
+    assert abs(float(world.ball.vel_m_s[0]) - speed) < 0.02
+
+
+def test_a_ball_first_seen_just_kicked_is_kept_sliding():
+    speed, world, tracker = _ball_track(1.5, 0.96)
+    assert not tracker.ball.rolling
+    assert abs(float(world.ball.vel_m_s[0]) - speed) < 0.02
