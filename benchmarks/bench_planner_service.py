@@ -4,12 +4,18 @@ Prints: how long the 500 km `plan` request (the 230-byte line that once made a 2
 takes to be refused, and the child's peak RSS (VmHWM) after it; then the round-trip time of pings
 sent by one client every 5 ms while another client's 10,000-obstacle `plan_batch` is refused,
 and while the heaviest batch the bounds allow (16 robots, 128 obstacles, 20 x 20 m field) is
-planned: count, median, p99 and max of the pings, and each batch's own round trip.
+planned: count, median, p99 and max of the pings, and each batch's own round trip. Last, a child
+with only 128 file descriptors flooded with connections (until 10 fail): its stderr lines, and
+whether a fresh client's ping is answered after the flood.
 
 Run: `.venv/bin/python -m benchmarks planner_service` (part of `make bench`).
 """
 
 import json
+import resource
+import socket
+import subprocess
+import sys
 import threading
 import time
 
@@ -127,12 +133,52 @@ def pings_during(port: int, name: str, message: dict, rounds: int) -> None:
     )
 
 
+def fd_flood(extra: list[str]) -> None:
+    def few_descriptors() -> None:
+        resource.setrlimit(resource.RLIMIT_NOFILE, (128, 128))
+
+    child = subprocess.Popen(
+        [sys.executable, "-m", "host_ai.planning", "--port", "0", *extra],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=few_descriptors,
+    )
+    try:
+        port = int(child.stdout.readline().rsplit(":", 1)[1])
+        held, failed = [], 0
+        while failed < 10 and len(held) < 400:
+            try:
+                held.append(socket.create_connection(("127.0.0.1", port), timeout=0.5))
+            except OSError:
+                failed += 1
+        time.sleep(1.0)
+        for sock in held:
+            sock.close()
+        time.sleep(1.0)
+        try:
+            with PlannerClient("127.0.0.1", port, timeout_s=5) as client:
+                answered = client.ping()
+        except OSError:
+            answered = False
+    finally:
+        child.terminate()
+        _, err = child.communicate(timeout=10)
+    print(
+        f"fd limit 128, {' '.join(extra) or 'default cap'}: {len(held)} connections held, "
+        f"{len(err.splitlines())} stderr lines, ping after the flood "
+        f"{'answered' if answered else 'not answered'}"
+    )
+
+
 def main() -> None:
     with spawn_subprocess() as server:
         huge_field(server.port, server.process.pid)
         pings_during(server.port, "10,000-obstacle plan_batch", _ten_thousand_obstacles(), 200)
         pings_during(server.port, "heaviest allowed plan_batch", _heaviest_batch(), 5)
         print(f"server peak RSS at the end {_peak_rss_mb(server.process.pid):.1f} MB")
+    fd_flood(["--max-clients", "1000"])
+    fd_flood([])
 
 
 if __name__ == "__main__":
