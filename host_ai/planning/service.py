@@ -35,6 +35,7 @@ import time
 import numpy as np
 
 from host_ai.planning.messages import (
+    Request,
     RequestError,
     encode,
     encode_plans,
@@ -45,7 +46,8 @@ from host_ai.planning.messages import (
 from host_ai.planning.planner import HybridPlanner, PlannerSettings, PlanningTimeout
 
 DEFAULT_PORT = 10_400
-MAX_LINE_BYTES = 1 << 16  # the largest request the bounds allow is ~10 kB; one line is parsed on the loop
+# The largest request the bounds allow is ~10 kB; a line is parsed on the event loop.
+MAX_LINE_BYTES = 1 << 16
 MAX_REPLY_BYTES = 1 << 20
 MAX_PATH_POINTS = 4_000  # 200 m at 0.05 m; the longest straight path on the largest field is ~570
 DEFAULT_BUDGET_S = 0.25  # the worst bounded batch (16 robots, 128 obstacles) measured ~0.2 s
@@ -99,17 +101,7 @@ class PlannerService:
         kind = type(exc).__name__ if exc is not None else context.get("message", "loop")
         self.event(f"loop:{kind}", f"event loop: {context.get('message')}: {exc}")
 
-    def handle_line(self, line: bytes) -> bytes:
-        """One request line -> one encoded reply line, planned in the caller's thread (never
-        raises for bad input)."""
-        request = self._parsed(line)
-        if isinstance(request, bytes):
-            return request
-        reply, outcome = self._plan(request, time.perf_counter())
-        self._count(outcome)
-        return reply
-
-    def _parsed(self, line: bytes) -> object:
+    def _parsed(self, line: bytes) -> Request | bytes:
         """The request, or the encoded reply when there is nothing to plan (ping, stats, an
         error): every exception is answered."""
         try:
@@ -133,7 +125,7 @@ class PlannerService:
         self.errors["internal"] += 1
         return encode(error_reply("internal", f"{type(exc).__name__}: {exc}", request_id))
 
-    def _plan(self, request, started: float) -> tuple[bytes, tuple]:
+    def _plan(self, request: Request, started: float) -> tuple[bytes, tuple]:
         """Plan and encode one request (on the worker thread): the reply and what to count (on
         the loop's thread, so that stats never reads a counter being written)."""
         request_id = request.request_id
