@@ -135,7 +135,8 @@ class SslSimServer:
                 sign = 1.0 if color == "yellow" else -1.0
                 starts = {i: (sign * START[i][0], sign * START[i][1], 0.0 if sign > 0 else math.pi)
                           for i in range(count)}
-                self.stats[color] = LinkStats(list(starts))
+                # on the simulated clock, as the board's own time was (the server may run at any speed)
+                self.stats[color] = LinkStats(list(starts), clock=lambda: self.sim.now_us / 1e6)
                 self.world.add_team(color, starts, self.stats[color])
         self.world.place_ball(config.ball)
         self.world.on_capture = self._on_capture
