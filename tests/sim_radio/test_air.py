@@ -102,3 +102,52 @@ def test_two_transmissions_that_overlap_are_lost_at_the_receiver():
         air._push(READY_US, lambda _, s=sender: (s.open_tx_pipe(ADDRESS), s.send_start(COMMAND, True)), None)
     air.run_until(READY_US + 2_000)
     assert air.counts["dropped:collision"] == 2 and not robot.any()
+
+
+class _Recorder:
+    """A scheduler listener keeping every call (short runs only)."""
+
+    def __init__(self):
+        self.calls = []
+
+    def on_sent(self, robot_id, seq, t):
+        self.calls.append(("sent", robot_id, seq, t))
+
+    def on_reply(self, robot_id, seq, latency_us, fb):
+        self.calls.append(("reply", robot_id, seq, latency_us))
+
+    def on_lost(self, robot_id, seq, cause):
+        self.calls.append(("lost", robot_id, seq, cause))
+
+    def on_cycle(self, t, polled):
+        self.calls.append(("cycle", t, polled))
+
+
+def test_the_fast_scheduler_serving_16_robots_runs_as_on_the_engine():
+    from basestation.board.scheduler import CommandTable, make_scheduler
+    from basestation.profiles import get_profile
+    from basestation.timing import scheduler_config
+    from firmware.radio_link import RadioLink
+    from sim.board import SimSystem, radios_ready_us, robot_radio_config
+
+    run_us = 200_000
+    on_engine = _Recorder()
+    SimSystem("fast", 16, profile=PROFILE, listener=on_engine).run_for(run_us / 1e6)
+
+    profile = get_profile(PROFILE)
+    air = Air()
+    on_air = _Recorder()
+    for robot_id in range(16):
+        node = AirNode(air, f"robot{robot_id}", **node_settings(PROFILE))
+        link = RadioLink(robot_id, node.driver(**radio_settings(PROFILE)), node.clock,
+                         robot_radio_config("fast", profile), lambda cmd: None, lambda fb: None,
+                         node.timer)
+        link.start()
+    base = AirNode(air, "base", **node_settings(PROFILE))
+    scheduler = make_scheduler("fast", base.driver(**radio_settings(PROFILE)), base.clock, base.timer,
+                               CommandTable(range(16)), on_air, scheduler_config("fast", profile))
+    air.run_until(radios_ready_us(profile))
+    scheduler.start()
+    air.run_until(radios_ready_us(profile) + run_us)
+    assert len(on_air.calls) > 16 * 20
+    assert on_air.calls == on_engine.calls
