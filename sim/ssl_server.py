@@ -38,7 +38,7 @@ import socket
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -160,8 +160,7 @@ class SslSimServer:
                 sock.bind((config.host, port))
                 sock.setblocking(False)
             vision_if = self.vision_url.interface or config.host
-            self.vision_sock = open_sender(type(self.vision_url)(self.vision_url.host, self.vision_url.port, vision_if),
-                                           bind_host=config.host)
+            self.vision_sock = open_sender(replace(self.vision_url, interface=vision_if), bind_host=config.host)
         except BaseException:
             self.close()
             raise
