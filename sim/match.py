@@ -301,14 +301,14 @@ class Match:
     # ----- running -----
     def run(self, on_progress: Any = None, progress_every_s: float = 0.5) -> dict[str, Any]:
         """Play the scene until a goal (and 0.3 s more) or the duration; returns the summary."""
-        self.world.start()  # chips started, robots listening; then the board and the physics
-        self.sim.every(round(1e6 / VISION_HZ), self._camera)
-        self.sim.every(BOARD_REPORT_EVERY_US, self.board_link.report)
         wall_started = time.perf_counter()
         end_us = round(self.config.duration_s * 1e6)
         step_us = round(progress_every_s * 1e6)
         interrupted = None
         try:
+            self.world.start()  # chips started, robots listening; then the board and the physics
+            self.sim.every(round(1e6 / VISION_HZ), self._camera)
+            self.sim.every(BOARD_REPORT_EVERY_US, self.board_link.report)
             while self.sim.now_us < end_us:
                 self.sim.run_until(min(end_us, self.sim.now_us + step_us))
                 if on_progress is not None:
