@@ -86,9 +86,10 @@ def run(url: str, robots: int, scheme: str, duration_s: float, view: LiveTable, 
     snapshot's "interrupted" names the signal); the final statistics with the link's counters."""
     broadcast = scheme == "broadcast"
     stats = LinkStats(list(range(robots)))
-    client = BoardClient(url, stats).open()
+    client = BoardClient(url, stats)
     interrupted = None
     try:
+        client.open()
         started = time.monotonic()
         next_refresh = started
         while time.monotonic() - started < duration_s:

@@ -374,7 +374,7 @@ def board_line(snapshot: dict[str, Any]) -> str:
     events += [(at, f"board reset at {at:.1f} s") for at in board["resets_at_s"]]
     if board["lost_since_s"] is not None:
         at = board["lost_since_s"]
-        events.append((at, f"board lost at {at:.1f} s, still lost at the end"))
+        events.append((at, f"board lost at {at:.1f} s, not back"))
     if not events:
         return ""
     parts = [text for _, text in sorted(events)]

@@ -186,9 +186,9 @@ def cmd_emulate(args: argparse.Namespace) -> int:
     from sim.emulator import Emulator
 
     emulator = Emulator(args.path, args.scheme, args.robots, args.profile, args.loss, args.seed)
-    print(f"board emulator on {args.path} ({args.scheme}, {args.robots} robots, {args.profile})", flush=True)
     stopped_by = "its duration"
     try:
+        print(f"board emulator on {args.path} ({args.scheme}, {args.robots} robots, {args.profile})", flush=True)
         emulator.run(args.duration)
     except Interrupted as exc:  # Ctrl-C or SIGTERM: its normal end when it runs without --duration
         stopped_by = str(exc)

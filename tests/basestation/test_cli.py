@@ -87,7 +87,7 @@ def test_a_board_killed_mid_run_is_named_in_the_summary_and_the_exit_status_is_1
     captured = capsys.readouterr()
     err = captured.err.strip().splitlines()
     assert status == 1
-    assert len(err) == 1 and "still lost at the end" in err[0]
+    assert len(err) == 1 and "not back" in err[0]
     snap = json.loads(out.read_text())
     assert snap["board"]["lost_since_s"] is not None
     assert snap["present_s"] < snap["elapsed_s"] - 1.0  # rates over the time the board was there

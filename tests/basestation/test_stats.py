@@ -122,7 +122,7 @@ def test_a_board_lost_at_the_end_is_named_and_the_window_rate_falls_to_zero():
     assert snap["cycle_hz"] == pytest.approx(1000.0)  # over the 3.05 s it was there
     assert snap["window_cycle_hz"] == 0.0
     assert all(row["window_rate_hz"] == 0.0 for row in snap["robots"])
-    assert "board lost at 3.0 s, still lost at the end" in summary_line(snap)
+    assert "board lost at 3.0 s, not back" in summary_line(snap)
 
 
 def test_a_reset_settles_the_commands_the_board_had_pending():
