@@ -139,7 +139,7 @@ class PlannerService:
                 request.dt_s,
                 expired=lambda: time.perf_counter() > deadline,
             )
-            longest = max(len(plan.path) for plan in plans)
+            longest = max((len(plan.path) for plan in plans), default=0)
             if longest > self.max_path_points:
                 message = f"a path of {longest} points; at most {self.max_path_points}"
                 return encode(error_reply("too_large", message, request_id)), ("too_large",)

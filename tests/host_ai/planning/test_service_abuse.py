@@ -350,3 +350,12 @@ def test_any_number_anywhere_is_refused_with_a_known_code_or_within_its_bounds(c
     assert 0 < request.limits.v_max_m_s <= MAX_SPEED_M_S and 0 < request.limits.a_max_m_s2 <= MAX_ACCEL_M_S2
     assert np.isfinite(request.obstacles).all() and np.isfinite(request.robots[0].vel).all()
     assert 0 <= request.robots[0].robot_id <= 15
+
+
+def test_a_batch_of_no_robots_is_answered_with_no_plans(running):
+    server = running()
+    sock, reader = server.connect()
+    sock.sendall(_line(_plan(op="plan_batch", robots=[])) + b"\n")
+    reply = json.loads(reader.readline())
+    sock.close()
+    assert reply["ok"] and reply["plans"] == []
