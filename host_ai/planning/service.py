@@ -123,7 +123,7 @@ class PlannerService:
 
     def _internal(self, exc: BaseException, request_id: object) -> bytes:
         self.errors["internal"] += 1
-        return encode(error_reply("internal", f"{type(exc).__name__}: {exc}", request_id))
+        return encode(error_reply("internal", _described(exc), request_id))
 
     def _plan(self, request: Request, started: float) -> tuple[bytes, tuple]:
         """Plan and encode one request (on the worker thread): the reply and what to count (on
@@ -149,8 +149,7 @@ class PlannerService:
             message = f"planning took over the budget of {self.budget_s * 1e3:g} ms"
             return encode(error_reply("over_budget", message, request_id)), ("over_budget",)
         except Exception as exc:  # a planner or encoder bug must not take the connection down
-            message = f"{type(exc).__name__}: {exc}"
-            return encode(error_reply("internal", message, request_id)), ("internal",)
+            return encode(error_reply("internal", _described(exc), request_id)), ("internal",)
         if len(reply) > self.max_reply_bytes:
             message = f"the reply is {len(reply)} bytes; at most {self.max_reply_bytes}"
             return encode(error_reply("too_large", message, request_id)), ("too_large",)
@@ -277,6 +276,12 @@ class PlannerService:
         await asyncio.gather(*tasks, return_exceptions=True)
         if self.server is not None:
             await self.server.wait_closed()
+
+
+def _described(exc: BaseException) -> str:
+    """An exception for an error reply: its type and message, at most 300 characters."""
+    text = f"{type(exc).__name__}: {exc}"
+    return text if len(text) <= 300 else text[:297] + "..."
 
 
 async def _serve(service: PlannerService, host: str, port: int, stdin_watch: bool) -> None:
