@@ -70,13 +70,13 @@ class RobotCounters:
     last_feedback: Feedback | None = None
     log: LogAssembler = field(default_factory=LogAssembler)
     last_log: LogRecord | None = None
-    recent: deque[tuple[int, bool]] = field(default_factory=deque)  # (slot start us, received)
+    recent: deque[tuple[int, bool]] = field(default_factory=deque)  # (outcome us, received)
 
 
 class BoardPresence:
     """When the board was there, in the PC's seconds from the first event: each event is
     `seen(now_s)`; a gap of more than `outage_s` between two events, or from the last event to
-    `now_s`, is an outage (from the last event before it), and `reset(now_s)` notes a reset."""
+    `now_s`, is an outage (from the last event before it); `resets` lists when the board reset."""
 
     def __init__(self, outage_s: float) -> None:
         self.outage_s = outage_s
