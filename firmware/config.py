@@ -6,7 +6,7 @@ control tick never touches this object. It deliberately holds no hardware object
 in through the HAL) and does no validation beyond what a constructor needs to run.
 """
 
-from protocol.addresses import DEFAULT_CHANNEL
+from protocol.addresses import DEFAULT_CHANNEL, DEFAULT_TEAM_KEY
 
 # Reply modes (what the robot does after a frame reaches it); see firmware.radio_link.
 REPLY_AUTO = 0
@@ -89,6 +89,9 @@ class RobotConfig:
         # nrf24-2mbps (tests/basestation/test_timing.py checks it). A board on another profile needs
         # the robots configured from that function: on mrl-2020 the first slot is 66 us later.
         self.channel = DEFAULT_CHANNEL
+        # The address plan's key (protocol.addresses, 0..255): the same on the team's board
+        # (SchedulerConfig.team_key) and on every robot of the team; another team's differs.
+        self.team_key = DEFAULT_TEAM_KEY
         self.reply_mode = REPLY_AUTO
         # Slotted scheme: the reply for the record at position p is sent at the last chunk's IRQ
         # + slot_first_us + p * slot_spacing_us (the board's slotted_timing first_slot_us and

@@ -1,9 +1,11 @@
 # portable: the robot's radio handler runs in the radio IRQ on the microcontroller
 """The robot's side of the air link: addresses, decoding, the three reply modes, bad-frame counts.
 
-Addressing is protocol.addresses (shared with the wireless board): robot N listens on pipe 1 at
-`robot_address(N)`, every robot on pipe 2 at `BROADCAST_ADDRESS`, one-by-one replies go to
-`BASE_ADDRESS`.
+Addressing is protocol.addresses (shared with the wireless board), for the team key in the
+robot's config (config.team_key): robot N listens on pipe 1 at `robot_address(N, key)`, every
+robot on pipe 2 at `broadcast_address(key)`, replies go to `base_address(key)`. A base of another
+team (another key) is therefore not heard at all; and a frame that does reach the robot is
+applied only if it names this robot (below), so a colliding address alone is not enough either.
 
 Reply modes (firmware.config): ONE_BY_ONE answers each Command with a separate Feedback packet
 (NO_ACK) as soon as it is decoded; FAST keeps the newest Feedback loaded as the pipe-1 ACK
@@ -25,7 +27,7 @@ nothing. It does not touch motors: `on_command(cmd)` is the robot's business.
 """
 
 from firmware.config import REPLY_AUTO, REPLY_BROADCAST, REPLY_FAST, REPLY_ONE_BY_ONE
-from protocol.addresses import BASE_ADDRESS, BROADCAST_ADDRESS, robot_address
+from protocol.addresses import base_address, broadcast_address, robot_address
 from protocol.compat import const, ticks_add, ticks_diff
 from protocol.errors import CrcError, LengthError, ProtocolError, UnknownTypeError
 from protocol.messages import Broadcast, Command, Feedback
@@ -76,7 +78,9 @@ class RadioLink:
     def __init__(self, robot_id, radio, clock, config, on_command, fill_feedback, timer=None):
         self.robot_id = robot_id
         self.timer = timer  # only the slotted scheme needs it
-        self.address = robot_address(robot_id)
+        self.address = robot_address(robot_id, config.team_key)  # ValueError for a bad key
+        self.broadcast_address = broadcast_address(config.team_key)
+        self.base_address = base_address(config.team_key)
         self.radio = radio
         self.clock = clock
         self.config = config
@@ -105,9 +109,9 @@ class RadioLink:
     def start(self):
         radio = self.radio
         radio.set_channel(self.config.channel)
-        radio.open_tx_pipe(BASE_ADDRESS)
+        radio.open_tx_pipe(self.base_address)
         radio.open_rx_pipe(ROBOT_PIPE, self.address)
-        radio.open_rx_pipe(BROADCAST_PIPE, BROADCAST_ADDRESS)
+        radio.open_rx_pipe(BROADCAST_PIPE, self.broadcast_address)
         radio.irq(self._irq)
         radio.start_listening()
         if self._preloads():

@@ -17,11 +17,19 @@ or the uplink to it) through four calls:
 
 It does not compute statistics, talk to the PC, or decide timing constants: the reply window
 and the other numbers come in a SchedulerConfig (basestation.timing.scheduler_config fills one
-from a radio profile).
+from a radio profile). The addresses are the team's (config.team_key, protocol.addresses): a
+board listens and sends only on its own team's, and a reply counts only when it decodes and
+names the robot (and, one by one, the command) it answers.
 """
 
 from protocol import portable as pp
-from protocol.addresses import BASE_ADDRESS, BROADCAST_ADDRESS, DEFAULT_CHANNEL, robot_address
+from protocol.addresses import (
+    DEFAULT_CHANNEL,
+    DEFAULT_TEAM_KEY,
+    base_address,
+    broadcast_address,
+    robot_address,
+)
 from protocol.compat import const, ticks_add, ticks_diff
 from protocol.errors import CrcError, ProtocolError
 from protocol.messages import Broadcast, Command, Feedback
@@ -42,6 +50,7 @@ class SchedulerConfig:
 
     def __init__(self, **overrides):
         self.channel = DEFAULT_CHANNEL
+        self.team_key = DEFAULT_TEAM_KEY  # the address plan's key; the team's robots have the same
         self.offline_after = OFFLINE_AFTER_MISSES
         self.probe_every = PROBE_EVERY_CYCLES
         self.reply_window_us = None  # one-by-one: from the send call to giving up on the reply
@@ -132,6 +141,12 @@ class _Scheduler:
         self.table = table
         self.listener = listener
         self.config = config
+        # the team's addresses, made once (ValueError for a bad key): nothing allocated per exchange
+        self.base_address = base_address(config.team_key)
+        self.broadcast_address = broadcast_address(config.team_key)
+        self.robot_addresses = {}
+        for robot_id in table.robot_ids:
+            self.robot_addresses[robot_id] = robot_address(robot_id, config.team_key)
         self.plan = PollPlan(table.robot_ids, config.offline_after, config.probe_every)
         self.seqs = {}
         for robot_id in table.robot_ids:
@@ -217,7 +232,7 @@ class OneByOneScheduler(_Scheduler):
     NEEDS = ("reply_window_us",)
 
     def _configure(self):
-        self.radio.open_rx_pipe(1, BASE_ADDRESS)
+        self.radio.open_rx_pipe(1, self.base_address)
         self.window_us = self.config.reply_window_us
         self.robot_id = -1
         self.seq = 0
@@ -233,7 +248,7 @@ class OneByOneScheduler(_Scheduler):
         radio = self.radio
         self.sent_at = self.clock.ticks_us()  # the slot starts before its first SPI call
         radio.stop_listening()
-        radio.open_tx_pipe(robot_address(robot_id))
+        radio.open_tx_pipe(self.robot_addresses[robot_id])
         self.state = _SENDING
         radio.send_start(self.tx, True)
         self.timer.call_at(ticks_add(self.sent_at, self.window_us), self._on_window_end)
@@ -298,7 +313,7 @@ class FastScheduler(_Scheduler):
         self.seq = self._stamp(robot_id)
         radio = self.radio
         self.sent_at = self.clock.ticks_us()
-        radio.open_tx_pipe(robot_address(robot_id))
+        radio.open_tx_pipe(self.robot_addresses[robot_id])
         self.state = _SENDING
         radio.send_start(self.tx)
         self.timer.call_at(ticks_add(self.sent_at, self.window_us), self._on_window_end)
@@ -362,7 +377,7 @@ class BroadcastScheduler(_Scheduler):
     def _configure(self):
         radio = self.radio
         radio.stop_listening()
-        radio.open_tx_pipe(BROADCAST_ADDRESS)
+        radio.open_tx_pipe(self.broadcast_address)
         self.period_us = self.config.period_us
         count = (len(self.table.robot_ids) + pp.BROADCAST_SLOTS - 1) // pp.BROADCAST_SLOTS
         self.frames = []
@@ -440,7 +455,7 @@ class SlottedScheduler(_Scheduler):
 
     def _configure(self):
         radio = self.radio
-        radio.open_rx_pipe(1, BASE_ADDRESS)
+        radio.open_rx_pipe(1, self.base_address)
         radio.stop_listening()
         config = self.config
         self.first_slot_us = config.first_slot_us
@@ -484,7 +499,7 @@ class SlottedScheduler(_Scheduler):
         self.crc_slots = [False] * len(group)
         self.group_start = self.clock.ticks_us()
         self.radio.stop_listening()
-        self.radio.open_tx_pipe(BROADCAST_ADDRESS)
+        self.radio.open_tx_pipe(self.broadcast_address)
         for robot_id in group:
             self.seqs[robot_id] = self.frame_seq
             self.listener.on_sent(robot_id, self.frame_seq, self.group_start)

@@ -1,6 +1,12 @@
 # portable: the radio handler: addresses, reply modes, bad frames counted and harmless
 from firmware.config import REPLY_AUTO, REPLY_BROADCAST, REPLY_FAST, REPLY_ONE_BY_ONE, RobotConfig
-from protocol.addresses import BASE_ADDRESS, BROADCAST_ADDRESS, robot_address
+from protocol.addresses import (
+    BASE_ADDRESS,
+    BROADCAST_ADDRESS,
+    base_address,
+    broadcast_address,
+    robot_address,
+)
 from protocol.messages import Broadcast, Command, Feedback
 from protocol.portable import (
     BROADCAST_CHUNK_LEN,
@@ -207,3 +213,20 @@ def test_a_slotted_broadcast_without_this_robot_arms_no_reply():
     for chunk in slotted_chunks([Command(robot_id=ROBOT_ID + 1)]):
         radio.deliver(chunk)
     assert hal.timer.deadline is None and radio.sent == []
+
+
+def test_a_team_key_moves_every_pipe_to_that_teams_addresses():
+    key = 7
+    robot, hal, clock, radio = make_robot(RobotConfig(team_key=key))
+    assert radio.rx_addresses[1] == robot_address(ROBOT_ID, key)
+    assert radio.rx_addresses[2] == broadcast_address(key)
+    assert radio.tx_address == base_address(key)
+    assert radio.rx_addresses[1] != robot_address(ROBOT_ID)
+
+
+def test_a_bad_team_key_is_refused_before_the_radio_is_touched():
+    try:
+        make_robot(RobotConfig(team_key=256))
+    except ValueError:
+        return
+    raise AssertionError("team_key=256 accepted")

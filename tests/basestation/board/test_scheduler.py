@@ -11,7 +11,7 @@ from basestation.board.scheduler import (
     make_scheduler,
 )
 from protocol import portable as pp
-from protocol.addresses import BROADCAST_ADDRESS, robot_address
+from protocol.addresses import BROADCAST_ADDRESS, base_address, broadcast_address, robot_address
 from protocol.messages import Command, Feedback
 from tests.basestation.fakes import Events, FakeClock, FakeRadio, FakeTimer
 
@@ -292,3 +292,24 @@ def test_slotted_with_more_than_twelve_robots_runs_one_group_after_another():
     timer.fire(clock)
     assert events.kinds().count("lost") == 14
     assert events.kinds().count("cycle") == 1
+
+
+def test_every_scheme_sends_and_listens_on_its_team_keys_addresses():
+    key = 9
+    for scheme in ("one-by-one", "fast", "broadcast", "slotted"):
+        scheduler, radio, clock, timer, events, table = _setup(
+            scheme, team_key=key, first_slot_us=80, reply_slot_us=95, slot_lead_us=60, slot_guard_us=20)
+        scheduler.start()
+        expected = broadcast_address(key) if scheme in ("broadcast", "slotted") else robot_address(0, key)
+        assert radio.sent[0][0] == expected, scheme
+        if scheme in ("one-by-one", "slotted"):
+            assert radio.pipes[1] == base_address(key), scheme
+
+
+def test_a_bad_team_key_is_refused_when_the_scheduler_is_built():
+    for bad in (-1, 256, "50"):
+        try:
+            _setup("one-by-one", team_key=bad)
+        except ValueError:
+            continue
+        raise AssertionError("team_key=" + repr(bad) + " accepted")
