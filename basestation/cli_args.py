@@ -18,6 +18,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import NoReturn
 
+from protocol.addresses import parse_team_key
 from protocol.portable import ROBOT_COUNT_MAX
 
 
@@ -48,6 +49,14 @@ def robot_counts(text: str) -> list[int]:
         raise argparse.ArgumentTypeError(
             f"robots must be a comma-separated list of 1..{ROBOT_COUNT_MAX}, got {text!r}")
     return counts
+
+
+def team_key_arg(text: str) -> int:
+    """--team-key: protocol.addresses' team key, decimal or 0x hex."""
+    try:
+        return parse_team_key(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def positive_float(text: str) -> float:

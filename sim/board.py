@@ -19,6 +19,7 @@ from basestation.timing import SCHEMES, robot_radio_settings, scheduler_config
 from firmware.config import RobotConfig
 from firmware.radio_link import RadioLink
 from firmware.telemetry_log import LocalLog, LogPager
+from protocol.addresses import DEFAULT_CHANNEL, DEFAULT_TEAM_KEY, check_team_key
 from protocol.messages import Command, Feedback
 from protocol.portable import ROBOT_COUNT_MAX
 from sim_radio import Simulator
@@ -75,7 +76,11 @@ def robot_radio_config(scheme: str, profile: Profile, config: RobotConfig | None
 
 class SimSystem:
     """A board running `scheme` for `robots` robots on one simulated channel. The scheduler's
-    events go to `listener` (default: this system's own LinkStats, `self.stats`)."""
+    events go to `listener` (default: this system's own LinkStats, `self.stats`). The board and
+    its robots take `team_key`'s addresses (protocol.addresses) and `channel`. With `sim`, they
+    join that simulator's air instead of a new one (a second team beside the first: `name`
+    prefixes its nodes' names; the air's loss and seed are that simulator's, so `loss`, `seed`
+    and `trace_path` must be left unset)."""
 
     def __init__(
         self,
@@ -87,6 +92,10 @@ class SimSystem:
         window_s: float = 1.0,
         trace_path: str | None = None,
         listener: Any = None,
+        team_key: int = DEFAULT_TEAM_KEY,
+        channel: int = DEFAULT_CHANNEL,
+        sim: Simulator | None = None,
+        name: str = "",
         **config: Any,
     ) -> None:
         if scheme not in SCHEMES:
@@ -94,10 +103,19 @@ class SimSystem:
         robot_ids = list(range(robots)) if isinstance(robots, int) else list(robots)
         if not robot_ids or len(robot_ids) > ROBOT_COUNT_MAX:
             raise ValueError(f"between 1 and {ROBOT_COUNT_MAX} robots")
+        check_team_key(team_key)
         self.scheme = scheme
         self.profile = get_profile(profile)
-        self.sim = Simulator(self.profile, seed=seed, trace_path=trace_path, loss=loss)
-        self.board = self.sim.add_node("base")
+        self.team_key = team_key
+        self.channel = channel
+        self.name = name
+        if sim is None:
+            self.sim = Simulator(self.profile, seed=seed, trace_path=trace_path, loss=loss)
+        elif (loss, seed, trace_path) != ("none", 0, None):
+            raise ValueError("loss, seed and trace_path are the shared simulator's; leave them unset with sim")
+        else:
+            self.sim = sim
+        self.board = self.sim.add_node(f"{name}base")
         self.table = CommandTable(robot_ids)
         self.stats = LinkStats(robot_ids, window_s=window_s, clock=lambda: self.sim.now_us / 1e6)
         self.listener = self.stats if listener is None else listener
@@ -106,12 +124,12 @@ class SimSystem:
             self.robots[robot_id] = self._add_robot(robot_id)
         self.scheduler = make_scheduler(
             scheme, self.board.radio, self.board.clock, self.board.timer, self.table, self.listener,
-            scheduler_config(scheme, self.profile, **config),
+            scheduler_config(scheme, self.profile, team_key=team_key, channel=channel, **config),
         )
         self.started = False
 
     def _add_robot(self, robot_id: int) -> SimRobotRadio:
-        node = self.sim.add_node(f"robot{robot_id}")
+        node = self.sim.add_node(f"{self.name}robot{robot_id}")
         robot = SimRobotRadio(robot_id, node)
         self._boot(robot)
         return robot
@@ -119,9 +137,11 @@ class SimSystem:
     def _boot(self, robot: SimRobotRadio) -> None:
         """Start the robot's firmware radio handler afresh (power-on), on its node's radio."""
         node = robot.node
+        config = robot_radio_config(self.scheme, self.profile)
+        config.team_key = self.team_key
+        config.channel = self.channel
         robot.link = RadioLink(
-            robot.robot_id, node.radio, node.clock, robot_radio_config(self.scheme, self.profile),
-            robot.on_command, robot.fill_feedback, node.timer,
+            robot.robot_id, node.radio, node.clock, config, robot.on_command, robot.fill_feedback, node.timer,
         )
         robot.link.start()
 
