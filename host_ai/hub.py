@@ -172,7 +172,7 @@ class Hub:
         for plan in replies:
             robot_id = plan["id"]
             cmd = np.array(plan["cmd_vel"], dtype=float)
-            to_go = path_length_m(plan["path"], positions[robot_id])
+            to_go = distance_to_go_m(plan["path"], positions[robot_id])
             plans[robot_id] = stoppable(cmd, to_go, c.brake_m_s2, c.loop_latency_s)
             self.last_paths[robot_id] = plan["path"]
         self.plan_latencies_ms.append((time.perf_counter() - started) * 1e3)
@@ -205,12 +205,19 @@ class BoardEvents:
         self.stats.on_reset()
 
 
-def path_length_m(path: list[list[float]], start_m: list[float]) -> float:
-    """Length of the planner's path from start_m through its points (0 for an empty path)."""
+def distance_to_go_m(path: list[list[float]], start_m: list[float]) -> float:
+    """What a robot at start_m must be able to stop within: the straight line to the end of the
+    planner's path, not the path's length (0 for an empty path).
+
+    The path is planned afresh every frame, and teammates crossing it make it jump (seed 1: a
+    3.2 m detour one frame, 1.8 m the next, the 1.1 m straight line soon after); a speed that
+    only stops within this frame's detour overran Get Ball's meeting point by 0.2 m into the
+    rolling ball. Within the straight line it stops whichever way the path goes next; a robot
+    that really goes round something is a little slower near its end.
+    """
     if not path:
         return 0.0
-    points = np.vstack([np.asarray(start_m, dtype=float), np.asarray(path, dtype=float)])
-    return float(np.sum(np.hypot(*np.diff(points, axis=0).T)))
+    return float(np.hypot(*(np.asarray(path[-1], dtype=float) - np.asarray(start_m, dtype=float))))
 
 
 def stoppable(vel_m_s: np.ndarray, to_go_m: float, brake_m_s2: float, latency_s: float) -> np.ndarray:

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from host_ai.field import KICK_SPEED_MAX_M_S, ROBOT_SPEED_MAX_M_S, Field
-from host_ai.hub import BoardEvents, Hub, HubConfig, path_length_m, stoppable
+from host_ai.hub import BoardEvents, Hub, HubConfig, distance_to_go_m, stoppable
 from host_ai.planning.client import PlannerError
 from host_ai.roles.assignment import ACTIVE, Role
 from host_ai.skills.command import RobotCommand
@@ -151,9 +151,23 @@ def test_board_events_reach_the_statistics_and_the_tracker_on_the_callers_clock(
                     ("cycle", 200, 11)]
 
 
-def test_path_length_counts_from_the_start():
-    assert path_length_m([[3.0, 4.0], [3.0, 5.0]], [0.0, 0.0]) == pytest.approx(6.0)
-    assert path_length_m([], [1.0, 1.0]) == 0.0
+def test_the_distance_to_go_is_the_straight_line_to_the_paths_end():
+    # a frame's detour round a teammate counts no more than the straight line the next may take
+    assert distance_to_go_m([[0.0, 1.0], [2.0, 1.0], [2.0, 0.0]], [0.0, 0.0]) == pytest.approx(2.0)
+    assert distance_to_go_m([[3.0, 4.0]], [0.0, 0.0]) == pytest.approx(5.0)
+    assert distance_to_go_m([], [1.0, 1.0]) == 0.0
+
+
+def test_a_robot_on_a_long_detour_is_slowed_to_stop_within_the_straight_line():
+    class DetourPlanner(FakePlanner):
+        def plan_batch(self, field, obstacles, robots, limits, dt):
+            return [{"id": r["id"], "cmd_vel": [2.5, 0.0], "path": [[0.0, 1.5], [1.0, 1.5], r["target"]]}
+                    for r in robots]
+
+    hub, _ = _hub({0: RobotCommand(target_pos_m=np.array([1.0, 0.0]))}, DetourPlanner())
+    (frame,) = hub.decide(_world())
+    v = frame.vx_m_s
+    assert v * CONFIG.loop_latency_s + v * v / (2.0 * CONFIG.brake_m_s2) == pytest.approx(1.0)
 
 
 @settings(max_examples=200, deadline=None)
