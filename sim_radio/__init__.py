@@ -12,18 +12,10 @@ are protocol.radio's; this package re-exports neither.
 import sys
 
 if sys.implementation.name != "micropython":
+    from sim_radio.air import Clock, Periodic, Timer
     from sim_radio.bus import DigitalInOut, Pin, SpiBus
     from sim_radio.chip import Nrf24Chip
-    from sim_radio.engine import (
-        DROP_CAUSES,
-        EVENT_KINDS,
-        Clock,
-        Event,
-        Node,
-        Periodic,
-        Simulator,
-        Timer,
-    )
+    from sim_radio.engine import DROP_CAUSES, EVENT_KINDS, Event, Node, Simulator
     from sim_radio.faults import Delivery, Packet, flip_byte
     from sim_radio.loss import parse_loss_spec
 

@@ -46,11 +46,18 @@ class Transmission:
         self.collided = False
         self.aborted = False
         self.receivers = []  # (chip, pipe, rx_epoch) that heard its start
+        self.misses = []  # (chip, cause): owners of its address that could not hear it
+        self.dst = ack_for  # the first owner of its address (the PTX for an ACK)
         self.dpl = bool(payload) if ack_for is not None else src._sends_dpl()
 
 
 class Periodic:
-    """`callback()` at `start_us + k * period_us` for k = 0, 1, ... until `cancel()`."""
+    """A callback repeated every `period_us` by `every`; `cancel()` stops it.
+
+    Call k happens at exactly `start_us + k * period_us` (integer microseconds, no drift). Each
+    call is put on the queue when the previous one has run, as a self-rescheduling callback
+    would do it, so at an instant it shares with other events it runs after the events scheduled
+    before that and before the events scheduled after it."""
 
     def __init__(self, air, period_us, start_us, callback):
         self._air = air
@@ -58,29 +65,50 @@ class Periodic:
         self.start_us = start_us
         self.callback = callback
         self.calls = 0
-        self.active = True
+        self._active = True
+
+    @property
+    def active(self):
+        return self._active
+
+    @property
+    def next_us(self):
+        """When the next call happens (None once cancelled); inside the callback, the next one."""
+        if not self._active:
+            return None
+        return self.start_us + self.calls * self.period_us
 
     def cancel(self):
-        self.active = False
+        """No further calls (also from inside the callback). Cancelling twice is harmless."""
+        self._active = False
 
-    def _fire(self, _):
-        if not self.active:
+    def _fire(self):
+        if not self._active:
             return
         self.calls += 1
         self.callback()
-        if self.active:
-            self._air._push(self.start_us + self.calls * self.period_us, self._fire, None)
+        if self._active:
+            self._air._push(self.start_us + self.calls * self.period_us, Periodic._fire, self)
+
+    def __repr__(self):
+        state = f"next={self.next_us}" if self._active else "cancelled"
+        return f"<Periodic every {self.period_us} us from {self.start_us}, {self.calls} calls, {state}>"
 
 
 class Air:
-    """Time, the event queue and one 2.4 GHz band shared by the chips of its nodes."""
+    """Time, the event queue and one 2.4 GHz band shared by the chips of its nodes.
+
+    The delivery rules live here once; sim_radio.engine.Simulator extends them with loss models,
+    fault injection and observation by overriding `_receive`, `_end_ack` and the hooks
+    `_started`, `_ended` and `_missed` (here they only count)."""
 
     def __init__(self):
         self._now = 0
         self._heap = []
         self._seq = 0
+        self._until_us = 0  # the end of the running run_until
         self._owners = {}  # address -> [(chip, pipe)]
-        self._on_air = []  # transmissions not yet ended, every channel
+        self._on_air = {}  # channel -> transmissions not yet ended
         self._recent = {}  # channel -> its last RECENT_PER_CHANNEL transmissions (RPD)
         self.events_processed = 0
         self.counts = {}  # "delivered", "dropped:<cause>", "retransmit", "max_rt", ...
@@ -97,11 +125,12 @@ class Air:
 
     def every(self, period_us, callback, start_us):
         periodic = Periodic(self, period_us, start_us, callback)
-        self._push(start_us, periodic._fire, None)
+        self._push(start_us, Periodic._fire, periodic)
         return periodic
 
     def run_until(self, t_us):
         """Process every event at or before `t_us`; afterwards `now_us == t_us`."""
+        self._until_us = t_us
         heap = self._heap
         count = 0
         while heap and heap[0][0] <= t_us:
@@ -119,7 +148,8 @@ class Air:
     # ----- the chip's side (sim_radio.chip calls these) -----
 
     def _pipes_changed(self, chip):
-        """Register `chip` under each distinct address of its enabled pipes (lowest pipe wins)."""
+        """Register `chip` under each distinct address of its enabled pipes (lowest pipe wins,
+        as in the chip's address match)."""
         owners = self._owners
         for address in list(owners):
             entries = [entry for entry in owners[address] if entry[0] is not chip]
@@ -136,7 +166,7 @@ class Air:
 
     def _carrier(self, channel, since_us, now_us, listener):
         """Someone other than `listener` has been on air on `channel` since `since_us` (the
-        newest such transmission decides, as in the engine: it is the latest to end)."""
+        newest such transmission decides: it is the latest to end)."""
         recent = self._recent.get(channel)
         if recent:
             for i in range(len(recent) - 1, -1, -1):
@@ -146,17 +176,21 @@ class Air:
         return False
 
     def _start_transmission(self, chip, payload, address, no_ack, ack_for, air_us=None):
-        """`air_us`: the packet's whole microseconds on air, if not the chip's table's."""
+        """`chip` starts sending (an ACK to `ack_for`, or a packet to `address`). `air_us`: the
+        packet's whole microseconds on air, if not the chip's table's."""
         now = self._now
         channel = chip._channel
         if air_us is None:
             air_us = chip._air[len(payload)]
         tx = Transmission(chip, payload, address, channel, no_ack, ack_for, now, now + air_us)
-        for other in self._on_air:
-            if other.channel == channel and other.end_us > now:
+        on_air = self._on_air.get(channel)
+        if on_air is None:
+            on_air = self._on_air[channel] = []
+        for other in on_air:
+            if other.end_us > now:
                 other.collided = True
                 tx.collided = True
-        self._on_air.append(tx)
+        on_air.append(tx)
         recent = self._recent.get(channel)
         if recent is None:
             recent = self._recent[channel] = []
@@ -165,41 +199,46 @@ class Air:
             recent.pop(0)
         if ack_for is None:
             owners = self._owners.get(address)
-            heard = False
             if owners:
                 key = chip._air_key
                 for rx, pipe in owners:
                     if rx is chip:
                         continue
-                    heard = True
+                    if tx.dst is None:
+                        tx.dst = rx
                     if (rx._mode == RX and rx._channel == channel and rx._rx_since_us <= now
                             and rx._node._powered and rx._air_key == key):
                         tx.receivers.append((rx, pipe, rx._rx_epoch))
+                    elif not rx._node._powered:
+                        tx.misses.append((rx, "powered_off"))
+                    elif rx._channel != channel:
+                        tx.misses.append((rx, "channel"))
+                    elif rx._mode != RX or rx._rx_since_us > now:
+                        tx.misses.append((rx, "not_listening"))
                     else:
-                        self._count("dropped:not_listening")
-            if not heard:
-                self._count("dropped:address")
+                        tx.misses.append((rx, "format"))
         self._push(tx.end_us, self._end_transmission, tx)
+        self._started(tx)
         return tx
 
     def _end_transmission(self, tx):
-        self._on_air.remove(tx)
+        self._on_air[tx.channel].remove(tx)
         src = tx.src
         still_sending = src._on_air is tx  # not flushed or cut off meanwhile
         if still_sending:
             src._on_air = None
+        self._ended(tx)
         if tx.ack_for is not None:
             self._end_ack(tx)
             return
         for rx, pipe, epoch in tx.receivers:
-            cause = self._drop_cause(tx, rx, epoch)
-            if cause is None:
-                cause = rx._accept(pipe, tx, tx.payload)
-            self._count("delivered" if cause is None else "dropped:" + cause)
+            self._receive(tx, rx, pipe, epoch)
+        self._missed(tx)
         if still_sending:
             src._tx_finished(tx)
 
     def _drop_cause(self, tx, rx, epoch):
+        """Why a receiver that heard the packet's start does not get it, or None."""
         if not rx._node._powered:
             return "powered_off"
         if rx._rx_epoch != epoch:
@@ -209,6 +248,12 @@ class Air:
         if tx.aborted:
             return "crc"
         return None
+
+    def _receive(self, tx, rx, pipe, epoch):
+        cause = self._drop_cause(tx, rx, epoch)
+        if cause is None:
+            cause = rx._accept(pipe, tx, tx.payload)
+        self._count("delivered" if cause is None else "dropped:" + cause)
 
     def _end_ack(self, tx):
         ptx = tx.ack_for
@@ -221,6 +266,19 @@ class Air:
             return
         self._count("ack")
         ptx._ack_received(tx.payload)
+
+    # hooks: what happened (the engine turns them into events)
+    def _started(self, tx):
+        pass
+
+    def _ended(self, tx):
+        pass
+
+    def _missed(self, tx):
+        for _, cause in tx.misses:
+            self._count("dropped:" + cause)
+        if tx.dst is None:
+            self._count("dropped:address")
 
     def _note(self, kind, ptx):
         self._count(kind)

@@ -14,21 +14,16 @@ multipath, clock drift between nodes (all clocks read the simulator's time).
 
 from __future__ import annotations
 
-import heapq
-import itertools
 import json
 import random
-from collections import deque
 from collections.abc import Callable
-from math import ceil
 from typing import IO, Any
 
 from basestation.profiles import Profile, get_profile
 from drivers.nrf24l01 import NRF24L01
-from protocol.compat import ticks_diff, wrap_ticks
-from protocol.radio import CHANNEL_MAX
-from sim_radio.bus import DigitalInOut, Pin, SpiBus
-from sim_radio.chip import RX, Nrf24Chip
+from sim_radio.air import Air, AirNode, Periodic, Transmission
+from sim_radio.bus import DigitalInOut
+from sim_radio.chip import Nrf24Chip
 from sim_radio.faults import Delivery, Packet
 from sim_radio.loss import LossModel, NoLoss, parse_loss_spec
 
@@ -57,9 +52,6 @@ DROP_CAUSES = (
     "duplicate",  # the chip's PID/CRC check discarded a retransmission (it is still ACKed)
     "rx_fifo_full",  # the 3-deep RX FIFO was full (the packet is not ACKed)
 )
-
-
-RECENT_PER_CHANNEL = 4  # a PRX's own ACKs interleave with its peers' packets
 
 
 class Event:
@@ -99,103 +91,7 @@ class Event:
         )
 
 
-class Transmission:
-    """One packet on air (a data packet, or an ACK when `ack_for` is the waiting PTX)."""
-
-    __slots__ = (
-        "src", "payload", "address", "channel", "pid", "no_ack", "ack_for", "ack_attempt",
-        "start_us", "end_us", "collided", "aborted", "receivers", "misses", "dst", "dpl",
-    )
-
-    def __init__(
-        self,
-        src: Nrf24Chip,
-        payload: bytes,
-        address: bytes,
-        channel: int,
-        no_ack: bool,
-        ack_for: Nrf24Chip | None,
-        start_us: int,
-        end_us: int,
-    ) -> None:
-        self.src = src
-        self.payload = payload
-        self.address = address
-        self.channel = channel
-        self.pid = src._pid
-        self.no_ack = no_ack
-        self.ack_for = ack_for
-        self.ack_attempt = 0
-        self.start_us = start_us
-        self.end_us = end_us
-        self.collided = False
-        self.aborted = False
-        self.receivers: list[tuple[Nrf24Chip, int, int]] = []
-        self.misses: list[tuple[Nrf24Chip, str]] = []
-        self.dst: Nrf24Chip | None = ack_for
-        self.dpl = bool(payload) if ack_for is not None else src._sends_dpl()
-
-
-class Clock:
-    """`ticks_us()`: the node's time wrapped like MicroPython's ticks. Inside a callback that
-    is the event's time plus what the node's own radio calls have cost so far (their SPI and
-    MCU time), as a real microcontroller would read its clock after those calls.
-
-    `now_us` is the simulator's own time, unwrapped and without those costs: what simulated
-    hardware beside the node (a robot's plant) reads, so it keeps no clock of its own."""
-
-    __slots__ = ("_sim", "_node")
-
-    def __init__(self, sim: Simulator, node: Node) -> None:
-        self._sim = sim
-        self._node = node
-
-    @property
-    def now_us(self) -> int:
-        return self._sim._now
-
-    def ticks_us(self) -> int:
-        now = self._sim._now
-        cursor = self._node.cursor_us
-        return wrap_ticks(ceil(cursor) if cursor > now else now)
-
-
-class Timer:
-    """One-shot timer: `call_at(ticks, callback)` replaces any pending deadline; `cancel()`."""
-
-    __slots__ = ("_sim", "_node", "_gen", "_callback")
-
-    def __init__(self, sim: Simulator, node: Node) -> None:
-        self._sim = sim
-        self._node = node
-        self._gen = 0
-        self._callback: Callable[[], None] | None = None
-
-    def call_at(self, ticks: int, callback: Callable[[], None]) -> None:
-        sim = self._sim
-        now = sim._now
-        delay = ticks_diff(ticks, wrap_ticks(now))
-        self._gen += 1
-        self._callback = callback
-        sim._push(now + delay if delay > 0 else now, self._fire, self._gen)
-
-    def cancel(self) -> None:
-        self._gen += 1
-        self._callback = None
-
-    @property
-    def pending(self) -> bool:
-        return self._callback is not None
-
-    def _fire(self, gen: int) -> None:
-        if gen != self._gen or not self._node._powered:
-            return
-        callback = self._callback
-        self._callback = None
-        callback()
-
-
-class Node:
+class Node(AirNode):
     """A radio-carrying device: its MCU's `clock` and `timer`, its nRF24L01+ (`chip`) on the SPI
     bus `spi` with pins `ce_pin`, `csn_pin` and `irq_pin`, `radio` (the project's driver on that
     chip, or None for a bare node a third-party driver is given), and `powered` (its supply).
@@ -208,40 +104,21 @@ class Node:
         self, sim: Simulator, name: str, index: int, link: LossModel | None, driver: bool
     ) -> None:
         profile = sim.profile
-        self.name = name
+        super().__init__(
+            sim, name,
+            spi_clock_hz=profile.spi_clock_hz,
+            spi_transaction_us=profile.spi_transaction_overhead_us,
+            gpio_write_us=profile.gpio_write_us,
+            mcu_rx_us=profile.mcu_processing_us,
+            mcu_tx_us=profile.mcu_tx_us,
+            irq_latency_us=profile.irq_latency_us,
+            power_up_us=profile.power_up_us,
+        )
         self.index = index
         self.link = link
         self._sim = sim
-        self._air = sim
-        self._powered = True
-        self._gen = 0  # bumped when the supply goes: pending IRQs and timers are dropped
-        self._sync: Callable[[int], None] | None = None
-        self.cursor_us = 0.0
-        self.us_per_byte = 8e6 / profile.spi_clock_hz
-        self.spi_transaction_us = profile.spi_transaction_overhead_us
-        self.gpio_write_us = profile.gpio_write_us
-        self.mcu_rx_us = profile.mcu_processing_us
-        self.mcu_tx_us = profile.mcu_tx_us
-        self.irq_latency_us = profile.irq_latency_us
-        self.clock = Clock(sim, self)
-        self.timer = Timer(sim, self)
-        self.chip = Nrf24Chip(sim, self, profile.power_up_us)
-        self.spi = SpiBus(self)
-        self.ce_pin = Pin(self, "ce")
-        self.csn_pin = Pin(self, "csn")
-        self.irq_pin = Pin(self, "irq")
         self._driver = driver
         self.radio: NRF24L01 | None = self._boot_driver() if driver else None
-
-    def spend(self, cost_us: float) -> float:
-        """Charge `cost_us` of MCU time from now (or from where this callback has got to)."""
-        now = self._sim._now
-        t = self.cursor_us
-        if t < now:
-            t = now
-        t += cost_us
-        self.cursor_us = t
-        return t
 
     def digital_io(self, line: str) -> DigitalInOut:
         """One of the pins as a `digitalio.DigitalInOut` (for CircuitPython-style drivers)."""
@@ -250,8 +127,7 @@ class Node:
     def _boot_driver(self) -> NRF24L01:
         """The project's driver, configured from the simulator's profile (the MCU's boot)."""
         profile = self._sim.profile
-        return NRF24L01(
-            self.spi, self.csn_pin, self.ce_pin, self.irq_pin,
+        return self.driver(
             data_rate_bps=profile.data_rate_bps,
             address_width=profile.address_width_bytes,
             crc_bytes=profile.crc_bytes,
@@ -314,55 +190,7 @@ def _call(callback: Callable[[], None]) -> None:
     callback()
 
 
-class Periodic:
-    """A callback repeated every `period_us` by `Simulator.every`; `cancel()` stops it.
-
-    Call k happens at exactly `start_us + k * period_us` (integer microseconds, no drift). Each
-    call is put on the queue when the previous one has run, as a self-rescheduling callback
-    would do it, so at an instant it shares with other events it runs after the events scheduled
-    before that and before the events scheduled after it."""
-
-    __slots__ = ("_sim", "period_us", "start_us", "callback", "calls", "_active")
-
-    def __init__(
-        self, sim: Simulator, period_us: int, start_us: int, callback: Callable[[], None]
-    ) -> None:
-        self._sim = sim
-        self.period_us = period_us
-        self.start_us = start_us
-        self.callback = callback
-        self.calls = 0
-        self._active = True
-
-    @property
-    def active(self) -> bool:
-        return self._active
-
-    @property
-    def next_us(self) -> int | None:
-        """When the next call happens (None once cancelled); inside the callback, the next one."""
-        if not self._active:
-            return None
-        return self.start_us + self.calls * self.period_us
-
-    def cancel(self) -> None:
-        """No further calls (also from inside the callback). Cancelling twice is harmless."""
-        self._active = False
-
-    def _fire(self) -> None:
-        if not self._active:
-            return
-        self.calls += 1
-        self.callback()
-        if self._active:
-            self._sim._push(self.start_us + self.calls * self.period_us, Periodic._fire, self)
-
-    def __repr__(self) -> str:
-        state = f"next={self.next_us}" if self._active else "cancelled"
-        return f"<Periodic every {self.period_us} us from {self.start_us}, {self.calls} calls, {state}>"
-
-
-class Simulator:
+class Simulator(Air):
     """The simulated air and its clock. See docs/sim_radio.md for the model and the API."""
 
     def __init__(
@@ -372,27 +200,17 @@ class Simulator:
         trace_path: str | None = None,
         loss: str | LossModel | None = "none",
     ) -> None:
+        super().__init__()
         self.profile = get_profile(profile)
         self.seed = seed
-        self._now = 0
-        self._heap: list[tuple[int, int, Callable[[Any], None], Any]] = []
-        self._seq = itertools.count()
         self._nodes: dict[str, Node] = {}
-        self._owners: dict[bytes, list[tuple[Nrf24Chip, int]]] = {}
-        self._on_air: list[list[Transmission]] = [[] for _ in range(CHANNEL_MAX + 1)]
-        # the last few transmissions per channel (RPD; one other sender's suffices)
-        self._recent: list[deque[Transmission]] = [
-            deque(maxlen=RECENT_PER_CHANNEL) for _ in range(CHANNEL_MAX + 1)
-        ]
         self._default_loss = parse_loss_spec(loss)
         self._pair_loss: dict[tuple[str, str], LossModel] = {}
         self._links: dict[tuple[int, int], _Link | None] = {}
         self._subscribers: list[Callable[[Event], None]] = []
         self._manipulator: Callable[[Packet], list[Delivery] | None] | None = None
         self._trace: IO[str] | None = None
-        self.events_processed = 0
         self._running = False
-        self._until_us = 0  # the running run_until's end: sim_radio.host threads act no later
         self._quoted = _QuotedNames()
         if trace_path is not None:
             self._trace = open(trace_path, "w", encoding="utf-8")  # noqa: SIM115
@@ -474,9 +292,7 @@ class Simulator:
             raise TypeError(f"start_us must be an integer number of microseconds, got {start_us!r}")
         elif start_us < self._now:
             raise ValueError(f"start_us={start_us} is in the past (now is {self._now})")
-        periodic = Periodic(self, period_us, start_us, callback)
-        self._push(start_us, Periodic._fire, periodic)
-        return periodic
+        return super().every(period_us, callback, start_us)
 
     def run_until(self, t_us: int) -> None:
         """Process every event at or before `t_us`; afterwards `now_us == t_us`."""
@@ -485,25 +301,12 @@ class Simulator:
         if self._running:
             raise RuntimeError("run_until called from inside a simulator callback")
         self._running = True
-        self._until_us = t_us
         try:
-            self._run(t_us)
+            super().run_until(t_us)
         finally:
             self._running = False
         if self._trace is not None:
             self._trace.flush()
-
-    def _run(self, t_us: int) -> None:
-        heap = self._heap
-        pop = heapq.heappop
-        count = 0
-        while heap and heap[0][0] <= t_us:
-            t, _, fn, arg = pop(heap)
-            self._now = t
-            fn(arg)
-            count += 1
-        self.events_processed += count
-        self._now = t_us
 
     def run_for(self, dt_us: int) -> None:
         self.run_until(self._now + dt_us)
@@ -567,108 +370,27 @@ class Simulator:
 
     # ----- engine internals (called by Nrf24Chip) -----
 
-    def _push(self, t_us: int, fn: Callable[[Any], None], arg: Any) -> None:
-        heapq.heappush(self._heap, (t_us, next(self._seq), fn, arg))
+    # ----- what the air's delivery rules (sim_radio.air) leave to the engine -----
 
-    def _pipes_changed(self, radio: Nrf24Chip) -> None:
-        """Re-register `radio` under each distinct address of its enabled pipes (lowest pipe
-        wins, as in the chip's address match)."""
-        for entries in self._owners.values():
-            entries[:] = [entry for entry in entries if entry[0] is not radio]
-        for pipe, address in sorted(radio.rx_addresses(), reverse=True):
-            entries = self._owners.setdefault(address, [])
-            entries[:] = [entry for entry in entries if entry[0] is not radio]
-            entries.append((radio, pipe))
+    def _started(self, tx: Transmission) -> None:
+        if self._subscribers:
+            self._emit("tx_start", tx.src, tx.dst, tx.channel, len(tx.payload), None,
+                       tx.ack_for is not None)
 
-    def _carrier(self, channel: int, since_us: int, now_us: int, listener: Nrf24Chip) -> bool:
-        """Someone other than `listener` has been on air on `channel` since `since_us` (the
-        newest such transmission decides: it is the latest to end)."""
-        for tx in reversed(self._recent[channel]):
-            if tx.src is not listener:
-                return tx.end_us > since_us and tx.start_us <= now_us
-        return False
-
-    def _start_transmission(
-        self,
-        radio: Nrf24Chip,
-        payload: bytes,
-        address: bytes,
-        no_ack: bool,
-        ack_for: Nrf24Chip | None,
-        air_us: int | None = None,
-    ) -> Transmission:
-        """`air_us`: the packet's whole microseconds on air, if not the chip's table's."""
-        now = self._now
-        channel = radio._channel
-        if air_us is None:
-            air_us = radio._air[len(payload)]
-        tx = Transmission(radio, payload, address, channel, no_ack, ack_for, now, now + air_us)
-        on_air = self._on_air[channel]
-        for other in on_air:
-            if other.end_us > now:
-                other.collided = True
-                tx.collided = True
-        on_air.append(tx)
-        self._recent[channel].append(tx)
-        observed = bool(self._subscribers)
-        key = radio._air_key
-        if ack_for is None:
-            owners = self._owners.get(address)
-            if owners:
-                receivers = tx.receivers
-                for rx, pipe in owners:
-                    if rx is radio:
-                        continue
-                    if tx.dst is None:
-                        tx.dst = rx
-                    if (
-                        rx._mode == RX
-                        and rx._channel == channel
-                        and rx._rx_since_us <= now
-                        and rx._node._powered
-                        and rx._air_key == key
-                    ):
-                        receivers.append((rx, pipe, rx._rx_epoch))
-                    elif observed:
-                        if not rx._node._powered:
-                            cause = "powered_off"
-                        elif rx._channel != channel:
-                            cause = "channel"
-                        elif rx._mode != RX or rx._rx_since_us > now:
-                            cause = "not_listening"
-                        else:
-                            cause = "format"
-                        tx.misses.append((rx, cause))
-        self._push(tx.end_us, self._end_transmission, tx)
-        if observed:
-            self._emit("tx_start", radio, tx.dst, channel, len(payload), None, ack_for is not None)
-        return tx
-
-    def _end_transmission(self, tx: Transmission) -> None:
-        self._on_air[tx.channel].remove(tx)
-        src = tx.src
-        still_sending = src._on_air is tx  # not flushed or cut off meanwhile
-        if still_sending:
-            src._on_air = None
-        observed = bool(self._subscribers)
-        is_ack = tx.ack_for is not None
-        if observed:
+    def _ended(self, tx: Transmission) -> None:
+        if self._subscribers:
+            is_ack = tx.ack_for is not None
             length = len(tx.payload)
-            self._emit("tx_end", src, tx.dst, tx.channel, length, None, is_ack)
+            self._emit("tx_end", tx.src, tx.dst, tx.channel, length, None, is_ack)
             if tx.collided:
-                self._emit("collision", src, tx.dst, tx.channel, length, None, is_ack)
-        if is_ack:
-            self._end_ack(tx, observed)
-            return
-        for rx, pipe, epoch in tx.receivers:
-            self._receive(tx, rx, pipe, epoch, observed)
-        if observed:
+                self._emit("collision", tx.src, tx.dst, tx.channel, length, None, is_ack)
+
+    def _missed(self, tx: Transmission) -> None:
+        if self._subscribers:
             for rx, cause in tx.misses:
-                self._emit("dropped", src, rx, tx.channel, len(tx.payload), cause)
+                self._emit("dropped", tx.src, rx, tx.channel, len(tx.payload), cause)
             if tx.dst is None:
-                self._emit("dropped", src, None, tx.channel, len(tx.payload), "address")
-        if still_sending:
-            src._tx_finished(tx)
+                self._emit("dropped", tx.src, None, tx.channel, len(tx.payload), "address")
 
     def _link_lost(self, a: Nrf24Chip, b: Nrf24Chip) -> bool:
         ia, ib = a._node.index, b._node.index
@@ -692,21 +414,13 @@ class Simulator:
         return _Link(models, random.Random(f"{self.seed}/{first}/{second}"))
 
     def _drop_cause(self, tx: Transmission, rx: Nrf24Chip, epoch: int) -> str | None:
-        if not rx._node._powered:
-            return "powered_off"
-        if rx._rx_epoch != epoch:
-            return "not_listening"
-        if tx.collided:
-            return "collision"
-        if tx.aborted:
-            return "crc"
-        if self._link_lost(tx.src, rx):
+        cause = super()._drop_cause(tx, rx, epoch)
+        if cause is None and self._link_lost(tx.src, rx):
             return "loss"
-        return None
+        return cause
 
-    def _receive(
-        self, tx: Transmission, rx: Nrf24Chip, pipe: int, epoch: int, observed: bool
-    ) -> None:
+    def _receive(self, tx: Transmission, rx: Nrf24Chip, pipe: int, epoch: int) -> None:
+        observed = bool(self._subscribers)
         cause = self._drop_cause(tx, rx, epoch)
         payload = tx.payload
         later: list[Delivery] = []
@@ -771,7 +485,8 @@ class Simulator:
             kind = "delivered" if cause is None else "dropped"
             self._emit(kind, tx.src, rx, tx.channel, len(tx.payload), cause)
 
-    def _end_ack(self, tx: Transmission, observed: bool) -> None:
+    def _end_ack(self, tx: Transmission) -> None:
+        observed = bool(self._subscribers)
         ptx = tx.ack_for
         waiting = ptx._ack_inflight is tx and ptx._attempt == tx.ack_attempt
         if not waiting:
