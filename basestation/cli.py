@@ -1,11 +1,13 @@
 """`basestation`: the tool a team runs at a competition to see every robot's loss and update rate.
 
-    basestation run [--port URL] [--robots N] [--scheme S] [--duration S] [--json FILE] [--plain]
+    basestation run [--port URL] [--robots N] [--scheme S] [--team-key K] [--duration S] [--json FILE] [--plain]
 
 `run` opens the board only through pyserial's `serial_for_url`: a device (`/dev/ttyACM0`), a
 `socket://host:port`, or, with the simulator installed, `sim://?robots=11&scheme=fast&loss=ge:0.05`
-(a simulated board for this run; settings robots, scheme, profile, loss, seed). Without --port it
-opens `sim://` with this command's --robots and --scheme. It sends a command set at 60 Hz, shows
+(a simulated board for this run; settings robots, scheme, profile, loss, seed, team). Without
+--port it opens `sim://` with this command's --robots, --scheme and --team-key. A real board's
+team key (the address plan its robots share, protocol.addresses) is set in its image
+(SchedulerConfig.team_key), not over the serial link: --team-key with a device port is refused. It sends a command set at 60 Hz, shows
 the live per-robot table, then the summary and the link's counters. Time and rates are the PC's
 (its monotonic clock); the summary names each time the board was lost or reset, and the rates are
 over the time it was there. Bad arguments (a --json path that cannot be written among them) print
@@ -31,10 +33,12 @@ from basestation.cli_args import (
     positive_float,
     robot_count,
     stop_on_signals,
+    team_key_arg,
 )
 from basestation.link import BoardClient, LinkError
 from basestation.stats import LinkStats, LiveTable, board_line, render_markdown
 from basestation.timing import SCHEMES
+from protocol.addresses import parse_team_key
 from protocol.messages import Command
 
 REFRESH_S = 0.25
@@ -49,6 +53,8 @@ def build_parser() -> OneLineParser:
                      help="serial URL of the board (default: sim:// with --robots and --scheme)")
     run.add_argument("--robots", type=robot_count, default=11)
     run.add_argument("--scheme", choices=SCHEMES, default="one-by-one", help="what the board runs")
+    run.add_argument("--team-key", type=team_key_arg,
+                     help="a simulated board's address plan key, 0..255 (default: the sim:// default)")
     run.add_argument("--duration", type=positive_float, default=10.0, help="seconds")
     run.add_argument("--json", type=output_path, help="write the final statistics here")
     run.add_argument("--plain", action="store_true", help="print Markdown snapshots, no live view")
@@ -61,17 +67,28 @@ def port_url(text: str) -> str:
     return text
 
 
-def board_url(port: str | None, robots: int, scheme: str) -> tuple[str, int, str]:
+def board_url(port: str | None, robots: int, scheme: str, team_key: int | None = None) -> tuple[str, int, str]:
     """The URL to open and the robots and scheme to command and tabulate: --port as given with
-    this command's; a sim:// URL gains this command's robots and scheme where it does not set
-    them and, where it does, they are the URL's (one board, one count); no --port is sim://."""
+    this command's; a sim:// URL gains this command's robots, scheme and team key (when given)
+    where it does not set them and, where it does, they are the URL's (one board, one count); no
+    --port is sim://. A team key for a port that is not sim:// is a UsageError."""
     url = port or "sim://"
     parts = urllib.parse.urlsplit(url)
     if parts.scheme != "sim":
+        if team_key is not None:
+            raise UsageError(f"--team-key sets a simulated board's key; the board at {url} has its own "
+                             "in its image (SchedulerConfig.team_key)")
         return url, robots, scheme
     query = dict(urllib.parse.parse_qsl(parts.query, keep_blank_values=True))
     query.setdefault("robots", str(robots))
     query.setdefault("scheme", scheme)
+    if team_key is not None:
+        query.setdefault("team", str(team_key))
+    if "team" in query:
+        try:
+            parse_team_key(query["team"])
+        except ValueError as exc:
+            raise UsageError(f"{url}: {exc}") from None
     try:
         robots = robot_count(query["robots"])
     except (ValueError, argparse.ArgumentTypeError) as exc:
@@ -122,7 +139,7 @@ def render_link(link: dict[str, int]) -> str:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    url, robots, scheme = board_url(args.port, args.robots, args.scheme)
+    url, robots, scheme = board_url(args.port, args.robots, args.scheme, args.team_key)
     view = LiveTable(args.plain)
     try:
         snap = run(url, robots, scheme, args.duration, view, f"{scheme}, {robots} robots, {url}")
@@ -145,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-        board_url(args.port, args.robots, args.scheme)
+        board_url(args.port, args.robots, args.scheme, args.team_key)
     except UsageError as exc:
         print(f"basestation: {exc}", file=sys.stderr)
         return 2

@@ -3,7 +3,7 @@
     mrl-sim match   [--robots N] [--scheme S] [--loss SPEC] [--seed N] ...   the simulated match (`make run`)
     mrl-sim bench   [--robots 8,11,14,16] [--schemes ...] [--profile P] [--loss SPEC]
                     [--seconds S] [--json FILE] [--plot FILE.png]             update rate vs the paper
-    mrl-sim emulate [--path PATH] [--robots N] [--scheme S] ...               a simulated board on a pty
+    mrl-sim emulate [--path PATH] [--robots N] [--scheme S] [--team-key K] ...  a simulated board on a pty
     mrl-sim serve   [--host H] [--base-port P] [--vision URL] [--yellow N] [--blue N] ...
                                                    our world over the SSL simulation protocol
 
@@ -31,9 +31,11 @@ from basestation.cli_args import (
     robot_count,
     robot_counts,
     stop_on_signals,
+    team_key_arg,
 )
 from basestation.profiles import PROFILES, get_profile
 from basestation.timing import SCHEMES
+from protocol.addresses import DEFAULT_TEAM_KEY
 from sim.board import SimSystem
 from sim_radio.loss import parse_loss_spec
 
@@ -105,6 +107,8 @@ def build_parser() -> OneLineParser:
     emulate.add_argument("--profile", type=profile_name, default="nrf24-2mbps")
     emulate.add_argument("--loss", type=loss_spec, default="none")
     emulate.add_argument("--seed", type=int, default=0)
+    emulate.add_argument("--team-key", type=team_key_arg, default=DEFAULT_TEAM_KEY,
+                         help="the board's and robots' address plan key, 0..255 (protocol.addresses)")
     emulate.add_argument("--duration", type=positive_float, help="seconds (default: until Ctrl-C)")
     return parser
 
@@ -185,10 +189,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def cmd_emulate(args: argparse.Namespace) -> int:
     from sim.emulator import Emulator
 
-    emulator = Emulator(args.path, args.scheme, args.robots, args.profile, args.loss, args.seed)
+    emulator = Emulator(args.path, args.scheme, args.robots, args.profile, args.loss, args.seed,
+                        team_key=args.team_key)
     stopped_by = "its duration"
     try:
-        print(f"board emulator on {args.path} ({args.scheme}, {args.robots} robots, {args.profile})", flush=True)
+        print(f"board emulator on {args.path} ({args.scheme}, {args.robots} robots, {args.profile}, "
+              f"team key 0x{args.team_key:02x})", flush=True)
         emulator.run(args.duration)
     except Interrupted as exc:  # Ctrl-C or SIGTERM: its normal end when it runs without --duration
         stopped_by = str(exc)

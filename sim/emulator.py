@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from basestation.board.pc_link import BoardLink, UplinkListener
+from protocol.addresses import DEFAULT_TEAM_KEY
 from sim.board import SimSystem
 
 
@@ -119,14 +120,16 @@ class _SwitchablePort:
 
 class PacedBoard:
     """A SimSystem and its board's pc_link on `uart`, advanced in step with the wall clock (times
-    `speed`) by `run()` or a thread (`start()` / `stop()`, or `with`)."""
+    `speed`) by `run()` or a thread (`start()` / `stop()`, or `with`). The board and its robots
+    use `team_key`'s addresses (protocol.addresses)."""
 
     def __init__(self, uart: Any, scheme: str = "one-by-one", robots: int = 11,
                  profile: str = "nrf24-2mbps", loss: str | None = "none", seed: int = 0,
-                 speed: float = 1.0) -> None:
+                 speed: float = 1.0, team_key: int = DEFAULT_TEAM_KEY) -> None:
         self.speed = speed
         self.uart = uart
-        self.system = SimSystem(scheme, robots, profile, loss, seed, listener=UplinkListener(uart))
+        self.system = SimSystem(scheme, robots, profile, loss, seed, listener=UplinkListener(uart),
+                                team_key=team_key)
         self.board = BoardLink(uart, self.system.table)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -184,11 +187,11 @@ class Emulator(PacedBoard):
 
     def __init__(self, path: str | Path, scheme: str = "one-by-one", robots: int = 11,
                  profile: str = "nrf24-2mbps", loss: str | None = "none", seed: int = 0,
-                 speed: float = 1.0) -> None:
+                 speed: float = 1.0, team_key: int = DEFAULT_TEAM_KEY) -> None:
         self.path = Path(path)
         self._published: str | None = None  # the pty the path links to, while it is ours
         _check_publishable(self.path, None)
-        super().__init__(_SwitchablePort(), scheme, robots, profile, loss, seed, speed)
+        super().__init__(_SwitchablePort(), scheme, robots, profile, loss, seed, speed, team_key)
         self.come_back()
 
     # ----- the port -----

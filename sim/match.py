@@ -37,6 +37,7 @@ from basestation.cli_args import (
     output_path,
     positive_float,
     stop_on_signals,
+    team_key_arg,
 )
 from basestation.link import BoardClient
 from basestation.profiles import get_profile
@@ -60,7 +61,7 @@ from host_ai.system import (
 )
 from host_ai.world.kalman import RobotFilterConfig
 from host_ai.world.tracker import Tracker, TrackerConfig, VisionFrame
-from protocol.addresses import DEFAULT_CHANNEL
+from protocol.addresses import DEFAULT_CHANNEL, DEFAULT_TEAM_KEY, check_team_key
 from sim import serial_link
 from sim.robot import SimRobot
 from sim.vision import SyntheticVision
@@ -115,6 +116,8 @@ class MatchConfig:
     record: Path | None = None
     team: str = "yellow"
     """Our colour (the opponents wear the other)."""
+    team_key: int = DEFAULT_TEAM_KEY
+    """Our board's and robots' address plan (protocol.addresses)."""
 
 
 @dataclass
@@ -142,6 +145,7 @@ class Match:
             raise ValueError(f"scheme must be one of {', '.join(s for s in SCHEMES if s != 'broadcast')}"
                              " (broadcast returns no feedback)")
         parse_loss_spec(config.loss)
+        check_team_key(config.team_key)
         if config.team not in COLORS:
             raise ValueError(f"team must be yellow or blue, got {config.team!r}")
         self.config = config
@@ -161,7 +165,7 @@ class Match:
         self.serial = serial_link.EventSerialLink(self.sim, on_pc_data=self._on_pc_data)
         team = self.world.add_team(self.our_color, {i: OUR_START[i] for i in ids},
                                    UplinkListener(self.serial.board_uart), board_name="board", node_prefix="",
-                                   channel=DEFAULT_CHANNEL)
+                                   channel=DEFAULT_CHANNEL, team_key=config.team_key)
         self.robots: dict[int, SimRobot] = team.robots
         self.table = team.table
         self.scheduler = team.scheduler
@@ -424,6 +428,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--json", type=output_path, help="write the summary as JSON")
     parser.add_argument("--plain", action="store_true", help="no live table")
     parser.add_argument("--team", choices=COLORS, default="yellow", help="our colour")
+    parser.add_argument("--team-key", type=team_key_arg, default=DEFAULT_TEAM_KEY,
+                        help="our address plan's key, 0..255 (protocol.addresses)")
     parser.add_argument("--simulator", default="internal", type=_simulator_url,
                         help="internal (the embedded simulation), ssl-sim://HOST[:BASE] or grsim://HOST:PORT")
     parser.add_argument("--vision", type=_udp_url,
@@ -432,7 +438,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-INTERNAL_ONLY = ("robots", "opponents", "scheme", "profile", "loss", "seed", "record", "plain")
+INTERNAL_ONLY = ("robots", "opponents", "scheme", "profile", "loss", "seed", "record", "plain", "team_key")
 """Settings of the embedded simulation, refused with an external one."""
 
 
@@ -458,7 +464,7 @@ def _check_simulator_settings(parser: argparse.ArgumentParser, args: argparse.Na
     if external:
         for name in INTERNAL_ONLY:
             if getattr(args, name) != parser.get_default(name):
-                parser.error(f"--{name} is a setting of the internal simulator, not of {args.simulator}")
+                parser.error(f"--{name.replace('_', '-')} is a setting of the internal simulator, not of {args.simulator}")
     elif args.vision or args.referee:
         parser.error("--vision and --referee read an external simulator's streams: "
                      "give --simulator ssl-sim://HOST[:BASE] or grsim://HOST:PORT")
@@ -512,7 +518,8 @@ def main(argv: list[str] | None = None) -> int:
 def _play(args: argparse.Namespace) -> int:
     config = MatchConfig(robots=args.robots, opponents=args.opponents, scheme=args.scheme,
                          profile=args.profile, loss=args.loss, seed=args.seed,
-                         duration_s=args.duration, record=args.record, team=args.team)
+                         duration_s=args.duration, record=args.record, team=args.team,
+                         team_key=args.team_key)
     try:
         match = Match(config)
     except ValueError as exc:

@@ -29,7 +29,7 @@ from basestation.profiles import Profile
 from basestation.timing import scheduler_config
 from host_ai.field import Field
 from host_ai.skills.command import RobotCommand
-from protocol.addresses import DEFAULT_CHANNEL
+from protocol.addresses import DEFAULT_CHANNEL, DEFAULT_TEAM_KEY
 from sim.board import radios_ready_us, robot_radio_config
 from sim.physics import SkillSim
 from sim.robot import SimRobot
@@ -39,6 +39,8 @@ PHYSICS_PERIOD_US = 8333  # 120 Hz: ball, opponents and contacts; the firmware r
 COLORS = ("yellow", "blue")
 TEAM_CHANNELS = {"yellow": DEFAULT_CHANNEL, "blue": DEFAULT_CHANNEL - 20}
 """Each team's board on its own channel (2500 and 2480 MHz), as two teams' radios at a venue."""
+TEAM_KEYS = {"yellow": DEFAULT_TEAM_KEY, "blue": DEFAULT_TEAM_KEY + 1}
+"""And each team's own address plan (protocol.addresses), as two teams that both run this stack."""
 
 
 def physics_key(color: str) -> bool:
@@ -61,7 +63,8 @@ class SimTeam:
     """One team's board and its firmware robots on the air."""
 
     def __init__(self, sim: Simulator, color: str, starts: dict[int, tuple[float, float, float]], scheme: str,
-                 profile: Profile, listener: Any, board_name: str, node_prefix: str, channel: int) -> None:
+                 profile: Profile, listener: Any, board_name: str, node_prefix: str, channel: int,
+                 team_key: int) -> None:
         self.color = color
         self.ids = list(starts)
         board = sim.add_node(board_name)
@@ -70,6 +73,7 @@ class SimTeam:
             node = sim.add_node(f"{node_prefix}robot{robot_id}")
             config = robot_radio_config(scheme, profile)
             config.channel = channel
+            config.team_key = team_key
             robot = SimRobot(robot_id, node.radio, node.clock, node.timer, config)
             robot.set_pose(x, y, heading)
             robot.start()
@@ -77,7 +81,7 @@ class SimTeam:
             self.robots[robot_id] = robot
         self.table = CommandTable(self.ids)
         self.scheduler = make_scheduler(scheme, board.radio, board.clock, board.timer, self.table, listener,
-                                        scheduler_config(scheme, profile, channel=channel))
+                                        scheduler_config(scheme, profile, channel=channel, team_key=team_key))
         self.kicks_seen = {robot_id: 0 for robot_id in self.ids}
 
 
@@ -100,16 +104,18 @@ class SimWorld:
 
     def add_team(self, color: str, starts: dict[int, tuple[float, float, float]], listener: Any,
                  board_name: str | None = None, node_prefix: str | None = None,
-                 channel: int | None = None) -> SimTeam:
+                 channel: int | None = None, team_key: int | None = None) -> SimTeam:
         """A board and firmware robots for `color`, placed at `starts` (id -> x, y, heading);
         the board's scheduler reports to `listener` (a LinkStats, the serial uplink, ...). The
-        air's nodes are `board-COLOR` and `COLOR-robotN` unless named otherwise."""
+        air's nodes are `board-COLOR` and `COLOR-robotN` unless named otherwise; the channel and
+        team key are the colour's (TEAM_CHANNELS, TEAM_KEYS) unless given."""
         if color in self.teams:
             raise ValueError(f"the {color} team is already on the field")
         key = physics_key(color)
         team = SimTeam(self.sim, color, starts, self.scheme, self.profile, listener,
                        board_name or f"board-{color}", f"{color}-" if node_prefix is None else node_prefix,
-                       TEAM_CHANNELS[color] if channel is None else channel)
+                       TEAM_CHANNELS[color] if channel is None else channel,
+                       TEAM_KEYS[color] if team_key is None else team_key)
         self.teams[color] = team
         for robot_id, robot in team.robots.items():
             x, y, heading = robot.pose

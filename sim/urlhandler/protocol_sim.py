@@ -3,7 +3,8 @@
 `sim://NAME` attaches to an EventSerialLink registered under NAME (sim.serial_link.register);
 `sim://` with only a query starts a wall-clock-paced board for this port (sim.emulator.PacedBoard)
 with the query's settings and stops it on close: robots (default 11), scheme (one-by-one),
-profile (nrf24-2mbps), loss (none), seed (0). Unknown or malformed settings are a
+profile (nrf24-2mbps), loss (none), seed (0), team (the team key of its address plan, decimal or
+0x hex; default protocol.addresses.DEFAULT_TEAM_KEY). Unknown or malformed settings are a
 SerialException naming them, as for any port that cannot be opened.
 """
 
@@ -16,9 +17,11 @@ from typing import Any
 import serial
 from serial.serialutil import PortNotOpenError, SerialBase, SerialException
 
+from protocol.addresses import DEFAULT_TEAM_KEY, parse_team_key
 from sim import serial_link
 
-QUERY_DEFAULTS = {"robots": "11", "scheme": "one-by-one", "profile": "nrf24-2mbps", "loss": "none", "seed": "0"}
+QUERY_DEFAULTS = {"robots": "11", "scheme": "one-by-one", "profile": "nrf24-2mbps", "loss": "none", "seed": "0",
+                  "team": str(DEFAULT_TEAM_KEY)}
 
 
 class Serial(SerialBase):
@@ -50,7 +53,8 @@ class Serial(SerialBase):
         end = serial_link.BoardUart(self._pc.put)
         try:
             board = PacedBoard(end, settings["scheme"], int(settings["robots"]), settings["profile"],
-                               settings["loss"], int(settings["seed"]))
+                               settings["loss"], int(settings["seed"]),
+                               team_key=parse_team_key(settings["team"]))
         except ValueError as exc:
             raise SerialException(f"{self.portstr}: {exc}") from None
         self._paced = board.start()

@@ -14,7 +14,9 @@ from hypothesis import strategies as st
 
 import basestation.cli
 from basestation.cli import board_url, main
+from basestation.cli_args import UsageError
 from basestation.timing import SCHEMES
+from protocol.addresses import TEAM_KEY_MAX
 from sim.emulator import Emulator
 
 
@@ -25,6 +27,13 @@ def test_without_a_port_run_opens_the_simulator_with_its_robots_and_scheme():
     # the URL's own settings win: one board, one robot count for the commands and the table
     assert board_url("sim://?robots=4&scheme=slotted", 5, "fast") == ("sim://?robots=4&scheme=slotted", 4, "slotted")
     assert board_url("/dev/ttyACM0", 5, "fast") == ("/dev/ttyACM0", 5, "fast")
+
+
+def test_a_team_key_goes_into_the_simulated_boards_url_and_is_refused_for_a_device():
+    assert board_url(None, 3, "fast", 0x41) == ("sim://?robots=3&scheme=fast&team=65", 3, "fast")
+    assert board_url("sim://?team=7", 3, "fast", 9)[0] == "sim://?team=7&robots=3&scheme=fast"  # the URL's wins
+    with pytest.raises(UsageError, match="its image"):
+        board_url("/dev/ttyACM0", 5, "fast", 7)
 
 
 def test_run_on_a_simulated_board_prints_the_table_and_the_link_and_writes_json(tmp_path, capsys):
@@ -126,6 +135,10 @@ def test_a_signal_ends_the_run_with_its_summary_and_json(tmp_path, signum):
     ["run", "--robots", "0"],
     ["run", "--robots", ""],
     ["run", "--robots", "x"],
+    ["run", "--team-key", "256"],
+    ["run", "--team-key", "x"],
+    ["run", "--team-key", "7", "--port", "/dev/ttyACM0"],
+    ["run", "--port", "sim://?team=-1"],
 ])
 def test_bad_arguments_are_refused_in_one_line_before_anything_starts(tmp_path, capsys, argv):
     argv = [arg.format(tmp=tmp_path) for arg in argv]
@@ -139,9 +152,10 @@ def test_bad_arguments_are_refused_in_one_line_before_anything_starts(tmp_path, 
 VALUES = st.sampled_from([
     "", " ", "0", "-1", "1", "3", "16", "17", "1e308", "inf", "nan", "0.2", "x", "fast", "smoke",
     "one-by-one", "broadcast", "sim://", "sim://?robots=40", "sim://?robots=3&scheme=slotted",
-    "sim://?scheme=smoke", "/nonexistent/dir/f", "{tmp}", "{tmp}/out.json", "é",
+    "sim://?scheme=smoke", "/nonexistent/dir/f", "{tmp}", "{tmp}/out.json", "é", "0x32", "255", "256",
+    "sim://?team=0x10", "sim://?team=300",
 ])
-OPTIONS = ["--port", "--robots", "--scheme", "--duration", "--json"]
+OPTIONS = ["--port", "--robots", "--scheme", "--duration", "--json", "--team-key"]
 
 
 @settings(max_examples=200, deadline=None)
@@ -166,5 +180,6 @@ def test_any_run_arguments_are_one_line_and_exit_2_or_checked_values(tmp_path_fa
     assert math.isfinite(args.duration) and args.duration > 0
     assert args.port is None or args.port.strip()
     assert args.json is None or (args.json.parent.is_dir() and not args.json.is_dir())
-    url, robots, scheme = board_url(args.port, args.robots, args.scheme)
+    url, robots, scheme = board_url(args.port, args.robots, args.scheme, args.team_key)
     assert 1 <= robots <= 16 and scheme in SCHEMES
+    assert args.team_key is None or 0 <= args.team_key <= TEAM_KEY_MAX

@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 import sim.cli
 import sim.match
+from protocol.addresses import TEAM_KEY_MAX
 from sim.cli import main
 
 
@@ -50,6 +51,10 @@ def test_bench_writes_the_rows_with_the_papers_figures(tmp_path, capsys):
     ["match", "--json", "/nonexistent/dir/x.json"],
     ["emulate", "--path", "/nonexistent/dir/board"],
     ["emulate", "--duration", "-1"],
+    ["emulate", "--team-key", "256"],
+    ["emulate", "--team-key", "-1"],
+    ["match", "--team-key", "x"],
+    ["match", "--team-key", "7", "--simulator", "grsim://127.0.0.1:20011"],
 ])
 def test_bad_arguments_are_one_line_and_exit_2(argv, capsys):
     assert main(argv) == 2
@@ -64,9 +69,9 @@ HOSTILE_VALUES = st.sampled_from([
 ])
 OPTIONS = {
     "bench": ["--robots", "--schemes", "--profile", "--loss", "--seconds", "--seed", "--json", "--plot"],
-    "emulate": ["--path", "--robots", "--scheme", "--profile", "--loss", "--seed", "--duration"],
+    "emulate": ["--path", "--robots", "--scheme", "--profile", "--loss", "--seed", "--duration", "--team-key"],
     "match": ["--robots", "--opponents", "--scheme", "--profile", "--loss", "--seed", "--duration",
-              "--record", "--json"],
+              "--record", "--json", "--team-key"],
 }
 
 
@@ -103,6 +108,8 @@ def test_any_arguments_are_either_one_line_and_exit_2_or_checked_values(tmp_path
     for name in ("json", "plot", "record"):
         path = getattr(args, name, None)
         assert path is None or (path.parent.is_dir() and not path.is_dir())
+    team_key = getattr(args, "team_key", 0)
+    assert type(team_key) is int and 0 <= team_key <= TEAM_KEY_MAX
 
 
 def test_an_output_path_that_cannot_be_written_is_refused_before_the_run(tmp_path, capsys):

@@ -9,6 +9,7 @@ from basestation.board.pc_link import BoardLink, UplinkListener
 from basestation.board.scheduler import CommandTable
 from basestation.link import BoardClient, LinkError, register_url_handlers
 from basestation.stats import LinkStats
+from protocol.addresses import base_address, robot_address
 from protocol.messages import Command
 from sim import serial_link
 from sim_radio import Simulator
@@ -111,7 +112,19 @@ def test_a_query_port_runs_its_own_paced_board_and_stops_it_on_close():
     assert client.counters.sets_delivered >= 5
 
 
-@pytest.mark.parametrize("url", ["sim://?robots=0", "sim://?scheme=smoke", "sim://?profile=wifi", "sim://?speed=2"])
+def test_a_query_port_builds_its_board_and_robots_on_the_team_key_it_names():
+    register_url_handlers()
+    port = serial.serial_for_url("sim://?robots=2&scheme=fast&team=0x41", timeout=0.05)
+    try:
+        system = port._paced.system
+        assert system.team_key == 0x41 and system.scheduler.base_address == base_address(0x41)
+        assert all(robot.link.address == robot_address(i, 0x41) for i, robot in system.robots.items())
+    finally:
+        port.close()
+
+
+@pytest.mark.parametrize("url", ["sim://?robots=0", "sim://?scheme=smoke", "sim://?profile=wifi", "sim://?speed=2",
+                                 "sim://?team=256", "sim://?team=x"])
 def test_bad_query_settings_are_a_serial_error_naming_them(url):
     register_url_handlers()
     with pytest.raises(serial.SerialException):

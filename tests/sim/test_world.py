@@ -8,8 +8,9 @@ import pytest
 from basestation.profiles import get_profile
 from basestation.stats import LinkStats
 from host_ai.field import Field
+from protocol.addresses import base_address, robot_address
 from protocol.messages import Command
-from sim.world import TEAM_CHANNELS, SimWorld, aims_at_goal
+from sim.world import TEAM_CHANNELS, TEAM_KEYS, SimWorld, aims_at_goal
 from sim_radio import Simulator
 
 
@@ -21,6 +22,20 @@ def two_team_world():
     world.add_team("yellow", {0: (-2.0, 0.0, 0.0)}, stats["yellow"])
     world.add_team("blue", {0: (2.0, 0.0, math.pi)}, stats["blue"])
     return sim, world, stats
+
+
+def test_each_team_has_its_own_address_plan_unless_given_one():
+    sim, world, stats = two_team_world()
+    assert TEAM_KEYS["yellow"] != TEAM_KEYS["blue"]
+    for color in ("yellow", "blue"):
+        team = world.teams[color]
+        assert team.scheduler.robot_addresses[0] == robot_address(0, TEAM_KEYS[color])
+        assert team.robots[0].robot.link.address == robot_address(0, TEAM_KEYS[color])
+    profile = get_profile("nrf24-2mbps")
+    keyed = SimWorld(Simulator(profile), Field(), profile, "fast")
+    team = keyed.add_team("yellow", {0: (0.0, 0.0, 0.0)}, LinkStats([0]), team_key=7)
+    assert team.scheduler.base_address == base_address(7)
+    assert team.robots[0].robot.link.address == robot_address(0, 7)
 
 
 def test_each_teams_board_drives_only_its_own_robot_on_its_own_channel():
