@@ -39,6 +39,7 @@ from basestation.cli_args import (
 )
 from basestation.timing import SCHEMES
 from protocol.messages import Command
+from protocol.portable import ROBOT_COUNT_MAX
 from sim.board import SimSystem
 from sim_radio import Simulator
 
@@ -78,13 +79,17 @@ def _mark(index: int) -> float:
 
 def share_channel(scheme: str, robots: int, team_keys: list[int] | tuple[int, ...], seconds: float,
                   profile: str = "nrf24-2mbps", loss: str = "none", seed: int = 0,
-                  channel: int | None = None) -> dict[str, Any]:
-    """Run `len(team_keys)` teams (one board and `robots` robots each, ids 0..robots-1) on one
-    channel for `seconds` simulated seconds: {"teams": [TeamRun per key], "collisions": packets
-    that overlapped another on the air}. One key is a team alone, the baseline. Each team after
-    the first starts 0..PHASE_SPAN_US after the previous one (drawn from `seed`)."""
+                  disjoint_ids: bool = False) -> dict[str, Any]:
+    """Run `len(team_keys)` teams (one board and `robots` robots each, ids 0..robots-1, or with
+    `disjoint_ids` team i's i*robots.., all within 0..ROBOT_ID_MAX) on one channel for `seconds`
+    simulated seconds: {"teams": [TeamRun per key], "systems": the SimSystems, "collisions":
+    packets that overlapped another on the air while measuring, "robots", "seconds"}. One key is
+    a team alone, the baseline. Each team after the first starts 0..PHASE_SPAN_US after the
+    previous one (drawn from `seed`)."""
     if not team_keys:
         raise ValueError("at least one team key")
+    if disjoint_ids and robots * len(team_keys) > ROBOT_COUNT_MAX:
+        raise ValueError(f"{len(team_keys)} teams of {robots} disjoint ids do not fit in {ROBOT_COUNT_MAX}")
     sim = Simulator(profile, seed=seed, loss=loss)
     collisions = [0]
     runs = [TeamRun(key) for key in team_keys]
@@ -94,8 +99,8 @@ def share_channel(scheme: str, robots: int, team_keys: list[int] | tuple[int, ..
             collisions[0] += 1
 
     sim.subscribe(count)
-    extra = {} if channel is None else {"channel": channel}
-    systems = [SimSystem(scheme, robots, profile, sim=sim, name=f"team{i}-", team_key=key, **extra)
+    systems = [SimSystem(scheme, list(range(i * robots, (i + 1) * robots)) if disjoint_ids else robots, profile,
+                         sim=sim, name=f"team{i}-", team_key=key)
                for i, key in enumerate(team_keys)]
     marks = {_mark(i): i for i in range(len(systems))}
     for i, system in enumerate(systems):
@@ -114,7 +119,7 @@ def share_channel(scheme: str, robots: int, team_keys: list[int] | tuple[int, ..
     for run, system in zip(runs, systems, strict=True):
         run.measuring = False
         run.snapshot = system.snapshot()
-    return {"teams": runs, "collisions": collisions[0], "robots": robots, "seconds": seconds}
+    return {"teams": runs, "systems": systems, "collisions": collisions[0], "robots": robots, "seconds": seconds}
 
 
 def _count_sources(system: SimSystem, robot_id: int, index: int, marks: dict[float, int], run: TeamRun) -> None:

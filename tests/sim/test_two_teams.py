@@ -27,6 +27,16 @@ def test_with_their_own_keys_no_robot_executes_the_other_teams_commands(scheme, 
         assert run.foreign == 0, run.foreign_by_robot
         assert run.foreign_replies == 0
         assert run.unmarked == 0
+    assert sum(run.own for run in result["teams"]) > 0  # the air carried commands
+
+
+@pytest.mark.parametrize("scheme", ["broadcast", "slotted"])
+def test_with_one_key_but_other_robot_ids_a_heard_broadcast_is_refused_by_its_ids(scheme):
+    result = share_channel(scheme, ROBOTS, [0x32, 0x32], SECONDS, seed=1, disjoint_ids=True)
+    assert all(run.foreign == 0 for run in result["teams"])
+    refused = sum(robot.link.stats.not_in_broadcast for system in result["systems"]
+                  for robot in system.robots.values())
+    assert refused > 0  # the other base's frames reached our robots and named none of them
 
 
 @pytest.mark.parametrize("scheme", SCHEMES)
@@ -79,3 +89,8 @@ def test_the_command_refuses_bad_arguments_in_one_line(argv, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.startswith("two_teams: ") and err.count("\n") == 1
+
+
+def test_disjoint_ids_that_do_not_fit_one_board_are_refused():
+    with pytest.raises(ValueError, match="do not fit"):
+        share_channel("fast", 9, [1, 2], SECONDS, disjoint_ids=True)
