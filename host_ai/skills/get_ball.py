@@ -54,6 +54,12 @@ class ClosedLoopGains:
     gate_width_m2: float = 0.004
     """KxVyConstant: exp(-dx^2 / this) lets the robot close in only once laterally aligned."""
     epsilon_m: float = 0.02
+    heading_gate_rad: float = 0.15
+    heading_epsilon_rad: float = 0.05
+    heading_slack_rad_per_m: float = 2.0
+    """exp(-(max(|heading error| - epsilon - slack x gap, 0) / gate)^2) lets the robot close the
+    last of the gap only once its dribbler faces along the line too (0.4 rad off puts the ball
+    beside a 0.035 m dribbler); further out it may close in while it still turns."""
     closing_speed_max_m_s: float = 1.2
     """Fastest approach towards the ball relative to it (the dribbler must be able to catch)."""
 
@@ -239,17 +245,21 @@ class GetBall:
 
     def hold_command(self, robot: RobotState, target_m: Vec, ball: BallState) -> RobotCommand:
         """Ball at the dribbler: turn on the spot to face the target, gently. Until the robot
-        reports the ball held, it also closes the last gap to the ball."""
+        reports the ball held it closes the last gap to the ball, facing the ball: the ball only
+        sits at the front by geometry then, and turning to the target at the hold rate swept it
+        off the dribbler (the default scene lost it so three times)."""
         limits = self.config.limits
         velocity = np.zeros(2)
+        facing = angle_of(target_m - robot.pos_m)
         if not robot.has_ball:
             heading = np.array([math.cos(robot.heading_rad), math.sin(robot.heading_rad)])
             gap = ball.pos_m - (robot.pos_m + heading * (self._offset_m - self.config.push_in_m))
             velocity = ball.vel_m_s + unit(gap) * approach_speed(norm(gap), 0.5, limits.a_max_m_s2, 10.0)
+            facing = angle_of(ball.pos_m - robot.pos_m)
         hold_limits = MotionLimits(
             limits.v_max_m_s, limits.a_max_m_s2, self.config.hold_omega_max_rad_s, limits.alpha_max_rad_s2 / 3.0
         )
-        omega = omega_toward(robot.heading_rad, angle_of(target_m - robot.pos_m), hold_limits)
+        omega = omega_toward(robot.heading_rad, facing, hold_limits)
         return RobotCommand(vel_m_s=velocity, omega_rad_s=omega, dribbler=True)
 
     def is_behind(self, robot_pos_m: Vec, ball_pos_m: Vec, target_m: Vec, angle_rad: float) -> bool:
@@ -317,7 +327,10 @@ class GetBall:
 
         Signs follow the intent (drive the robot to the ball's back, facing the target) rather than
         the pseudocode's PID(current, reference 0) convention; the robot stops at the dribbler
-        offset instead of at the ball's centre; the ball's own velocity is fed forward.
+        offset instead of at the ball's centre; the ball's own velocity is fed forward. The gate
+        also waits for the heading: taking a ball head-on the line runs through the robot, so the
+        lateral error is nil by construction, and a robot still turning closed in and struck
+        the ball with the side of its front (the default scene, 0.7-0.9 rad off).
         """
         g = self.config.side if variant == "side" else self.config.back
         along_axis = unit(target_m - ball.pos_m)
@@ -333,6 +346,9 @@ class GetBall:
         e_y = g.ky_lead_s * gate * ball_along
         v_lateral = lateral_pid(lateral + e_x, dt_s) + ball_lateral
         along_error = along - self._offset_m + self.config.push_in_m + e_y
+        slack = g.heading_epsilon_rad + g.heading_slack_rad_per_m * max(along_error, 0.0)
+        heading_excess = max(abs(wrap_angle(angle_of(along_axis) - robot.heading_rad)) - slack, 0.0)
+        gate *= math.exp(-((heading_excess / g.heading_gate_rad) ** 2))
         closing = math.copysign(
             approach_speed(abs(along_error), g.closing_speed_max_m_s, self.config.limits.a_max_m_s2, g.kp_along_1_s),
             along_error,
@@ -385,7 +401,9 @@ class GetBall:
         if on_line and in_time:
             give_way = max(0.0, ball.speed_m_s - c.receive_speed_m_s)
             velocity = direction * give_way - perp(direction) * (c.receive_kp_1_s * lateral)
-            return "receive", RobotCommand(vel_m_s=velocity, target_heading_rad=facing, dribbler=True)
+            # the dribbler on the ball itself: what the robot has not removed of its lateral
+            # error by contact, the turn does
+            return "receive", RobotCommand(vel_m_s=velocity, target_heading_rad=angle_of(-to_robot), dribbler=True)
         meet = self.intercept(world, robot, ball)
         return "incoming", RobotCommand(target_pos_m=meet.robot_point_m, target_heading_rad=facing, dribbler=True)
 

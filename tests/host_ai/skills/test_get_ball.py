@@ -132,6 +132,25 @@ def test_closed_loop_aligns_sideways_before_closing_in():
     assert abs(command.vel_m_s[0]) < 0.05
 
 
+def test_closed_loop_waits_for_the_dribbler_to_face_the_ball_before_closing_the_last_gap():
+    # on the line 3 cm short of contact but turned 0.6 rad away: it turns, it does not push in
+    skill = GetBall()
+    ball = BallState(vec(0.0, 0.0), vec(0.0, 0.0))
+    turned = RobotState(0, vec(-0.13, 0.0), 0.6)
+    aligned = RobotState(0, vec(-0.13, 0.0), 0.0)
+    waiting = skill.closed_loop_command(turned, ball, TARGET, "side", _Pid(5.0, 0.0), 0.0)
+    closing = skill.closed_loop_command(aligned, ball, TARGET, "side", _Pid(5.0, 0.0), 0.0)
+    assert abs(waiting.vel_m_s[0]) < 0.02 and closing.vel_m_s[0] > 0.3
+    assert waiting.target_heading_rad == 0.0
+
+
+def test_closed_loop_further_out_closes_in_while_it_still_turns():
+    skill = GetBall()
+    ball = BallState(vec(0.0, 0.0), vec(0.0, 0.0))
+    command = skill.closed_loop_command(RobotState(0, vec(-0.4, 0.0), 0.3), ball, TARGET, "side", _Pid(5.0, 0.0), 0.0)
+    assert command.vel_m_s[0] > 0.5
+
+
 def test_closed_loop_feeds_the_ball_velocity_forward():
     skill = GetBall()
     robot = RobotState(0, vec(-0.4, 0.0), 0.0)
@@ -156,6 +175,27 @@ def test_holding_the_ball_stops_and_turns_gently_to_the_target():
     assert skill.last_mode[0] == "hold"
     assert np.allclose(command.vel_m_s, 0.0)
     assert 0.0 < abs(command.omega_rad_s) <= skill.config.hold_omega_max_rad_s
+
+
+def test_a_ball_at_the_front_not_yet_held_is_faced_not_turned_away_from():
+    # facing +y, the ball at the dribbler by geometry 0.2 rad to the left; the target to the right
+    skill = GetBall()
+    offset = skill.config.shape.held_ball_offset_m(skill.config.ball_radius_m)
+    robot = RobotState(0, vec(0.0, 0.0), math.pi / 2)
+    ball = BallState(offset * vec(math.cos(math.pi / 2 + 0.2), math.sin(math.pi / 2 + 0.2)), vec(0.0, 0.0))
+    command = skill.step(_world(robot, ball), 0, TARGET)
+    assert skill.last_mode[0] == "hold"
+    assert command.omega_rad_s > 0.0  # towards the ball, not away to the target
+    assert float(command.vel_m_s @ unit(ball.pos_m)) > 0.0  # and closes the gap
+
+
+def test_an_incoming_ball_is_received_with_the_dribbler_on_the_ball():
+    skill = GetBall()
+    robot = RobotState(0, vec(0.0, 0.03), math.pi)
+    ball = BallState(vec(-0.3, 0.0), vec(1.0, 0.0), 0.64)
+    command = skill.step(_world(robot, ball), 0, TARGET)
+    assert skill.last_mode[0] == "receive"
+    assert command.target_heading_rad == angle_of(ball.pos_m - robot.pos_m)
 
 
 def test_a_ball_against_the_wall_is_taken_head_on():
