@@ -303,6 +303,36 @@ class Match:
         self.outcome.events.append(f"{self.now_s:6.2f} s  {text}")
 
     # ----- running -----
+    def start(self) -> None:
+        """The field started (chips, robots listening, then the board and the physics), the camera,
+        the board's link reports, and the PC's reader loop waking at least every reconnect_s
+        (bytes arriving wake it too), as BoardClient's thread does: it reopens a port that went."""
+        self.world.start()
+        self.sim.every(round(1e6 / VISION_HZ), self._camera)
+        self.sim.every(BOARD_REPORT_EVERY_US, self._board_report)
+        assert self.client is not None
+        self.sim.every(round(self.client.reconnect_s * 1e6), self._on_pc_data)
+
+    def _board_report(self) -> None:
+        if self.serial.board_link is not None:  # the board is on
+            self.board_link.report()
+
+    def power_board(self, on: bool) -> None:
+        """Switch the wireless board off or on (docs/sim.md, "The fault soak"). Off: its radio,
+        scheduler and UART go quiet, what its table held is gone. On: the board's image boots, a
+        fresh pc_link (its counters from 0, as after a reset) on an empty CommandTable and a
+        scheduler whose events go up the serial line; bytes that reached the UART while it was off
+        are gone."""
+        team = self.world.teams[self.our_color]
+        if not on:
+            self.serial.board_link = None
+            team.power_board(False)
+            return
+        self.serial.board_uart.read()
+        team.power_board(True, UplinkListener(self.serial.board_uart))
+        self.table, self.scheduler = team.table, team.scheduler
+        self.board_link = self.serial.board_link = BoardLink(self.serial.board_uart, self.table)
+
     def run(self, on_progress: Any = None, progress_every_s: float = 0.5) -> dict[str, Any]:
         """Play the scene until a goal (and 0.3 s more) or the duration; returns the summary."""
         wall_started = time.perf_counter()
@@ -310,9 +340,7 @@ class Match:
         step_us = round(progress_every_s * 1e6)
         interrupted = None
         try:
-            self.world.start()  # chips started, robots listening; then the board and the physics
-            self.sim.every(round(1e6 / VISION_HZ), self._camera)
-            self.sim.every(BOARD_REPORT_EVERY_US, self.board_link.report)
+            self.start()
             while self.sim.now_us < end_us:
                 self.sim.run_until(min(end_us, self.sim.now_us + step_us))
                 if on_progress is not None:

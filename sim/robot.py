@@ -135,6 +135,13 @@ class SimRobot:
             self.clock.advance(self.period_us)
             self.timer.poll()
 
+    def reboot(self, radio: object) -> None:
+        """Power-on: the firmware starts afresh (a new `Robot`, started) on this hardware and
+        plant, with `radio` (the driver the node booted; the old one went with the supply)."""
+        self.radio = self.hal.radio = radio
+        self.robot = Robot(self.robot_id, self.hal, self.config)
+        self.robot.start()
+
     def schedule_on(self, simulator: Simulator, start_us: int | None = None) -> Periodic:
         """Tick every control period on `simulator` from `start_us` (default: the next period
         boundary); the returned handle's `cancel()` stops it. The radio, clock and timer must be

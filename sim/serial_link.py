@@ -132,6 +132,8 @@ class EventSerialLink:
         self._up_free_us = 0.0
         self.bytes_down = 0
         self.bytes_up = 0
+        self.plugged = True
+        self.bytes_dropped = 0  # bytes that met an unplugged line
 
     def _arrival_us(self, free_us: float, n: int) -> tuple[int, float]:
         start = max(float(self.sim.now_us), free_us)
@@ -140,11 +142,17 @@ class EventSerialLink:
 
     def pc_wrote(self, data: bytes) -> None:
         """The PC's bytes, at the board's UART once they have crossed the line."""
+        if not self.plugged:
+            self.bytes_dropped += len(data)
+            return
         self.bytes_down += len(data)
         at_us, self._down_free_us = self._arrival_us(self._down_free_us, len(data))
         self.sim.schedule_at(at_us, lambda: self._to_board(data))
 
     def _to_board(self, data: bytes) -> None:
+        if not self.plugged:  # unplugged while on the line
+            self.bytes_dropped += len(data)
+            return
         self.board_uart.feed(data)
         if self.board_link is not None:
             while self.board_link.poll():
@@ -156,10 +164,30 @@ class EventSerialLink:
         self.sim.schedule_at(at_us, lambda: self._to_pc(data))
 
     def _to_pc(self, data: bytes) -> None:
+        if not self.plugged:
+            self.bytes_dropped += len(data)
+            return
         self.pc.put(data)
         if self.on_pc_data is not None:
             self.on_pc_data()
 
     def attach(self) -> PcEnd:
-        """The PC's end, for the sim:// port that opens this link."""
+        """The PC's end, for the sim:// port that opens this link (LookupError while unplugged,
+        as a device path that is gone cannot be opened)."""
+        if not self.plugged:
+            raise LookupError("the simulated board's serial line is unplugged")
+        if self.pc.closed:  # the previous port closed it: what waited there went with it
+            self.pc = PcEnd()
         return self.pc
+
+    def unplug(self) -> None:
+        """The cable pulled (a USB port vanishing): the open port fails on its next read or write
+        (SerialException), it cannot be opened again until `plug()`, and bytes in either direction,
+        those already on the line included, are dropped (counted in `bytes_dropped`)."""
+        if self.plugged:
+            self.plugged = False
+            self.pc.close()
+
+    def plug(self) -> None:
+        """The cable back: the next open attaches to a fresh PC end."""
+        self.plugged = True

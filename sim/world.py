@@ -67,22 +67,61 @@ class SimTeam:
                  team_key: int) -> None:
         self.color = color
         self.ids = list(starts)
-        board = sim.add_node(board_name)
+        self.sim = sim
+        self.scheme = scheme
+        self.profile = profile
+        self.channel = channel
+        self.team_key = team_key
+        self.board = sim.add_node(board_name)
         self.robots: dict[int, SimRobot] = {}
+        self.nodes: dict[int, Any] = {}
+        self.ticking: dict[int, Any] = {}
         for robot_id, (x, y, heading) in starts.items():
-            node = sim.add_node(f"{node_prefix}robot{robot_id}")
+            node = self.nodes[robot_id] = sim.add_node(f"{node_prefix}robot{robot_id}")
             config = robot_radio_config(scheme, profile)
             config.channel = channel
             config.team_key = team_key
             robot = SimRobot(robot_id, node.radio, node.clock, node.timer, config)
             robot.set_pose(x, y, heading)
             robot.start()
-            robot.schedule_on(sim)
+            self.ticking[robot_id] = robot.schedule_on(sim)
             self.robots[robot_id] = robot
-        self.table = CommandTable(self.ids)
-        self.scheduler = make_scheduler(scheme, board.radio, board.clock, board.timer, self.table, listener,
-                                        scheduler_config(scheme, profile, channel=channel, team_key=team_key))
+        self._new_board(listener)
         self.kicks_seen = {robot_id: 0 for robot_id in self.ids}
+
+    def _new_board(self, listener: Any) -> None:
+        """The board's image as it boots: an empty CommandTable and a scheduler on its radio."""
+        board = self.board
+        self.table = CommandTable(self.ids)
+        self.scheduler = make_scheduler(self.scheme, board.radio, board.clock, board.timer, self.table, listener,
+                                        scheduler_config(self.scheme, self.profile, channel=self.channel,
+                                                         team_key=self.team_key))
+
+    def set_powered(self, robot_id: int, on: bool) -> None:
+        """Switch a robot off (its radio silent, its firmware stopped, its body left where it is)
+        or on (the chip and the firmware boot afresh on the same hardware and plant, in failsafe
+        until a command comes)."""
+        node, robot = self.nodes[robot_id], self.robots[robot_id]
+        if bool(on) == node.powered:
+            return
+        node.powered = on
+        if on:
+            robot.reboot(node.radio)
+            self.ticking[robot_id] = robot.schedule_on(self.sim)
+        else:
+            self.ticking[robot_id].cancel()
+
+    def power_board(self, on: bool, listener: Any = None) -> None:
+        """Switch the board off (its chip and scheduler stop: what its table held is gone) or on:
+        its image boots with an empty table and a fresh scheduler reporting to `listener`, which
+        starts once the radios are ready (sim.board.radios_ready_us)."""
+        if bool(on) == self.board.powered:
+            return
+        self.board.powered = on
+        if on:
+            self._new_board(listener)
+            scheduler = self.scheduler
+            self.sim.schedule_at(self.sim.now_us + radios_ready_us(self.profile), scheduler.start)
 
 
 class SimWorld:

@@ -38,9 +38,9 @@ class Serial(SerialBase):
         if name:
             try:
                 self._link = serial_link.lookup(name)
+                self._pc = self._link.attach()
             except LookupError as exc:
                 raise SerialException(str(exc)) from None
-            self._pc = self._link.attach()
             self._to_board = self._link.pc_wrote
         else:
             self._start_paced(settings)
@@ -87,15 +87,23 @@ class Serial(SerialBase):
     def from_url(self, url: str) -> str:
         return url
 
+    def _check_present(self) -> None:
+        """An open port whose line was unplugged (EventSerialLink.unplug) fails as a vanished
+        device does."""
+        if self._link is not None and self._pc.closed:
+            raise SerialException(f"{self.portstr}: the port went away")
+
     @property
     def in_waiting(self) -> int:
         if not self.is_open:
             raise PortNotOpenError()
+        self._check_present()
         return self._pc.waiting()
 
     def read(self, size: int = 1) -> bytes:
         if not self.is_open:
             raise PortNotOpenError()
+        self._check_present()
         deadline = None if self._timeout is None else time.monotonic() + self._timeout
         data = bytearray()
         while len(data) < size and self.is_open and not self._pc.closed:
@@ -109,6 +117,7 @@ class Serial(SerialBase):
     def write(self, data: Any) -> int:
         if not self.is_open:
             raise PortNotOpenError()
+        self._check_present()
         payload = bytes(serial.serialutil.to_bytes(data))
         self._to_board(payload)
         return len(payload)

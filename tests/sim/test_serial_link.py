@@ -129,3 +129,38 @@ def test_bad_query_settings_are_a_serial_error_naming_them(url):
     register_url_handlers()
     with pytest.raises(serial.SerialException):
         serial.serial_for_url(url)
+
+
+def test_an_unplugged_line_fails_the_open_port_refuses_to_open_and_drops_bytes_until_plugged(event_link):
+    sim, link, table, _ = event_link
+    stats = LinkStats([0, 1, 2])
+    client = BoardClient("sim://test-board", stats, clock=lambda: sim.now_us / 1e6).open(reader=False)
+    try:
+        link.unplug()
+        assert client.send_commands([Command(robot_id=0, vx_m_s=0.5)]) is not None  # the write fails ...
+        assert not client.connected  # ... and the client has lost the port
+        sim.run_for(10_000)
+        assert table.commands[0].vx_m_s == 0.0 and link.bytes_dropped == 0  # nothing reached the board
+        client.poll()  # the port cannot be opened while unplugged
+        assert not client.connected and client.counters.reconnects == 0
+        link.board_wrote(b"\x01\x02\x00")
+        sim.run_for(1_000)
+        assert link.bytes_dropped == 3
+        link.plug()
+        client.poll()
+        assert client.connected and client.counters.reconnects == 1
+        client.send_commands([Command(robot_id=0, vx_m_s=0.5)])
+        sim.run_for(10_000)
+        assert table.commands[0].vx_m_s == 0.5
+        client.poll()
+        assert client.counters.sets_delivered == 1 and client.counters.sets_dropped == 1
+    finally:
+        client.close()
+
+
+def test_bytes_on_the_line_when_it_is_unplugged_are_dropped(event_link):
+    sim, link, table, _ = event_link
+    link.pc_wrote(b"\x00" * 100)  # 1 ms on the line at 1 Mbaud
+    link.unplug()
+    sim.run_for(2_000)
+    assert link.bytes_dropped == 100 and link.board_uart.read() is None

@@ -79,3 +79,44 @@ def test_a_shot_is_on_goal_when_its_line_crosses_between_the_posts():
     assert not aims_at_goal(field, (0.0, 0.0), (5.0, 5.0), positive_x=True)
     assert not aims_at_goal(field, (0.0, 0.0), (5.0, 0.0), positive_x=False)
     assert aims_at_goal(field, (0.0, 0.0), (-5.0, 0.0), positive_x=False)
+
+
+def test_a_robot_switched_off_and_on_boots_afresh_and_obeys_again():
+    sim, world, _ = two_team_world()
+    world.start()
+    team = world.teams["yellow"]
+    team.table.set(Command(robot_id=0, vx_m_s=1.0, kicker_arm=True))
+    sim.run_for(200_000)
+    first = team.robots[0].robot
+    assert first.link.accepted > 10
+    team.set_powered(0, False)
+    accepted = first.link.accepted
+    sim.run_for(300_000)
+    assert first.link.accepted == accepted  # its firmware stopped with the supply
+    assert team.robots[0].robot is first
+    team.set_powered(0, True)
+    booted = team.robots[0].robot
+    assert booted is not first and booted.failsafe  # a fresh firmware, stopped until a command
+    sim.run_for(200_000)
+    assert booted.link.accepted > 10 and not booted.failsafe
+
+
+def test_a_board_switched_off_forgets_its_table_and_boots_an_empty_one():
+    sim, world, stats = two_team_world()
+    world.start()
+    team = world.teams["yellow"]
+    team.table.set(Command(robot_id=0, vx_m_s=1.0, kicker_arm=True))
+    sim.run_for(200_000)
+    old_table, old_scheduler = team.table, team.scheduler
+    team.power_board(False)
+    sent_before = stats["yellow"].snapshot()["sent"]
+    sim.run_for(300_000)
+    assert stats["yellow"].snapshot()["sent"] == sent_before  # the old scheduler died with the supply
+    robot = team.robots[0].robot
+    assert robot.failsafe  # no command for 300 ms
+    team.power_board(True, stats["yellow"])
+    assert team.table is not old_table and team.scheduler is not old_scheduler
+    assert team.table.commands[0].vx_m_s == 0.0
+    sim.run_for(200_000)
+    assert stats["yellow"].snapshot()["sent"] > sent_before + 10
+    assert not robot.failsafe and robot.link.command.vx_m_s == 0.0  # the empty table: stand still
