@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 ARGS ?=
 
-.PHONY: all run test test-py test-mpy mpy-check images heap bench lint clean install
+.PHONY: all run test test-py test-mpy mpy-check images heap soak bench lint clean install
 
 all: test
 
@@ -40,6 +40,14 @@ images: $(STAMP)
 HEAP_SECONDS ?= 600
 heap: $(STAMP)
 	$(PY) -m tools.heap --seconds $(HEAP_SECONDS) --mpy-cross $(VENV)/bin/mpy-cross --micropython $(VENV)/bin/micropython $(ARGS)
+
+# The fault soak (sim/soak.py, docs/sim.md "The fault soak"): the simulated match for SOAK_SECONDS
+# simulated seconds under burst loss with robots, the board, the serial port and the planner
+# failing in turn; fails if accounting, stale commands, the failsafe, memory or cleanup do not hold.
+# Its short version runs in test-py (tests/sim/test_soak.py).
+SOAK_SECONDS ?= 80
+soak: $(STAMP)
+	$(PY) -m sim.soak --seconds $(SOAK_SECONDS) $(ARGS)
 
 bench: $(STAMP)
 	$(PY) -m benchmarks $(ARGS)
