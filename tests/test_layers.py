@@ -45,7 +45,6 @@ FORBIDDEN_IN_PORTABLE = {"numpy", "construct", "dataclasses", "typing", "enum", 
 TIME_ALLOWED = {
     "protocol.compat": {"ticks_add", "ticks_diff"},  # the tick arithmetic shim, no clock
     "sim.tick_bench": None,  # the benchmark body times itself with the interpreter's clock
-    "tools.heap_run": {"ticks_ms", "ticks_diff"},  # the heap runs report their wall time
 }
 # Only the shim imports `micropython` (for `const`); everything else takes `const` from it.
 MICROPYTHON_MODULE_ALLOWED = {"protocol.compat"}

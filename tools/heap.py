@@ -1,54 +1,86 @@
-"""The image heap runs: each device image on register-level chips in a microcontroller's heap.
+"""The image heap runs: each device image in a microcontroller's heap, co-simulated over a pipe.
 
 `python -m tools.heap [robot] [board] --seconds 600` (`make heap`) builds the robot and board
-images (tools.images: mpy-cross, the same checks as `make images`), compiles the simulated
-parts the runs need (sim_radio.chip, .bus, .air, sim.hal) and the runner (tools/heap_run.py)
-into build/heap/, fills the runner's settings from a radio profile (the node's SPI and MCU
-costs, the driver's settings, the scheduler's timing and the robots' matching radio settings,
-each from its one owner), and runs `micropython -X heapsize=...` once per run. It prints the
-runner's figures and fails when a run's heap grew (the second half's peak of `gc.mem_alloc()`
-after `gc.collect()` above the first half's) or the run did not finish.
-
-Issue 11 asks for 128 KiB (the 64-bit unix port's 128 KiB is about 64 KiB on a 32-bit MCU). The
-images fit it (the runner reports the image's own code and objects apart from the rest), but the
-simulated chips, the air and the peers share the process's one heap, so each run gets the
-smallest multiple of 16 KiB it was measured to run in (HEAPSIZES). It does not flash a device.
+images (tools.images: mpy-cross, the same checks as `make images`), compiles the device end
+(tools/heap_run.py, tools/heap_wire.py, sim/hal.py) into build/heap/, and runs each image under
+`micropython -X heapsize=128K` (issue 11's heap: the 64-bit unix port's 128 KiB is about 64 KiB
+on a 32-bit MCU) with nothing but the image and its hardware's stand-ins in that process. The
+simulation runs here, in CPython: a sim_radio Simulator holds the device's node (a real Node
+without a driver: its chip, SPI bus and pins, with their costs) and the peers (the board's
+scheduler for the robot, 16 robots' firmware radio handlers for the board). Each SPI transfer,
+pin write and timer request the image makes comes down the pipe (tools.heap_wire) and is done on
+that node; each IRQ, timer deadline and control tick goes up it as an event the image handles.
+Every simulated second it asks for `gc.mem_alloc()` after `gc.collect()`; a run has grown when
+the second half's peak exceeds the first half's. It does not flash a device.
 """
 
 import argparse
 import json
+import math
 import subprocess
 import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from basestation.board.scheduler import CommandTable, make_scheduler
 from basestation.profiles import Profile, get_profile
 from basestation.timing import SCHEMES, robot_radio_settings, scheduler_config
-from sim.board import radios_ready_us
+from firmware.config import RobotConfig
+from firmware.radio_link import RadioLink
+from protocol.compat import wrap_ticks
+from protocol.messages import Command
+from sim.board import SimRobotRadio, radios_ready_us, robot_radio_config
+from sim_radio import Simulator
+from sim_radio.engine import Node
+from tools.heap_wire import (
+    EV_BUILD,
+    EV_GC,
+    EV_IRQ,
+    EV_REPORT,
+    EV_START,
+    EV_STOP,
+    EV_TICK,
+    EV_TIMER,
+    HEADER_BYTES,
+    PIN_CE,
+    PIN_CSN,
+    REPLY,
+    RQ_CALL_AT,
+    RQ_CANCEL,
+    RQ_DONE,
+    RQ_ERROR,
+    RQ_IRQ_HANDLER,
+    RQ_IRQ_READ,
+    RQ_PIN,
+    RQ_TIME,
+    RQ_XFER,
+    TIME_BYTES,
+    Counts,
+)
 from tools.images import BUILD, IMAGES, MICROPYTHON, MPY_CROSS, ROOT, Entry, build, compile_image
 
 ISSUE_HEAPSIZE = "128K"  # the target of issue 11: about 64 KiB on a 32-bit MCU
-# Each run's heap: the smallest multiple of 16 KiB it runs in (measured; docs/sim_radio.md). The
-# image alone stays under ISSUE_HEAPSIZE; the simulated chips and peers in the same heap do not.
-HEAPSIZES = {"robot": "192K", "board": "304K"}
-RUNS = tuple(HEAPSIZES)
+RUNS = ("robot", "board")
 BOARD_ROBOTS = 16
-# What the runner reports the heap was built from: the image under test, the peers it talks to
-# (the board's scheduler for the robot, the robots' radio handlers for the board), the simulation.
-SHARES = ("image_code", "image_objects", "peer_code", "peer_objects", "sim_code", "sim_objects")
-# The runner and the simulated parts it imports besides the images, as (source, target in build/heap).
+COMMAND_CHANGE_US = 100_000  # the robot run's board gets a new command for its robot this often
+# What the image's heap was built from: the image's modules and objects, and its stand-ins'
+# (the pipe, the proxies of its SPI bus, pins, clock and timer, sim.hal's peripherals).
+SHARES = ("image_code", "image_objects", "proxy_code", "proxy_objects")
+# The device end besides the images, as (source, target in build/heap).
 HEAP_ENTRIES = (
     ("tools/heap_run.py", "heap_run.py"),
-    ("sim_radio/chip.py", "sim_radio/chip.py"),
-    ("sim_radio/bus.py", "sim_radio/bus.py"),
-    ("sim_radio/air.py", "sim_radio/air.py"),
+    ("tools/heap_wire.py", "tools/heap_wire.py"),
     ("sim/hal.py", "sim/hal.py"),
 )
 
 
 @dataclass(frozen=True)
 class HeapRun:
-    """One run's figures, as the runner printed them."""
+    """One run's figures."""
 
     heap: dict[str, str]
     share: dict[str, str]
@@ -60,6 +92,10 @@ class HeapRun:
         """The heap the image under test holds itself: its modules and its objects."""
         return int(self.share["image_code"]) + int(self.share["image_objects"])
 
+    @property
+    def heapsize_bytes(self) -> int:
+        return heapsize_bytes(self.heap["heapsize"])
+
     def line(self) -> str:
         h = self.heap
         return (
@@ -69,27 +105,20 @@ class HeapRun:
             f"end {h['end_bytes']}, peak {h['peak_bytes']} (first half {h['first_half_peak']}, "
             f"second half {h['second_half_peak']}, {h['samples']} samples); "
             f"{'GREW' if self.grew else 'no growth'}\n  the image itself holds {self.image_bytes} "
-            f"bytes (issue 11's heap: {ISSUE_HEAPSIZE}); built from: "
+            f"bytes; built from: "
             + ", ".join(f"{part} {self.share[part]}" for part in SHARES if part in self.share)
+            + f"\n  pipe: {h['events']} events, {h['requests']} requests, {h['round_trips']} round trips"
         )
 
 
 class HeapRunError(RuntimeError):
-    """A run that did not finish (its output is in the message)."""
+    """A run that did not finish (what the device printed is in the message)."""
 
 
-def node_settings(profile: str | Profile) -> dict:
-    """sim_radio.air.AirNode's costs from a profile (the numbers sim_radio.engine's Node reads)."""
-    p = get_profile(profile)
-    return {
-        "spi_clock_hz": p.spi_clock_hz,
-        "spi_transaction_us": p.spi_transaction_overhead_us,
-        "gpio_write_us": p.gpio_write_us,
-        "mcu_rx_us": p.mcu_processing_us,
-        "mcu_tx_us": p.mcu_tx_us,
-        "irq_latency_us": p.irq_latency_us,
-        "power_up_us": p.power_up_us,
-    }
+def heapsize_bytes(size: str) -> int:
+    """micropython's -X heapsize value (`128K`, `1M`, or bytes) in bytes."""
+    scale = {"K": 1024, "M": 1024 * 1024}.get(size[-1:].upper(), 1)
+    return int(size[:-1] if scale > 1 else size) * scale
 
 
 def radio_settings(profile: str | Profile) -> dict:
@@ -105,13 +134,15 @@ def radio_settings(profile: str | Profile) -> dict:
 
 
 def settings(run: str, profile: str | Profile, scheme: str, seconds: int, sample_ms: int,
-             warmup_ms: int, robots: int, path: list[str], heapsize: str | None = None,
+             warmup_ms: int, robots: int, out_root: Path, heapsize: str | None = None,
              tolerance_bytes: int = 0) -> dict:
-    """The runner's settings for `run` on `profile` (JSON-ready)."""
+    """The run's settings on `profile` (JSON-ready; the device end reads them too); `out_root`
+    holds the built images and the device end (`prepare`)."""
     p = get_profile(profile)
     config = scheduler_config(scheme, p)
     return {
         "run": run,
+        "profile": p.name,
         "scheme": scheme,
         "seconds": seconds,
         "sample_ms": sample_ms,
@@ -119,10 +150,8 @@ def settings(run: str, profile: str | Profile, scheme: str, seconds: int, sample
         "tolerance_bytes": tolerance_bytes,
         "robots": robots if run == "board" else 1,
         "robot_id": 3,
-        "heapsize": heapsize or HEAPSIZES[run],
-        "ready_us": radios_ready_us(p),
-        "path": path,
-        "node": node_settings(p),
+        "heapsize": heapsize or ISSUE_HEAPSIZE,
+        "path": [str(out_root / "heap"), str(out_root / run)],  # the device's modules: its end, its image
         "radio": radio_settings(p),
         "scheduler": dict(vars(config)),
         "robot_config": robot_radio_settings(scheme, p),
@@ -130,53 +159,257 @@ def settings(run: str, profile: str | Profile, scheme: str, seconds: int, sample
 
 
 def build_heap_dir(out_root: Path, mpy_cross: Path) -> Path:
-    """Compile the runner and the simulated parts into out_root/heap; the directory."""
+    """Compile the device end into out_root/heap; the directory."""
     out_dir = out_root / "heap"
     compile_image([Entry(ROOT / source, target) for source, target in HEAP_ENTRIES], out_dir, mpy_cross)
     return out_dir
 
 
-_TAGS = ("heap", "share", "counts")
-
-
-def parse(output: str) -> dict[str, dict[str, str]]:
-    """The runner's `heap`, `share` and `counts` lines, each as a dict of its key=value items."""
-    found: dict[str, dict[str, str]] = {}
-    for line in output.splitlines():
-        tag, _, rest = line.partition(" ")
-        if tag in _TAGS:
-            found[tag] = dict(item.split("=", 1) for item in rest.split())
-    if set(found) != set(_TAGS):
-        raise HeapRunError(f"the runner printed no figures:\n{output.strip()}")
-    return found
-
-
-def run_once(run_settings: dict, micropython: Path, timeout_s: float) -> HeapRun:
-    """One run under `micropython -X heapsize=<its heapsize>`, from the heap directory first on
-    the settings' path (where its settings file goes); HeapRunError if it did not finish."""
-    heap_dir = Path(run_settings["path"][0])
-    settings_path = heap_dir / f"{run_settings['run']}.json"
-    settings_path.write_text(json.dumps(run_settings), encoding="utf-8")
-    command = [str(micropython.absolute()), "-X", f"heapsize={run_settings['heapsize']}", "-m", "heap_run",
-               str(settings_path)]
-    try:
-        result = subprocess.run(command, capture_output=True, text=True, timeout=timeout_s,
-                                env={"MICROPYPATH": str(heap_dir)})
-    except subprocess.TimeoutExpired:
-        raise HeapRunError(f"{run_settings['run']}: no result within {timeout_s:.0f} s") from None
-    output = result.stdout + result.stderr
-    if result.returncode not in (0, 1):  # 1: it ran and the heap grew
-        raise HeapRunError(f"{run_settings['run']}: exit status {result.returncode}:\n{output.strip()}")
-    found = parse(output)
-    return HeapRun(found["heap"], found["share"], found["counts"], grew=result.returncode == 1)
-
-
-def prepare(out_root: Path, mpy_cross: Path, micropython: Path) -> list[str]:
-    """Build both images and the heap directory under out_root; the runner's sys.path."""
+def prepare(out_root: Path, mpy_cross: Path, micropython: Path) -> Path:
+    """Build both images and the device end under out_root (returned)."""
     for image in IMAGES.values():
         build(image, out_root, mpy_cross, micropython)
-    heap_dir = build_heap_dir(out_root, mpy_cross)
-    return [str(heap_dir), str(out_root / "robot"), str(out_root / "board")]
+    build_heap_dir(out_root, mpy_cross)
+    return out_root
+
+
+def _words(text: str) -> dict[str, str]:
+    return dict(item.split("=", 1) for item in text.split())
+
+
+class Device:
+    """The MicroPython process running an image, and the node its hardware requests act on.
+
+    `event(kind)` sends an event with the node's time and does what the image asks (on
+    `node.spi`, `node.ce_pin`, `node.csn_pin`, `node.irq_pin`, `node.timer`, so the costs and the
+    chip's behaviour are the in-process ones) until it answers `RQ_DONE`; its payload is returned.
+    The image's IRQ handler and timer callback become events when the node's fire."""
+
+    def __init__(self, command: list[str], path: list[str], sim: Simulator, node: Node,
+                 timeout_s: float) -> None:
+        self.sim = sim
+        self.node = node
+        self.events = 0
+        self.requests = 0
+        self.round_trips = 0
+        self._stderr = tempfile.TemporaryFile()
+        # MICROPYPATH is the device's whole module path; the working directory (also on it)
+        # is its first entry, so no source file of the tree is compiled on the device
+        self._proc = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                      stderr=self._stderr, env={"MICROPYPATH": ":".join(path)},
+                                      cwd=path[0], bufsize=0)
+        self._write = self._proc.stdin.write
+        self._reader = open(self._proc.stdout.fileno(), "rb", closefd=False)  # buffered: read(n) is whole
+        self._pins = {PIN_CE: node.ce_pin.value, PIN_CSN: node.csn_pin.value}
+        self.timed_out = False
+        self._watchdog = threading.Timer(timeout_s, self._expire)
+        self._watchdog.daemon = True
+        self._watchdog.start()
+
+    def _expire(self) -> None:
+        self.timed_out = True
+        self._proc.kill()
+
+    def _time(self) -> bytes:
+        """The node's time, unwrapped: the simulator's plus what the node's MCU has spent."""
+        now = self.sim.now_us
+        cursor = self.node.cursor_us
+        return (math.ceil(cursor) if cursor > now else now).to_bytes(TIME_BYTES, "little")
+
+    def _send(self, kind: int, payload: bytes) -> None:
+        self._write((len(payload) + 1).to_bytes(2, "little") + bytes((kind,)) + payload)
+
+    def _read(self) -> tuple[int, bytes]:
+        header = self._reader.read(HEADER_BYTES)
+        if len(header) < HEADER_BYTES:
+            raise self.failure("closed the pipe")
+        n = int.from_bytes(header[:2], "little") - 1
+        payload = self._reader.read(n) if n else b""
+        if len(payload) < n:
+            raise self.failure("closed the pipe mid-frame")
+        return header[2], payload
+
+    def failure(self, what: str) -> HeapRunError:
+        """The device's end as an error: its stderr (the traceback) and exit status."""
+        if self.timed_out:
+            return HeapRunError(f"no result within {self._watchdog.interval:.0f} s")
+        try:
+            status = self._proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+            status = self._proc.wait()
+        self._stderr.seek(0)
+        printed = self._stderr.read().decode(errors="replace").strip()
+        return HeapRunError(f"the device {what} (exit status {status}):\n{printed}")
+
+    def event(self, kind: int) -> bytes:
+        self.events += 1
+        self._send(kind, self._time())
+        node = self.node
+        while True:
+            request, payload = self._read()
+            self.requests += 1
+            if request == RQ_XFER:
+                miso = bytearray(len(payload))
+                node.spi.write_readinto(payload, miso)
+                self._reply(miso)
+            elif request == RQ_PIN:
+                self._pins[payload[0]](payload[1])
+            elif request == RQ_TIME:
+                self._reply(b"")
+            elif request == RQ_IRQ_READ:
+                self._reply(bytes((node.irq_pin.value(),)))
+            elif request == RQ_CALL_AT:
+                node.timer.call_at(wrap_ticks(int.from_bytes(payload, "little")), self._timer_fired)
+            elif request == RQ_CANCEL:
+                node.timer.cancel()
+            elif request == RQ_IRQ_HANDLER:
+                node.irq_pin.irq(self._irq_fell if payload[0] else None)
+            elif request == RQ_DONE:
+                return payload
+            elif request == RQ_ERROR:
+                raise self.failure("raised")
+            else:
+                raise self.failure(f"sent an unknown request {request:#x}")
+
+    def _reply(self, data: bytes) -> None:
+        self.round_trips += 1
+        self._send(REPLY, self._time() + data)
+
+    def _irq_fell(self, pin: object) -> None:
+        self.event(EV_IRQ)
+
+    def _timer_fired(self) -> None:
+        self.event(EV_TIMER)
+
+    def heap_bytes(self) -> int:
+        """gc.mem_alloc() after gc.collect() in the device."""
+        return int.from_bytes(self.event(EV_GC), "little")
+
+    def close(self) -> None:
+        self._watchdog.cancel()
+        if self._proc.poll() is None:
+            try:
+                self._send(EV_STOP, self._time())
+                self._proc.wait(timeout=10)
+            except (OSError, subprocess.TimeoutExpired):
+                self._proc.kill()
+                self._proc.wait()
+        self._reader.close()
+        self._proc.stdin.close()
+        self._proc.stdout.close()
+        self._stderr.close()
+
+
+class Steering:
+    """Changes the board's command for one robot every call: forward, sideways, turning."""
+
+    def __init__(self, table: CommandTable, robot_id: int) -> None:
+        self.table = table
+        self.command = Command(robot_id=robot_id)
+        self.step = 0
+
+    def __call__(self) -> None:
+        self.step += 1
+        phase = self.step % 4
+        cmd = self.command
+        cmd.vx_m_s = 1.0 if phase == 0 else -1.0 if phase == 2 else 0.0
+        cmd.vy_m_s = 0.5 if phase == 1 else 0.0
+        cmd.omega_rad_s = 2.0 if phase == 3 else 0.0
+        cmd.dribbler = 0.5 if phase == 1 else 0.0
+        self.table.set(cmd)
+
+
+def _robot_peers(run: dict, sim: Simulator, device: Device) -> tuple[Callable[[int], None], Callable[[], dict]]:
+    """The board that commands the robot image: the real scheduler on a driver-booted node."""
+    robot_id = run["robot_id"]
+    scheme = run["scheme"]
+    board = sim.add_node("base")
+    table = CommandTable([robot_id])
+    counts = Counts()
+    scheduler = make_scheduler(scheme, board.radio, board.clock, board.timer, table, counts,
+                               scheduler_config(scheme, sim.profile))
+    steering = Steering(table, robot_id)
+    steering()
+    period_us = RobotConfig(**run["robot_config"]).control_period_us
+
+    def start(t_us: int) -> None:
+        scheduler.start()
+        sim.every(period_us, lambda: device.event(EV_TICK), (t_us // period_us + 1) * period_us)
+        sim.every(COMMAND_CHANGE_US, steering, t_us + COMMAND_CHANGE_US)
+
+    return start, counts.as_dict
+
+
+def _board_peers(run: dict, sim: Simulator, device: Device) -> tuple[Callable[[int], None], Callable[[], dict]]:
+    """The robots the board image serves: each the firmware's radio handler on its own node."""
+    robots = []
+    for robot_id in range(run["robots"]):
+        node = sim.add_node(f"robot{robot_id}")
+        robot = SimRobotRadio(robot_id, node)
+        robot.link = RadioLink(robot_id, node.radio, node.clock, robot_radio_config(run["scheme"], sim.profile),
+                               robot.on_command, robot.fill_feedback, node.timer)
+        robot.link.start()
+        robots.append(robot)
+
+    def report() -> dict:
+        return {"accepted": sum(r.link.accepted for r in robots),
+                "bad_frames": sum(r.link.stats.bad_frames for r in robots)}
+
+    return lambda t_us: device.event(EV_START), report
+
+
+def run_once(run: dict, micropython: Path, timeout_s: float) -> HeapRun:
+    """One run: the image under `micropython -X heapsize=<its heapsize>` from the module path
+    in its settings (the first entry, build/heap, gets the settings file), the simulation here;
+    HeapRunError if it did not finish."""
+    wall_start = time.monotonic()
+    heap_dir = Path(run["path"][0])
+    settings_path = heap_dir / f"{run['run']}.json"
+    settings_path.write_text(json.dumps(run), encoding="utf-8")
+    command = [str(micropython.absolute()), "-X", f"heapsize={run['heapsize']}", "-m", "heap_run",
+               run["run"], str(settings_path)]
+    sim = Simulator(run["profile"])
+    node = sim.add_node("robot" if run["run"] == "robot" else "base", driver=False)
+    device = Device(command, run["path"], sim, node, timeout_s)
+    try:
+        share = _words(device.event(EV_BUILD).decode())
+        start, peer_counts = (_robot_peers if run["run"] == "robot" else _board_peers)(run, sim, device)
+        ready_us = radios_ready_us(sim.profile)
+        sim.run_until(ready_us)
+        start(ready_us)
+        boot = device.heap_bytes()
+        sample_us = run["sample_ms"] * 1000
+        warm_us = ready_us + run["warmup_ms"] * 1000
+        end_us = warm_us + run["seconds"] * 1_000_000
+        half_us = warm_us + (end_us - warm_us) // 2
+        sim.run_until(warm_us)
+        first = used = low = device.heap_bytes()
+        peaks = [first, 0]
+        samples = 1
+        t = warm_us
+        while t < end_us:
+            t = min(t + sample_us, end_us)
+            sim.run_until(t)
+            used = device.heap_bytes()
+            samples += 1
+            half = 0 if t <= half_us else 1
+            peaks[half] = max(peaks[half], used)
+            low = min(low, used)
+        counts = {**peer_counts(), **_words(device.event(EV_REPORT).decode())}
+    finally:
+        device.close()
+    counts.update(sorted(sim.counts.items()))
+    heap = {
+        "run": run["run"], "scheme": run["scheme"], "robots": run["robots"], "heapsize": run["heapsize"],
+        "sim_s": (end_us - warm_us) // 1_000_000, "warmup_ms": run["warmup_ms"],
+        "wall_s": round(time.monotonic() - wall_start, 1), "boot_bytes": boot,
+        "start_bytes": first, "end_bytes": used, "peak_bytes": max(peaks), "low_bytes": low,
+        "first_half_peak": peaks[0], "second_half_peak": peaks[1], "samples": samples,
+        "events": device.events, "requests": device.requests, "round_trips": device.round_trips,
+    }
+    grew = peaks[1] > peaks[0] + run["tolerance_bytes"]
+    return HeapRun({k: str(v) for k, v in heap.items()}, share, {k: str(v) for k, v in counts.items()}, grew)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -191,8 +424,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--robots", type=int, default=BOARD_ROBOTS, help="robots the board serves")
     parser.add_argument("--tolerance", type=int, default=0,
                         help="bytes the second half's peak may exceed the first half's (default: 0)")
-    parser.add_argument("--heapsize", help="micropython's -X heapsize for every run (default: "
-                        + ", ".join(f"{run} {size}" for run, size in HEAPSIZES.items()) + ")")
+    parser.add_argument("--heapsize", default=ISSUE_HEAPSIZE,
+                        help=f"micropython's -X heapsize for every run (default: {ISSUE_HEAPSIZE})")
     parser.add_argument("--timeout", type=float, default=7200.0, help="wall seconds per run")
     parser.add_argument("--out", type=Path, default=BUILD)
     parser.add_argument("--mpy-cross", type=Path, default=MPY_CROSS)

@@ -1,16 +1,31 @@
-"""sim_radio.air, the small portable air of the heap runs: it delivers packets between chips as
-the engine does (address, channel, data rate, collisions), at the engine's instants."""
+"""sim_radio.air, the engine's portable base: by itself it delivers packets between chips as the
+engine does (address, channel, data rate, collisions), at the engine's instants."""
 
+from basestation.profiles import get_profile
 from protocol.radio import MAX_RT, RX_DR, TX_DS
 from sim_radio import Simulator
 from sim_radio.air import Air, AirNode
-from tools.heap import node_settings, radio_settings
+from tools.heap import radio_settings
 
 PROFILE = "nrf24-2mbps"
 ADDRESS = b"\x11\x22\x33\x44\x55"
 READY_US = 3_000  # past the chips' start-up and RX settling
 COMMAND = bytes(range(12))
 FEEDBACK = bytes(range(100, 112))
+
+
+def node_settings(profile):
+    """AirNode's costs from a profile (the numbers sim_radio.engine's Node passes it)."""
+    p = get_profile(profile)
+    return {
+        "spi_clock_hz": p.spi_clock_hz,
+        "spi_transaction_us": p.spi_transaction_overhead_us,
+        "gpio_write_us": p.gpio_write_us,
+        "mcu_rx_us": p.mcu_processing_us,
+        "mcu_tx_us": p.mcu_tx_us,
+        "irq_latency_us": p.irq_latency_us,
+        "power_up_us": p.power_up_us,
+    }
 
 
 def _air_pair(air, robot_radio=None):

@@ -1,10 +1,11 @@
-"""The image heap runs, short: each image on register-level chips under the real micropython.
+"""The image heap runs, short: each image under the real `micropython -X heapsize=128K`, its
+radio's chip, the air and its peers co-simulated in CPython over a pipe.
 
 `make heap` runs them for 10 simulated minutes; here each runs a few simulated seconds after a
 warm-up, enough to show a leak of anything per packet, per control tick or per command change
-(thousands of each). The heap's level varies by up to ~256 bytes with what is in flight (the
-event queue, transmissions on air), so the second half's peak may exceed the first half's by
-TOLERANCE_BYTES before a short run counts as grown; the long runs allow nothing.
+(thousands of each). The heap's level varies by a few hundred bytes with what is in flight, so
+the second half's peak may exceed the first half's by TOLERANCE_BYTES before a short run counts
+as grown; the long runs allow nothing.
 """
 
 import pytest
@@ -12,7 +13,7 @@ import pytest
 from tools.heap import (
     ISSUE_HEAPSIZE,
     HeapRunError,
-    parse,
+    heapsize_bytes,
     prepare,
     run_once,
     settings,
@@ -27,25 +28,25 @@ TIMEOUT_S = 120
 
 
 @pytest.fixture(scope="module")
-def path(tmp_path_factory):
+def out_root(tmp_path_factory):
     return prepare(tmp_path_factory.mktemp("heap"), MPY_CROSS, MICROPYTHON)
 
 
-def _run(path, run, **overrides):
-    values = settings(run, "nrf24-2mbps", "fast", SECONDS, SAMPLE_MS, WARMUP_MS, 16, path,
+def _run(out_root, run, **overrides):
+    values = settings(run, "nrf24-2mbps", "fast", SECONDS, SAMPLE_MS, WARMUP_MS, 16, out_root,
                       tolerance_bytes=TOLERANCE_BYTES)
     values.update(overrides)
     return run_once(values, MICROPYTHON, TIMEOUT_S)
 
 
 @pytest.fixture(scope="module")
-def robot_run(path):
-    return _run(path, "robot")
+def robot_run(out_root):
+    return _run(out_root, "robot")
 
 
 @pytest.fixture(scope="module")
-def board_run(path):
-    return _run(path, "board")
+def board_run(out_root):
+    return _run(out_root, "board")
 
 
 def test_the_robot_image_runs_its_control_and_radio_without_the_heap_growing(robot_run):
@@ -65,22 +66,23 @@ def test_the_board_image_serves_16_robots_without_the_heap_growing(board_run):
 
 
 @pytest.mark.parametrize("run", ["robot", "board"])
-def test_the_image_itself_fits_the_issues_heap(robot_run, board_run, run):
+def test_the_run_fits_the_issues_heap(robot_run, board_run, run):
     result = robot_run if run == "robot" else board_run
-    assert 0 < result.image_bytes < int(ISSUE_HEAPSIZE.rstrip("K")) * 1024
+    assert result.heap["heapsize"] == ISSUE_HEAPSIZE
+    assert 0 < result.image_bytes < int(result.heap["peak_bytes"]) < heapsize_bytes(ISSUE_HEAPSIZE)
 
 
-def test_a_heap_above_the_first_halfs_peak_counts_as_grown(path):
+def test_a_heap_above_the_first_halfs_peak_counts_as_grown(out_root):
     # a negative tolerance makes the ordinary level of the second half count as growth
-    result = _run(path, "board", seconds=1, warmup_ms=0, robots=2, tolerance_bytes=-10**6)
+    result = _run(out_root, "board", seconds=1, warmup_ms=0, robots=2, tolerance_bytes=-10**6)
     assert result.grew
 
 
-def test_a_run_that_does_not_fit_its_heap_is_an_error_naming_it(path):
+def test_a_run_that_does_not_fit_its_heap_is_an_error_naming_it(out_root):
     with pytest.raises(HeapRunError, match="MemoryError"):
-        _run(path, "board", seconds=1, heapsize="64K")
+        _run(out_root, "board", seconds=1, heapsize="48K")
 
 
-def test_output_without_figures_is_an_error():
-    with pytest.raises(HeapRunError, match="no figures"):
-        parse("Traceback (most recent call last):\nMemoryError\n")
+@pytest.mark.parametrize(("size", "expected"), [("128K", 131_072), ("1M", 1_048_576), ("4096", 4096)])
+def test_heapsizes_read_as_micropython_reads_them(size, expected):
+    assert heapsize_bytes(size) == expected
