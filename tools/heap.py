@@ -67,9 +67,10 @@ ISSUE_HEAPSIZE = "128K"  # the target of issue 11: about 64 KiB on a 32-bit MCU
 RUNS = ("robot", "board")
 BOARD_ROBOTS = 16
 COMMAND_CHANGE_US = 100_000  # the robot run's board gets a new command for its robot this often
-# What the image's heap was built from: the image's modules and objects, and its stand-ins'
-# (the pipe, the proxies of its SPI bus, pins, clock and timer, sim.hal's peripherals).
-SHARES = ("image_code", "image_objects", "proxy_code", "proxy_objects")
+# What the device's heap was built from: the interpreter and the device end's own code (runner),
+# the image's modules and objects, and its stand-ins' (sim.hal's code; the pipe, the proxies of
+# its SPI bus, pins, clock and timer and sim.hal's peripherals).
+SHARES = ("runner_code", "image_code", "image_objects", "proxy_code", "proxy_objects")
 # The device end besides the images, as (source, target in build/heap).
 HEAP_ENTRIES = (
     ("tools/heap_run.py", "heap_run.py"),
@@ -91,10 +92,6 @@ class HeapRun:
     def image_bytes(self) -> int:
         """The heap the image under test holds itself: its modules and its objects."""
         return int(self.share["image_code"]) + int(self.share["image_objects"])
-
-    @property
-    def heapsize_bytes(self) -> int:
-        return heapsize_bytes(self.heap["heapsize"])
 
     def line(self) -> str:
         h = self.heap

@@ -27,7 +27,6 @@ import gc
 import json
 import sys
 
-from protocol.compat import ticks_add
 from tools.heap_wire import (
     EV_BUILD,
     EV_GC,
@@ -54,9 +53,6 @@ from tools.heap_wire import (
     Counts,
 )
 
-# ticks_us() wraps like the MCU's; the mask is computed once (the unix port's period, 2**62, is
-# a big integer and would allocate on every use).
-_TICKS_MASK = ticks_add(0, -1)
 _IN_BYTES = 48  # the largest frame in but a report: time + the MISO of a 33-byte transfer
 _OUT_BYTES = 128  # queued requests, or one transfer's MOSI (36 bytes with its header)
 
@@ -70,7 +66,8 @@ class Wire:
     the next one that waits (or DONE), so a transaction's CSN writes and its transfer are one
     write; frames come into `_in`."""
 
-    def __init__(self, stdin, stdout):
+    def __init__(self, stdin, stdout, ticks_mask):
+        self._ticks_mask = ticks_mask  # ticks wrap like the MCU's (the unix port's period is 2**62)
         self._readinto = stdin.readinto
         self._write = stdout.write
         self._out = bytearray(_OUT_BYTES)
@@ -178,7 +175,7 @@ class Wire:
     def ticks_us(self):
         if self._stale:
             self.request(RQ_TIME)
-        return self.time_us & _TICKS_MASK
+        return self.time_us & self._ticks_mask
 
     def call_at(self, ticks, callback):
         self._callback = callback
@@ -247,7 +244,8 @@ def _text(values):
 
 def load(run):
     """Import the run's image modules (first, into a heap nothing has fragmented yet) and sim.hal
-    for the robot; (what the run builds from, the bytes each part's code took)."""
+    for the robot; (what the run builds from, the bytes each part's code took: `runner_code` is
+    everything before, the interpreter's own and this script's)."""
     first = _heap()
     from drivers.nrf24l01 import NRF24L01
 
@@ -267,7 +265,7 @@ def load(run):
 
         code += (make_sim_hal,)
         proxy = _heap()
-    return code, {"image_code": image - first, "proxy_code": proxy - image}
+    return code, {"runner_code": first, "image_code": image - first, "proxy_code": proxy - image}
 
 
 def build(settings, code, wire, irq_pin, shares):
@@ -348,7 +346,9 @@ def main():
     and serve. The setup code (`load`, `setup`, `build`) is dropped once it has run: on a device
     it would sit in flash."""
     code, shares = load(sys.argv[1])
-    wire = Wire(sys.stdin.buffer, sys.stdout.buffer)
+    from protocol.compat import ticks_add  # the image's: loaded with it
+
+    wire = Wire(sys.stdin.buffer, sys.stdout.buffer, ticks_add(0, -1))
     irq_pin = Pin(wire, None)
     try:
         tick, start, report = setup(wire, irq_pin, code, shares)

@@ -15,38 +15,39 @@ packs and unpacks frames itself (the image into preallocated buffers, allocating
 frame).
 """
 
-from protocol.compat import const
+# Plain integers, not const(): MicroPython folds a const only inside its own module, and this
+# module imports nothing, so the device end loads its image before anything of protocol's.
 
-HEADER_BYTES = const(3)  # length (2) + kind (1)
-TIME_BYTES = const(8)
-PAYLOAD_MAX = const(4000)  # a frame's payload (text reports); a pipe writes up to 4,096 bytes at once
+HEADER_BYTES = 3  # length (2) + kind (1)
+TIME_BYTES = 8
+PAYLOAD_MAX = 4000  # a frame's payload (text reports); a pipe writes up to 4,096 bytes at once
 
 # events, co-simulation -> image: payload = the node's time, then the event's data
-EV_BUILD = const(0x42)  # construct the run (driver, image objects); DONE carries the shares text
-EV_START = const(0x53)  # start the image's radio user (the board's scheduler)
-EV_IRQ = const(0x49)  # the chip pulled IRQ low (after the node's IRQ latency): run the handler
-EV_TIMER = const(0x54)  # the one-shot timer's deadline: run its callback
-EV_TICK = const(0x4B)  # the robot's control tick (its control rate)
-EV_GC = const(0x47)  # gc.collect(); DONE carries gc.mem_alloc() (8 bytes)
-EV_REPORT = const(0x52)  # DONE carries the image's counters as text "key=value ..."
-EV_STOP = const(0x51)  # exit (no DONE)
+EV_BUILD = 0x42  # construct the run (driver, image objects); DONE carries the shares text
+EV_START = 0x53  # start the image's radio user (the board's scheduler)
+EV_IRQ = 0x49  # the chip pulled IRQ low (after the node's IRQ latency): run the handler
+EV_TIMER = 0x54  # the one-shot timer's deadline: run its callback
+EV_TICK = 0x4B  # the robot's control tick (its control rate)
+EV_GC = 0x47  # gc.collect(); DONE carries gc.mem_alloc() (8 bytes)
+EV_REPORT = 0x52  # DONE carries the image's counters as text "key=value ..."
+EV_STOP = 0x51  # exit (no DONE)
 
 # replies, co-simulation -> image: payload = the node's time, then the data asked for
-REPLY = const(0x72)
+REPLY = 0x72
 
 # requests, image -> co-simulation
-RQ_XFER = const(0x78)  # SPI write_readinto: the MOSI bytes; reply: time + the MISO bytes
-RQ_PIN = const(0x70)  # a pin write: line (PIN_CE, PIN_CSN), level
-RQ_IRQ_READ = const(0x76)  # read the IRQ line; reply: time + level
-RQ_TIME = const(0x74)  # reply: time
-RQ_CALL_AT = const(0x61)  # the timer's call_at: the deadline's ticks
-RQ_CANCEL = const(0x63)  # the timer's cancel()
-RQ_IRQ_HANDLER = const(0x69)  # the IRQ pin got a handler (1) or lost it (0)
-RQ_DONE = const(0x64)  # the event is handled: its result
-RQ_ERROR = const(0x65)  # the image raised (the traceback is on its stderr); it exits
+RQ_XFER = 0x78  # SPI write_readinto: the MOSI bytes; reply: time + the MISO bytes
+RQ_PIN = 0x70  # a pin write: line (PIN_CE, PIN_CSN), level
+RQ_IRQ_READ = 0x76  # read the IRQ line; reply: time + level
+RQ_TIME = 0x74  # reply: time
+RQ_CALL_AT = 0x61  # the timer's call_at: the deadline's ticks
+RQ_CANCEL = 0x63  # the timer's cancel()
+RQ_IRQ_HANDLER = 0x69  # the IRQ pin got a handler (1) or lost it (0)
+RQ_DONE = 0x64  # the event is handled: its result
+RQ_ERROR = 0x65  # the image raised (the traceback is on its stderr); it exits
 
-PIN_CE = const(0)
-PIN_CSN = const(1)
+PIN_CE = 0
+PIN_CSN = 1
 
 
 class Counts:

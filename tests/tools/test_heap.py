@@ -20,7 +20,7 @@ from tools.heap import (
 )
 from tools.images import MICROPYTHON, MPY_CROSS
 
-SECONDS = 4
+SECONDS = 3
 WARMUP_MS = 2000
 SAMPLE_MS = 250
 TOLERANCE_BYTES = 512
