@@ -35,8 +35,9 @@ mpy-check: $(STAMP)
 images: $(STAMP)
 	$(PY) -m tools.images --mpy-cross $(VENV)/bin/mpy-cross --micropython $(VENV)/bin/micropython
 
-# The image heap runs (tools/heap.py): the images built as above, then each on register-level
-# chips under micropython -X heapsize for HEAP_SECONDS simulated seconds; fails if the heap grows.
+# The image heap runs (tools/heap.py): the images built as above, then each under micropython
+# -X heapsize=128K, its chip, the air and its peers co-simulated in CPython over a pipe, for
+# HEAP_SECONDS simulated seconds; fails if the heap grows or the run does not fit.
 HEAP_SECONDS ?= 600
 heap: $(STAMP)
 	$(PY) -m tools.heap --seconds $(HEAP_SECONDS) --mpy-cross $(VENV)/bin/mpy-cross --micropython $(VENV)/bin/micropython $(ARGS)

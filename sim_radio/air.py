@@ -1,9 +1,10 @@
-# portable: the small air of the image heap runs, under MicroPython beside the images
-"""A small air for register-level chips (sim_radio.chip) that also runs under MicroPython.
+# portable: the engine's base air; it keeps the MicroPython rules like the chip and the bus
+"""The air for register-level chips (sim_radio.chip): the part of the engine a chip talks to.
 
-sim_radio.engine (the Simulator) is CPython-only; the image heap runs (tools/heap_run.py) need
-the same chips and wiring inside a `micropython -X heapsize=128K` process. `Air` is the part of
-the engine a chip talks to: integer-microsecond time (`_now`) and an event queue (`_push`), and
+sim_radio.engine's Simulator is an `Air` with loss models, fault injection and observation, and
+its Node an `AirNode`. (It is portable because it once ran inside MicroPython for the image heap
+runs; those now co-simulate over a pipe, tools/heap.py, with the whole simulation in CPython.)
+`Air` is: integer-microsecond time (`_now`) and an event queue (`_push`), and
 the channel: a packet reaches every chip that has an enabled pipe at its address, listens on its
 channel, has settled into RX before the packet started, stayed in RX for its whole length and
 uses the sender's data rate, address width and CRC length; two transmissions that overlap on a

@@ -242,32 +242,41 @@ class Device:
     def event(self, kind: int) -> bytes:
         self.events += 1
         self._send(kind, self._time())
-        node = self.node
         while True:
             request, payload = self._read()
             self.requests += 1
-            if request == RQ_XFER:
-                miso = bytearray(len(payload))
-                node.spi.write_readinto(payload, miso)
-                self._reply(miso)
-            elif request == RQ_PIN:
-                self._pins[payload[0]](payload[1])
-            elif request == RQ_TIME:
-                self._reply(b"")
-            elif request == RQ_IRQ_READ:
-                self._reply(bytes((node.irq_pin.value(),)))
-            elif request == RQ_CALL_AT:
-                node.timer.call_at(wrap_ticks(int.from_bytes(payload, "little")), self._timer_fired)
-            elif request == RQ_CANCEL:
-                node.timer.cancel()
-            elif request == RQ_IRQ_HANDLER:
-                node.irq_pin.irq(self._irq_fell if payload[0] else None)
-            elif request == RQ_DONE:
-                return payload
-            elif request == RQ_ERROR:
-                raise self.failure("raised")
-            else:
-                raise self.failure(f"sent an unknown request {request:#x}")
+            done = self._do(request, payload)
+            if done is not None:
+                return done
+
+    def _do(self, request: int, payload: bytes) -> bytes | None:
+        """Do one request on the node; the event's result once the device says DONE."""
+        node = self.node
+        if request == RQ_XFER:
+            miso = bytearray(len(payload))
+            node.spi.write_readinto(payload, miso)
+            self._reply(miso)
+        elif request == RQ_PIN:
+            if len(payload) != 2 or payload[0] not in self._pins:
+                raise self.failure(f"sent a malformed pin write {payload.hex()}")
+            self._pins[payload[0]](payload[1])
+        elif request == RQ_TIME:
+            self._reply(b"")
+        elif request == RQ_IRQ_READ:
+            self._reply(bytes((node.irq_pin.value(),)))
+        elif request == RQ_CALL_AT:
+            node.timer.call_at(wrap_ticks(int.from_bytes(payload, "little")), self._timer_fired)
+        elif request == RQ_CANCEL:
+            node.timer.cancel()
+        elif request == RQ_IRQ_HANDLER:
+            node.irq_pin.irq(self._irq_fell if payload[:1] != b"\x00" else None)
+        elif request == RQ_DONE:
+            return payload
+        elif request == RQ_ERROR:
+            raise self.failure("raised")
+        else:
+            raise self.failure(f"sent an unknown request {request:#x}")
+        return None
 
     def _reply(self, data: bytes) -> None:
         self.round_trips += 1

@@ -345,12 +345,13 @@ def main():
     """Load the image first (into a heap nothing has fragmented yet), then the stand-ins, build
     and serve. The setup code (`load`, `setup`, `build`) is dropped once it has run: on a device
     it would sit in flash."""
-    code, shares = load(sys.argv[1])
-    from protocol.compat import ticks_add  # the image's: loaded with it
-
-    wire = Wire(sys.stdin.buffer, sys.stdout.buffer, ticks_add(0, -1))
-    irq_pin = Pin(wire, None)
+    wire = None
     try:
+        code, shares = load(sys.argv[1])
+        from protocol.compat import ticks_add  # the image's: loaded with it
+
+        wire = Wire(sys.stdin.buffer, sys.stdout.buffer, ticks_add(0, -1))
+        irq_pin = Pin(wire, None)
         tick, start, report = setup(wire, irq_pin, code, shares)
         code = None
         names = globals()
@@ -359,9 +360,10 @@ def main():
         serve(wire, irq_pin, tick, start, report)
     except Exception as exc:  # printed here: under -m an uncaught one is only "uncaught NLR"
         sys.print_exception(exc, sys.stderr)
-        wire._queued = 0
-        wire.send(RQ_ERROR)
-        wire.flush()
+        if wire is not None:
+            wire._queued = 0
+            wire.send(RQ_ERROR)
+            wire.flush()
         sys.exit(2)
 
 

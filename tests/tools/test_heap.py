@@ -8,16 +8,21 @@ the second half's peak may exceed the first half's by TOLERANCE_BYTES before a s
 as grown; the long runs allow nothing.
 """
 
+import sys
+
 import pytest
 
+from sim_radio import Simulator
 from tools.heap import (
     ISSUE_HEAPSIZE,
+    Device,
     HeapRunError,
     heapsize_bytes,
     prepare,
     run_once,
     settings,
 )
+from tools.heap_wire import EV_BUILD
 from tools.images import MICROPYTHON, MPY_CROSS
 
 SECONDS = 3
@@ -86,3 +91,29 @@ def test_a_run_that_does_not_fit_its_heap_is_an_error_naming_it(out_root):
 @pytest.mark.parametrize(("size", "expected"), [("128K", 131_072), ("1M", 1_048_576), ("4096", 4096)])
 def test_heapsizes_read_as_micropython_reads_them(size, expected):
     assert heapsize_bytes(size) == expected
+
+
+def _fake_device(tmp_path, script, timeout_s=30.0):
+    sim = Simulator("nrf24-2mbps")
+    node = sim.add_node("device", driver=False)
+    return Device([sys.executable, "-c", script], [str(tmp_path)], sim, node, timeout_s)
+
+
+def test_a_device_sending_an_unknown_request_is_an_error_naming_it(tmp_path):
+    # a frame of kind 0x7f: length 1, kind, no payload
+    device = _fake_device(tmp_path, "import sys; sys.stdin.buffer.read(11); "
+                          "sys.stdout.buffer.write(bytes((1, 0, 0x7F))); sys.stdout.flush()")
+    try:
+        with pytest.raises(HeapRunError, match="unknown request 0x7f"):
+            device.event(EV_BUILD)
+    finally:
+        device.close()
+
+
+def test_a_device_that_never_answers_is_an_error_after_the_timeout(tmp_path):
+    device = _fake_device(tmp_path, "import time; time.sleep(30)", timeout_s=0.5)
+    try:
+        with pytest.raises(HeapRunError, match="no result within"):
+            device.event(EV_BUILD)
+    finally:
+        device.close()
