@@ -19,8 +19,9 @@ Checked, from what the soak itself observes rather than from the counters under 
   byte for byte, the newest transmission the board made to it, and that transmission carried
   the board's CommandTable entry at the instant it went on air;
 - the failsafe: whenever a powered robot has executed nothing for failsafe_timeout_us, its
-  firmware is in failsafe, tripped in the first control tick at or after that timeout (a watcher
-  half a tick after every control tick), and it never trips sooner;
+  firmware is in failsafe, tripped in the first control tick at or after that timeout (each
+  firmware's control_tick wrapped: the time since the last executed command read as the tick
+  reads its clock, the failsafe flag before and after), and it never trips sooner;
 - memory: every process's VmRSS (/proc/PID/status) sampled over the run does not grow between
   the first and the second half beyond RSS_GROWTH_ALLOWED;
 - nothing left running: no child process, no extra thread, no file descriptor more than at the
@@ -178,12 +179,11 @@ class BoardObserver:
 
 @dataclass
 class RobotTruth:
-    """What one robot executed, and its failsafe as the watcher saw it."""
+    """What one robot executed, and its failsafe as its control ticks showed it."""
 
     executed: int = 0
     stale: int = 0
     last_exec_us: int | None = None
-    failsafe_was: bool = True
     outage_open: bool = False
     outages: int = 0
     trips_in_time: int = 0
@@ -330,7 +330,8 @@ class Soak:
         return now + ticks_diff(node.clock.ticks_us(), now & (TICKS_PERIOD - 1))
 
     def _watch_robot(self, robot_id: int) -> None:
-        """Wrap the (current) firmware's radio handler's on_command: every command it executes."""
+        """Wrap the (current) firmware's radio handler's on_command (every command it executes)
+        and its control tick."""
         link = self.match.robots[robot_id].robot.link
         inner = link.on_command
         node = self.team.nodes[robot_id]
@@ -348,36 +349,44 @@ class Soak:
             inner(cmd)
 
         link.on_command = executed
+        self._watch_ticks(robot_id)
 
-    def _watch_failsafe(self) -> None:
-        """Half a tick after every control tick: each powered robot's failsafe against the time
-        since its last executed command."""
-        tick_at = self.match.sim.now_us - self.tick_us // 2
-        for robot_id, robot in self.match.robots.items():
-            truth = self.robot_truth[robot_id]
-            if not self.team.nodes[robot_id].powered:
-                continue
-            failsafe = robot.robot.failsafe
-            since = None if truth.last_exec_us is None else tick_at - truth.last_exec_us
-            tripped = failsafe and not truth.failsafe_was
-            truth.failsafe_was = failsafe
-            if tripped:
-                after_ms = since / 1e3 if since is not None else float("nan")
-                if since is None or since < self.failsafe_us:
-                    truth.trips_early += 1
-                    self._failsafe_example(f"robot {robot_id} tripped {after_ms:.3f} ms after its last command")
-                elif since < self.failsafe_us + self.tick_us:
-                    truth.trips_in_time += 1
-                    truth.trip_after_ms_min = min(after_ms, truth.trip_after_ms_min or after_ms)
-                    truth.trip_after_ms_max = max(after_ms, truth.trip_after_ms_max or after_ms)
-            if since is not None and since >= self.failsafe_us and not truth.outage_open:
-                truth.outage_open = True
-                truth.outages += 1
-                if not (failsafe and tripped and since < self.failsafe_us + self.tick_us):
-                    truth.trips_missed += 1
-                    self._failsafe_example(f"robot {robot_id} at {self.match.now_s:.4f} s: {since / 1e3:.3f} ms "
-                                           f"without a command, failsafe {'on' if failsafe else 'off'}, "
-                                           f"{'tripped now' if tripped else 'not tripped in this tick'}")
+    def _watch_ticks(self, robot_id: int) -> None:
+        """Wrap the (current) firmware's control_tick: its failsafe flag before and after the tick
+        against the time since the last command it executed, on the clock the tick reads."""
+        firmware = self.match.robots[robot_id].robot
+        inner = firmware.control_tick
+        node = self.team.nodes[robot_id]
+        truth = self.robot_truth[robot_id]
+
+        def control_tick() -> None:
+            since = None if truth.last_exec_us is None else self._now_abs_us(node) - truth.last_exec_us
+            was = firmware.failsafe
+            inner()
+            self._judge_failsafe(robot_id, truth, since, was, firmware.failsafe)
+
+        firmware.control_tick = control_tick
+
+    def _judge_failsafe(self, robot_id: int, truth: RobotTruth, since: int | None, was: bool, now: bool) -> None:
+        tripped = now and not was
+        if tripped:
+            if since is None or since < self.failsafe_us:
+                truth.trips_early += 1
+                self._failsafe_example(f"robot {robot_id} at {self.match.now_s:.4f} s tripped "
+                                       f"{'before any command' if since is None else f'{since / 1e3:.3f} ms'} "
+                                       "after its last command")
+            elif since < self.failsafe_us + self.tick_us:
+                after_ms = since / 1e3
+                truth.trips_in_time += 1
+                truth.trip_after_ms_min = min(after_ms, truth.trip_after_ms_min or after_ms)
+                truth.trip_after_ms_max = max(after_ms, truth.trip_after_ms_max or after_ms)
+        if since is not None and since >= self.failsafe_us and not truth.outage_open:
+            truth.outage_open = True  # the first tick at the timeout: the failsafe must trip in it
+            truth.outages += 1
+            if not tripped:
+                truth.trips_missed += 1
+                self._failsafe_example(f"robot {robot_id} at {self.match.now_s:.4f} s: {since / 1e3:.3f} ms "
+                                       f"without a command and the failsafe {'was already on' if was else 'off'}")
 
     def _failsafe_example(self, text: str) -> None:
         if len(self.failsafe_examples) < EXAMPLES_KEPT:
@@ -459,7 +468,7 @@ class Soak:
         truth = self.robot_truth[robot_id]
         if on:
             self._watch_robot(robot_id)  # a fresh firmware, a fresh radio handler
-            truth.last_exec_us, truth.failsafe_was, truth.outage_open = None, True, False
+            truth.last_exec_us, truth.outage_open = None, False
             self.faults["robot_power_cycles"] += 1
 
     def _blackout(self, robot_id: int, dark: bool) -> None:
@@ -499,8 +508,6 @@ class Soak:
         try:
             m.start()
             sim = m.sim
-            first_tick = (sim.now_us // self.tick_us + 1) * self.tick_us
-            sim.every(self.tick_us, self._watch_failsafe, first_tick + self.tick_us // 2)
             sim.every(round(SAMPLE_EVERY_S * 1e6), self._sample)
             sim.every(100_000, self._referee)
             if faults:
