@@ -52,6 +52,7 @@ from protocol.compat import TICKS_PERIOD, ticks_diff
 from protocol.messages import Command
 from protocol.portable import COMMAND_LEN, encode_command_into
 from sim import serial_link
+from sim.board import radios_ready_us
 from sim.match import Match, MatchConfig, ball_start
 
 CYCLE_S = 8.0
@@ -310,6 +311,10 @@ class Soak:
         self.faults: dict[str, int] = dict.fromkeys(
             ("robot_power_cycles", "radio_blackouts", "garbage_bursts", "garbage_bytes", "port_vanished",
              "board_resets", "planner_kills"), 0)
+        self.board_down = False  # from the board's switch-off until its new scheduler starts
+        self.dark: set[int] = set()  # robots whose link is blacked out
+        self.outage_causes = dict.fromkeys(("board reset", "radio blackout", "burst loss"), 0)
+        """What was going on when each outage reached the failsafe's timeout."""
         self.stale_examples: list[str] = []
         self.failsafe_examples: list[str] = []
         self.accounting_examples: list[str] = []
@@ -383,6 +388,9 @@ class Soak:
         if since is not None and since >= self.failsafe_us and not truth.outage_open:
             truth.outage_open = True  # the first tick at the timeout: the failsafe must trip in it
             truth.outages += 1
+            cause = ("board reset" if self.board_down else "radio blackout" if robot_id in self.dark
+                     else "burst loss")
+            self.outage_causes[cause] += 1
             if not tripped:
                 truth.trips_missed += 1
                 self._failsafe_example(f"robot {robot_id} at {self.match.now_s:.4f} s: {since / 1e3:.3f} ms "
@@ -473,6 +481,7 @@ class Soak:
 
     def _blackout(self, robot_id: int, dark: bool) -> None:
         self.match.sim.set_link_loss("board", f"{ROBOT_PREFIX}robot{robot_id}", "bern:1" if dark else None)
+        (self.dark.add if dark else self.dark.discard)(robot_id)
         if dark:
             self.faults["radio_blackouts"] += 1
 
@@ -487,6 +496,7 @@ class Soak:
         self.faults["port_vanished"] += 1
 
     def _board_off(self) -> None:
+        self.board_down = True
         self.match.power_board(False)
         self.board.board_off()
 
@@ -495,6 +505,11 @@ class Soak:
         self.match.power_board(True)
         self.board = BoardObserver(self.match, truth)
         self.faults["board_resets"] += 1
+        sim = self.match.sim
+        sim.schedule_at(sim.now_us + radios_ready_us(self.match.profile), self._board_up)
+
+    def _board_up(self) -> None:
+        self.board_down = False
 
     def _kill_planner(self) -> None:
         self.planner.kill()
@@ -556,6 +571,7 @@ class Soak:
         trips = [t for r in robots for t in (r.trip_after_ms_min, r.trip_after_ms_max) if t is not None]
         failsafe = {
             "outages": sum(r.outages for r in robots),
+            "outages_by_cause": dict(self.outage_causes),
             "tripped_in_time": sum(r.trips_in_time for r in robots),
             "tripped_early": sum(r.trips_early for r in robots),
             "missed": sum(r.trips_missed for r in robots),
@@ -643,7 +659,7 @@ def render_report(r: dict[str, Any]) -> str:
         f"lost by cause {pc['lost_by_cause']}",
         f"command sets: {a['command_sets']}",
         f"commands executed {c['executed']}, stale {c['stale']}",
-        f"failsafe: {fs['outages']} outages, {fs['tripped_in_time']} tripped "
+        f"failsafe: {fs['outages']} outages ({fs['outages_by_cause']}), {fs['tripped_in_time']} tripped "
         + (f"{trip[0]:.3f}..{trip[1]:.3f} ms after the last command" if trip else "")
         + f" (timeout {fs['timeout_ms']:.0f} ms), {fs['tripped_early']} early, {fs['missed']} missed",
         "memory peak: " + ", ".join(f"{label} {m['peak_mib']:.1f} MiB" for label, m in mem["processes"].items())
