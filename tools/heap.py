@@ -15,8 +15,10 @@ the second half's peak exceeds the first half's. It does not flash a device.
 """
 
 import argparse
+import ast
 import json
 import math
+import os
 import subprocess
 import sys
 import tempfile
@@ -66,17 +68,27 @@ from tools.images import BUILD, IMAGES, MICROPYTHON, MPY_CROSS, ROOT, Entry, bui
 ISSUE_HEAPSIZE = "128K"  # the target of issue 11: about 64 KiB on a 32-bit MCU
 RUNS = ("robot", "board")
 BOARD_ROBOTS = 16
+# What the device end reads of a run's settings (tools/heap_run.py's build).
+DEVICE_SETTINGS = {
+    "robot": ("run", "robot_id", "radio", "robot_config"),
+    "board": ("run", "scheme", "robots", "radio", "scheduler"),
+}
 COMMAND_CHANGE_US = 100_000  # the robot run's board gets a new command for its robot this often
 # What the device's heap was built from: the interpreter and the device end's own code (runner),
 # the image's modules and objects, and its stand-ins' (sim.hal's code; the pipe, the proxies of
 # its SPI bus, pins, clock and timer and sim.hal's peripherals).
 SHARES = ("runner_code", "image_code", "image_objects", "proxy_code", "proxy_objects")
-# The device end besides the images, as (source, target in build/heap).
+# The device end besides the images, as (source, target in build/heap), compiled at mpy-cross's
+# -O3: no line numbers (its tracebacks name functions only), so its bytecode takes less heap.
+DEVICE_END_OPT = 3
 HEAP_ENTRIES = (
     ("tools/heap_run.py", "heap_run.py"),
     ("tools/heap_wire.py", "tools/heap_wire.py"),
     ("sim/hal.py", "sim/hal.py"),
 )
+# What the device end leaves out of a module: sim.hal's stand-ins for the radio, clock and timer,
+# which the co-simulation provides (their code would take ~4 KB of the robot's heap).
+LEFT_OUT = {"sim/hal.py": ("ManualClock", "ManualTimer", "LoopbackRadio")}
 
 
 @dataclass(frozen=True)
@@ -155,10 +167,33 @@ def settings(run: str, profile: str | Profile, scheme: str, seconds: int, sample
     }
 
 
+def without(source: str, names: tuple[str, ...]) -> str:
+    """`source` without its top-level classes and functions called `names` (ValueError if one
+    is missing: the list would be stale)."""
+    tree = ast.parse(source)
+    kept = [node for node in tree.body
+            if not (isinstance(node, ast.ClassDef | ast.FunctionDef) and node.name in names)]
+    missing = set(names) - {node.name for node in tree.body if hasattr(node, "name")}
+    if missing:
+        raise ValueError(f"nothing called {', '.join(sorted(missing))} to leave out")
+    tree.body = kept
+    return ast.unparse(tree) + "\n"
+
+
 def build_heap_dir(out_root: Path, mpy_cross: Path) -> Path:
-    """Compile the device end into out_root/heap; the directory."""
+    """Compile the device end into out_root/heap (LEFT_OUT left out, from out_root/heap_src);
+    the directory."""
     out_dir = out_root / "heap"
-    compile_image([Entry(ROOT / source, target) for source, target in HEAP_ENTRIES], out_dir, mpy_cross)
+    entries = []
+    for source, target in HEAP_ENTRIES:
+        path = ROOT / source
+        if source in LEFT_OUT:
+            path = out_root / "heap_src" / target
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(without((ROOT / source).read_text(encoding="utf-8"), LEFT_OUT[source]),
+                            encoding="utf-8")
+        entries.append(Entry(path, target, DEVICE_END_OPT))
+    compile_image(entries, out_dir, mpy_cross)
     return out_dir
 
 
@@ -190,11 +225,14 @@ class Device:
         self.requests = 0
         self.round_trips = 0
         self._stderr = tempfile.TemporaryFile()
-        # MICROPYPATH is the device's whole module path; the working directory (also on it)
-        # is its first entry, so no source file of the tree is compiled on the device
+        # MICROPYPATH is the device's whole module path, relative to the working directory (also
+        # on it: no source file of the tree may be found there), so each module's __file__, kept
+        # in the heap, is as short wherever the build is
+        cwd = Path(os.path.commonpath(path))
+        relative = [os.path.relpath(entry, cwd) for entry in path]
         self._proc = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                      stderr=self._stderr, env={"MICROPYPATH": ":".join(path)},
-                                      cwd=path[0], bufsize=0)
+                                      stderr=self._stderr, env={"MICROPYPATH": ":".join(relative)},
+                                      cwd=cwd, bufsize=0)
         self._write = self._proc.stdin.write
         self._reader = open(self._proc.stdout.fileno(), "rb", closefd=False)  # buffered: read(n) is whole
         self._pins = {PIN_CE: node.ce_pin.value, PIN_CSN: node.csn_pin.value}
@@ -372,7 +410,8 @@ def run_once(run: dict, micropython: Path, timeout_s: float) -> HeapRun:
     wall_start = time.monotonic()
     heap_dir = Path(run["path"][0])
     settings_path = heap_dir / f"{run['run']}.json"
-    settings_path.write_text(json.dumps(run), encoding="utf-8")
+    device_settings = {key: run[key] for key in DEVICE_SETTINGS[run["run"]]}  # it reads them in its heap
+    settings_path.write_text(json.dumps(device_settings), encoding="utf-8")
     command = [str(micropython.absolute()), "-X", f"heapsize={run['heapsize']}", "-m", "heap_run",
                run["run"], str(settings_path)]
     sim = Simulator(run["profile"])

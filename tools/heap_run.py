@@ -17,8 +17,8 @@ its hardware's stand-ins live here:
   stand-ins; the co-simulation ticks its control and runs the board that commands it.
 - `board`: the board image's scheduler over our driver; the co-simulation runs the robots.
 
-It reads frames (tools.heap_wire) from stdin and writes them to stdout into preallocated
-buffers: nothing is allocated per frame. Asked for it (`EV_GC`), it answers `gc.mem_alloc()`
+It reads frames (tools.heap_wire) from stdin and writes them to stdout through preallocated
+buffers (the frames' bytes are never allocated). Asked for it (`EV_GC`), it answers `gc.mem_alloc()`
 after `gc.collect()`. On an exception it prints the traceback on stderr, sends `RQ_ERROR` and
 exits 2. It measures nothing itself and keeps no log.
 """
