@@ -4,7 +4,8 @@ interfaces a field has, and the properties a team relies on checked from observa
 
 Injected, in a cycle of CYCLE_S simulated seconds repeated for the whole run (which robot and which
 bytes drawn from the seed): a robot switched off and on again (SimTeam.set_powered: its chip and
-firmware boot afresh); one robot's radio link blacked out (Simulator.set_link_loss, total loss)
+firmware boot afresh); one robot's radio link blacked out (Simulator.set_manipulator, the fault hook: every packet
+between it and the board dropped)
 on top of the run's Gilbert-Elliott burst loss; bytes of garbage into the serial line both ways
 (EventSerialLink.pc_wrote / board_wrote); the serial port vanishing and coming back
 (EventSerialLink.unplug / plug: BoardClient loses the port and reopens it); the board reset
@@ -54,6 +55,7 @@ from protocol.portable import COMMAND_LEN, encode_command_into
 from sim import serial_link
 from sim.board import radios_ready_us
 from sim.match import Match, MatchConfig, ball_start
+from sim_radio.faults import Delivery, Packet
 
 CYCLE_S = 8.0
 """One round of every fault, in simulated seconds; a run is a whole number of rounds."""
@@ -67,7 +69,8 @@ SAMPLE_EVERY_S = 0.5  # accounting and memory samples, simulated seconds
 RSS_GROWTH_ALLOWED = (0.05, 4 << 20)
 """A process's peak RSS in the second half may exceed its first half's by 5 % or 4 MiB,
 whichever is larger (allocator and interpreter noise), not more."""
-ROBOT_PREFIX = ""  # the match's robots are nodes robotN on the air, its board `board`
+ROBOT_PREFIX = ""  # the match's robots are nodes robotN on the air
+BOARD_NODE = "board"
 EXAMPLES_KEPT = 5
 
 
@@ -480,10 +483,18 @@ class Soak:
             self.faults["robot_power_cycles"] += 1
 
     def _blackout(self, robot_id: int, dark: bool) -> None:
-        self.match.sim.set_link_loss("board", f"{ROBOT_PREFIX}robot{robot_id}", "bern:1" if dark else None)
         (self.dark.add if dark else self.dark.discard)(robot_id)
+        self.match.sim.set_manipulator(self._drop_dark if self.dark else None)
         if dark:
             self.faults["radio_blackouts"] += 1
+
+    def _drop_dark(self, packet: Packet) -> list[Delivery] | None:
+        """The fault hook while a blackout lasts: every packet between the board and a dark robot
+        is dropped, the rest go their way (None: delivered as the loss model decides)."""
+        for robot_id in self.dark:
+            if {packet.src, packet.dst} == {BOARD_NODE, f"{ROBOT_PREFIX}robot{robot_id}"}:
+                return []
+        return None
 
     def _garbage(self, down: bytes, up: bytes) -> None:
         self.match.serial.pc_wrote(down)
