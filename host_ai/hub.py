@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -71,6 +72,10 @@ class HubConfig:
         return GetBallConfig(limits=limits, intercept_margin_s=default.intercept_margin_s + self.loop_latency_s)
 
 
+PLAN_LATENCIES_KEPT = 216_000  # one hour of frames at 60 Hz
+RECONNECT_EVERY_FRAMES = 30  # about half a second at 60 Hz between attempts on a lost planner
+
+
 class CommandSink(Protocol):
     def send_commands(self, commands: list[Command]) -> int | None: ...
 
@@ -78,15 +83,23 @@ class CommandSink(Protocol):
 class Hub:
     """Turns each world state into one set of command frames for the board."""
 
-    def __init__(self, field: Field, team: TeamAI, planner: PlannerClient, board: CommandSink,
-                 config: HubConfig | None = None) -> None:
+    def __init__(self, field: Field, team: TeamAI, planner: PlannerClient | None, board: CommandSink,
+                 config: HubConfig | None = None,
+                 reconnect: Callable[[], PlannerClient] | None = None) -> None:
+        """`reconnect` makes a new planner client after the connection is lost (the client does
+        not reconnect itself); without it, a lost planner stays lost. While there is no planner
+        the robots with target points are sent zero velocity (they stop), never a stale plan."""
         self.field = field
         self.team = team
         self.planner = planner
         self.board = board
         self.config = config or HubConfig()
-        self.plan_latencies_ms: list[float] = []
+        self.reconnect = reconnect
+        # the newest frames' planning times (bounded: a long run keeps the last hour at 60 Hz)
+        self.plan_latencies_ms: deque[float] = deque(maxlen=PLAN_LATENCIES_KEPT)
         self.planner_errors = 0
+        self.planner_losses = 0  # times the connection to the planner was lost
+        self._frames_without_planner = 0
         self.last_paths: dict[int, list[list[float]]] = {}
         self.last_cmd_vel: dict[int, np.ndarray] = {}
         self.last_commands: dict[int, RobotCommand] = {}
@@ -158,6 +171,9 @@ class Hub:
             })
         started = time.perf_counter()
         limits = c.planner_limits()
+        if self.planner is None and not self._reconnect():
+            self.planner_errors += len(request)
+            return {}
         try:
             replies = self.planner.plan_batch(self.field, obstacles, request, limits, c.frame_period_s)
         except PlannerError:
@@ -167,6 +183,10 @@ class Hub:
                     replies += self.planner.plan_batch(self.field, obstacles, [robot], limits, c.frame_period_s)
                 except PlannerError:
                     self.planner_errors += 1
+        except OSError:  # ConnectionError included: the service died or the socket broke
+            self._lose_planner()
+            self.planner_errors += len(request)
+            return {}
         plans: dict[int, np.ndarray] = {}
         positions = {robot["id"]: robot["pos"] for robot in request}
         for plan in replies:
@@ -177,6 +197,30 @@ class Hub:
             self.last_paths[robot_id] = plan["path"]
         self.plan_latencies_ms.append((time.perf_counter() - started) * 1e3)
         return plans
+
+    def _lose_planner(self) -> None:
+        self.planner_losses += 1
+        planner, self.planner = self.planner, None
+        self._frames_without_planner = 0
+        close = getattr(planner, "close", None)
+        if close is not None:
+            try:
+                close()
+            except OSError:
+                pass
+
+    def _reconnect(self) -> bool:
+        """Try a new planner client every RECONNECT_EVERY_FRAMES frames; True once there is one."""
+        if self.reconnect is None:
+            return False
+        self._frames_without_planner += 1
+        if self._frames_without_planner % RECONNECT_EVERY_FRAMES != 1:
+            return False
+        try:
+            self.planner = self.reconnect()
+        except OSError:
+            return False
+        return True
 
 
 class BoardEvents:

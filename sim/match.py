@@ -222,7 +222,9 @@ class Match:
         except BaseException:
             self.close()
             raise
-        self.hub = Hub(self.field, self.team, planner, client, self.hub_config)
+        port = planner_port
+        self.hub = Hub(self.field, self.team, planner, client, self.hub_config,
+                       reconnect=lambda: PlannerClient("127.0.0.1", port))
 
     # ----- time -----
     @property
@@ -364,6 +366,9 @@ class Match:
         serial_link.unregister(self.link_name)
         if self.planner is not None:
             self.planner.close()
+        hub = getattr(self, "hub", None)
+        if hub is not None and hub.planner is not None and hub.planner is not self.planner:
+            hub.planner.close()  # a client the hub made after losing the first
         if self.server is not None:
             self.server.stop()
         if self.record is not None:

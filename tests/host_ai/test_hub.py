@@ -187,3 +187,49 @@ def test_a_capped_command_stops_within_the_distance_to_go(speed, angle, to_go, l
     if v < float(np.hypot(*vel)) - 1e-9:  # capped: exactly the stopping speed, same direction
         assert math.isclose(v * latency + v * v / (2.0 * brake), to_go, rel_tol=1e-6, abs_tol=1e-9)
         assert float(capped @ vel) >= 0.0
+
+
+class DeadPlanner:
+    """A planner whose service has died: every call fails as a broken socket does."""
+
+    def __init__(self):
+        self.closed = False
+
+    def plan_batch(self, field, obstacles, robots, limits, dt):
+        raise ConnectionError("planner service closed the connection")
+
+    def close(self):
+        self.closed = True
+
+
+def test_a_lost_planner_stops_the_planned_robots_and_the_hub_keeps_deciding():
+    dead = DeadPlanner()
+    commands = {0: RobotCommand(target_pos_m=np.array([3.0, 0.0]))}
+    hub, _ = _hub(commands, dead)
+    for _ in range(3):
+        (frame,) = hub.decide(_world())
+        assert (frame.vx_m_s, frame.vy_m_s) == (0.0, 0.0)
+    assert dead.closed and hub.planner is None
+    assert hub.planner_losses == 1 and hub.planner_errors == 3
+
+
+def test_a_lost_planner_is_reconnected_through_the_factory_and_planning_resumes():
+    made = []
+
+    def reconnect():
+        if len(made) < 1:
+            made.append("refused")
+            raise ConnectionRefusedError("not back yet")
+        made.append("planner")
+        return FakePlanner(cmd_vel=(1.0, 0.0))
+
+    commands = {0: RobotCommand(target_pos_m=np.array([3.0, 0.0]))}
+    hub = Hub(Field(), FakeTeam(commands), DeadPlanner(), FakeBoard(), CONFIG, reconnect=reconnect)
+    speeds = [hub.decide(_world())[0].vx_m_s for _ in range(70)]
+    assert made == ["refused", "planner"]  # one attempt every RECONNECT_EVERY_FRAMES frames
+    assert speeds[0] == 0.0 and speeds[-1] > 0.0
+
+
+def test_the_planning_times_kept_are_bounded():
+    hub, _ = _hub({0: RobotCommand(target_pos_m=np.array([3.0, 0.0]))})
+    assert hub.plan_latencies_ms.maxlen is not None
