@@ -40,7 +40,6 @@ CALL_SPI_TRANSFERS: dict[str, tuple[str, ...]] = {
     "irq_rx": ("reg",),  # W_REGISTER STATUS: reads it and clears the flags
     "irq_tx": ("pin", "reg"),  # CE low first (the transmission is over), then the same
 }
-TRANSFER_KINDS = ("command", "reg", "address", "payload", "pin")
 
 
 @dataclass(frozen=True)
@@ -152,6 +151,19 @@ def spi_call_us(profile: str | Profile, call: str, payload_len: int = 0) -> floa
     return total
 
 
+def receive_us(profile: str | Profile, payload_len: int) -> float:
+    """An IRQ handler's work for one received packet, from its start (the IRQ latency before it
+    excluded): the driver's STATUS read-and-clear, the RX FIFO drained as the firmware does
+    (`any`, `recv`, `any` finding it empty) and the MCU's processing of the packet."""
+    p = get_profile(profile)
+    return (
+        spi_call_us(p, "irq_rx")
+        + 2 * spi_call_us(p, "any")
+        + spi_call_us(p, "recv", payload_len)
+        + p.mcu_processing_us
+    )
+
+
 def one_by_one_exchange_us(
     profile: str | Profile, command_len: int = 12, reply_len: int = 12
 ) -> float:
@@ -175,24 +187,14 @@ def one_by_one_exchange_us(
         + spi_call_us(p, "send_start", command_len)
         + p.mcu_tx_us
     )
-    # The handlers drain the RX FIFO as a driver does: any() -> recv() -> any() (empty).
     robot_turn = (
         p.irq_latency_us
-        + spi_call_us(p, "irq_rx")
-        + 2 * spi_call_us(p, "any")
-        + spi_call_us(p, "recv", command_len)
-        + p.mcu_processing_us
+        + receive_us(p, command_len)
         + spi_call_us(p, "stop_listening")
         + spi_call_us(p, "send_start", reply_len)
         + p.mcu_tx_us
     )
-    base_read = (
-        p.irq_latency_us
-        + spi_call_us(p, "irq_rx")
-        + 2 * spi_call_us(p, "any")
-        + spi_call_us(p, "recv", reply_len)
-        + p.mcu_processing_us
-    )
+    base_read = p.irq_latency_us + receive_us(p, reply_len)
     return (
         base_send
         + p.settling_us

@@ -14,6 +14,7 @@ from basestation.profiles import (
     Profile,
     get_profile,
     one_by_one_exchange_us,
+    receive_us,
     spi_call_us,
     time_on_air_us,
 )
@@ -71,13 +72,11 @@ def slotted_timing(profile: str | Profile) -> dict[str, int]:
     """
     p = get_profile(profile)
     return {
-        "first_slot_us": ceil(spi_call_us(p, "irq_rx") + 2 * spi_call_us(p, "any")
-                              + spi_call_us(p, "recv", 32) + p.mcu_processing_us + 10),
+        "first_slot_us": ceil(receive_us(p, 32) + 10),
         "slot_lead_us": ceil(spi_call_us(p, "stop_listening") + spi_call_us(p, "send_start", FRAME_LEN)
                              + p.mcu_tx_us + p.settling_us),
         "reply_slot_us": ceil(time_on_air_us(FRAME_LEN, p)) + SLOT_SPACING_GUARD_US,
-        "slot_guard_us": ceil(p.irq_latency_us + spi_call_us(p, "irq_rx") + 2 * spi_call_us(p, "any")
-                              + spi_call_us(p, "recv", FRAME_LEN) + p.mcu_processing_us + 10),
+        "slot_guard_us": ceil(p.irq_latency_us + receive_us(p, FRAME_LEN) + 10),
     }
 
 

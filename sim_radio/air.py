@@ -207,14 +207,14 @@ class Air:
                         continue
                     if tx.dst is None:
                         tx.dst = rx
-                    if (rx._mode == RX and rx._channel == channel and rx._rx_since_us <= now
+                    if (rx._state == RX and rx._channel == channel and rx._rx_since_us <= now
                             and rx._node._powered and rx._air_key == key):
                         tx.receivers.append((rx, pipe, rx._rx_epoch))
                     elif not rx._node._powered:
                         tx.misses.append((rx, "powered_off"))
                     elif rx._channel != channel:
                         tx.misses.append((rx, "channel"))
-                    elif rx._mode != RX or rx._rx_since_us > now:
+                    elif rx._state != RX or rx._rx_since_us > now:
                         tx.misses.append((rx, "not_listening"))
                     else:
                         tx.misses.append((rx, "format"))

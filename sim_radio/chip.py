@@ -141,7 +141,6 @@ class Nrf24Chip:
         self._wbuf = bytearray(MAX_PAYLOAD_BYTES)
         self._wlen = 0
         # Air-side state
-        self._mode = 0  # the air's view: RX while hearing, else not
         self._channel = 2
         self._rx_since_us = 0
         self._rx_epoch = 0
@@ -430,8 +429,7 @@ class Nrf24Chip:
     def _begin_tx(self, t):
         entry = self._next_tx_entry()
         start = t if t > self._busy_until_us else self._busy_until_us
-        self._state = TX
-        self._leave_rx()
+        self._state = TX  # from standby: nothing was being heard
         if entry is not self._entry or not self._reuse:
             self._pid = (self._pid + 1) & 3
         self._entry = entry
@@ -445,14 +443,12 @@ class Nrf24Chip:
 
     def _enter_rx(self, t):
         start = t if t > self._busy_until_us else self._busy_until_us
-        self._mode = RX
         self._rx_epoch += 1
         self._rx_since_us = int(start) + SETTLING_US
         self._rpd_from_us = self._rx_since_us + RPD_VALID_US
 
     def _leave_rx(self):
-        if self._mode == RX:
-            self._mode = 0
+        if self._state == RX:  # before the caller moves the state on
             self._rx_epoch += 1
 
     def _halt(self):
@@ -652,7 +648,7 @@ class Nrf24Chip:
         ack_end = start + air_us
         if ack_end > self._busy_until_us:
             self._busy_until_us = ack_end
-        if self._mode == RX:
+        if self._state == RX:
             self._rx_epoch += 1
             self._rx_since_us = ack_end + SETTLING_US
         self._sim._push(start, self._ack_start, (tx.src, tx.src._attempt, tx.address, payload,
@@ -679,7 +675,7 @@ class Nrf24Chip:
 
     def _deliver_late(self, pipe, payload):
         """A delayed copy (fault injection) arrives; None when taken, else the cause."""
-        if self._mode != RX or self._rx_since_us > self._sim._now:
+        if self._state != RX or self._rx_since_us > self._sim._now:
             return "not_listening"
         if len(self._rx_fifo) >= FIFO_DEPTH:
             return "rx_fifo_full"

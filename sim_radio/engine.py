@@ -91,6 +91,32 @@ class Event:
         )
 
 
+def node_costs(profile: str | Profile) -> dict[str, Any]:
+    """An AirNode's MCU costs (sim_radio.air, sim_radio.bus) from a radio profile."""
+    p = get_profile(profile)
+    return {
+        "spi_clock_hz": p.spi_clock_hz,
+        "spi_transaction_us": p.spi_transaction_overhead_us,
+        "gpio_write_us": p.gpio_write_us,
+        "mcu_rx_us": p.mcu_processing_us,
+        "mcu_tx_us": p.mcu_tx_us,
+        "irq_latency_us": p.irq_latency_us,
+        "power_up_us": p.power_up_us,
+    }
+
+
+def driver_settings(profile: str | Profile) -> dict[str, Any]:
+    """The project's driver's (drivers.nrf24l01.NRF24L01) settings from a radio profile."""
+    p = get_profile(profile)
+    return {
+        "data_rate_bps": p.data_rate_bps,
+        "address_width": p.address_width_bytes,
+        "crc_bytes": p.crc_bytes,
+        "ard_us": p.ard_us,
+        "arc": p.arc,
+    }
+
+
 class Node(AirNode):
     """A radio-carrying device: its MCU's `clock` and `timer`, its nRF24L01+ (`chip`) on the SPI
     bus `spi` with pins `ce_pin`, `csn_pin` and `irq_pin`, `radio` (the project's driver on that
@@ -103,17 +129,7 @@ class Node(AirNode):
     def __init__(
         self, sim: Simulator, name: str, index: int, link: LossModel | None, driver: bool
     ) -> None:
-        profile = sim.profile
-        super().__init__(
-            sim, name,
-            spi_clock_hz=profile.spi_clock_hz,
-            spi_transaction_us=profile.spi_transaction_overhead_us,
-            gpio_write_us=profile.gpio_write_us,
-            mcu_rx_us=profile.mcu_processing_us,
-            mcu_tx_us=profile.mcu_tx_us,
-            irq_latency_us=profile.irq_latency_us,
-            power_up_us=profile.power_up_us,
-        )
+        super().__init__(sim, name, **node_costs(sim.profile))
         self.index = index
         self.link = link
         self._sim = sim
@@ -126,14 +142,7 @@ class Node(AirNode):
 
     def _boot_driver(self) -> NRF24L01:
         """The project's driver, configured from the simulator's profile (the MCU's boot)."""
-        profile = self._sim.profile
-        return self.driver(
-            data_rate_bps=profile.data_rate_bps,
-            address_width=profile.address_width_bytes,
-            crc_bytes=profile.crc_bytes,
-            ard_us=profile.ard_us,
-            arc=profile.arc,
-        )
+        return self.driver(**driver_settings(self._sim.profile))
 
     @property
     def powered(self) -> bool:

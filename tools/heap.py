@@ -37,7 +37,7 @@ from protocol.compat import wrap_ticks
 from protocol.messages import Command
 from sim.board import SimRobotRadio, radios_ready_us, robot_radio_config
 from sim_radio import Simulator
-from sim_radio.engine import Node
+from sim_radio.engine import Node, driver_settings
 from tools.heap_wire import (
     EV_BUILD,
     EV_GC,
@@ -130,18 +130,6 @@ def heapsize_bytes(size: str) -> int:
     return int(size[:-1] if scale > 1 else size) * scale
 
 
-def radio_settings(profile: str | Profile) -> dict:
-    """The driver's (drivers.nrf24l01.NRF24L01) settings from a profile, as the engine boots it."""
-    p = get_profile(profile)
-    return {
-        "data_rate_bps": p.data_rate_bps,
-        "address_width": p.address_width_bytes,
-        "crc_bytes": p.crc_bytes,
-        "ard_us": p.ard_us,
-        "arc": p.arc,
-    }
-
-
 def settings(run: str, profile: str | Profile, scheme: str, seconds: int, sample_ms: int,
              warmup_ms: int, robots: int, out_root: Path, heapsize: str | None = None,
              tolerance_bytes: int = 0) -> dict:
@@ -161,7 +149,7 @@ def settings(run: str, profile: str | Profile, scheme: str, seconds: int, sample
         "robot_id": 3,
         "heapsize": heapsize or ISSUE_HEAPSIZE,
         "path": [str(out_root / "heap"), str(out_root / run)],  # the device's modules: its end, its image
-        "radio": radio_settings(p),
+        "radio": driver_settings(p),
         "scheduler": dict(vars(config)),
         "robot_config": robot_radio_settings(scheme, p),
     }

@@ -5,7 +5,7 @@ from basestation.profiles import get_profile
 from protocol.radio import MAX_RT, RX_DR, TX_DS
 from sim_radio import Simulator
 from sim_radio.air import Air, AirNode
-from tools.heap import radio_settings
+from sim_radio.engine import driver_settings, node_costs
 
 PROFILE = "nrf24-2mbps"
 ADDRESS = b"\x11\x22\x33\x44\x55"
@@ -14,24 +14,10 @@ COMMAND = bytes(range(12))
 FEEDBACK = bytes(range(100, 112))
 
 
-def node_settings(profile):
-    """AirNode's costs from a profile (the numbers sim_radio.engine's Node passes it)."""
-    p = get_profile(profile)
-    return {
-        "spi_clock_hz": p.spi_clock_hz,
-        "spi_transaction_us": p.spi_transaction_overhead_us,
-        "gpio_write_us": p.gpio_write_us,
-        "mcu_rx_us": p.mcu_processing_us,
-        "mcu_tx_us": p.mcu_tx_us,
-        "irq_latency_us": p.irq_latency_us,
-        "power_up_us": p.power_up_us,
-    }
-
-
 def _air_pair(air, robot_radio=None):
-    base = AirNode(air, "base", **node_settings(PROFILE)).driver(**radio_settings(PROFILE))
-    robot_node = AirNode(air, "robot", **node_settings(PROFILE))
-    robot = robot_node.driver(**(robot_radio or radio_settings(PROFILE)))
+    base = AirNode(air, "base", **node_costs(PROFILE)).driver(**driver_settings(PROFILE))
+    robot_node = AirNode(air, "robot", **node_costs(PROFILE))
+    robot = robot_node.driver(**(robot_radio or driver_settings(PROFILE)))
     return base, robot
 
 
@@ -100,7 +86,7 @@ def test_a_packet_to_an_address_nobody_listens_on_is_not_delivered():
 
 
 def test_a_receiver_at_another_data_rate_does_not_hear_the_packet():
-    other_rate = dict(radio_settings(PROFILE), data_rate_bps=1_000_000)
+    other_rate = dict(driver_settings(PROFILE), data_rate_bps=1_000_000)
     seen, air = _on_air(other_rate, run_us=READY_US + 10_000)
     assert seen["robot"] == []
     assert seen["base"][-1][1] & MAX_RT
@@ -110,7 +96,7 @@ def test_a_receiver_at_another_data_rate_does_not_hear_the_packet():
 def test_two_transmissions_that_overlap_are_lost_at_the_receiver():
     air = Air()
     base, robot = _air_pair(air)
-    other = AirNode(air, "other", **node_settings(PROFILE)).driver(**radio_settings(PROFILE))
+    other = AirNode(air, "other", **node_costs(PROFILE)).driver(**driver_settings(PROFILE))
     robot.open_rx_pipe(1, ADDRESS)
     robot.start_listening()
     for sender in (base, other):
@@ -140,7 +126,6 @@ class _Recorder:
 
 def test_the_fast_scheduler_serving_16_robots_runs_as_on_the_engine():
     from basestation.board.scheduler import CommandTable, make_scheduler
-    from basestation.profiles import get_profile
     from basestation.timing import scheduler_config
     from firmware.radio_link import RadioLink
     from sim.board import SimSystem, radios_ready_us, robot_radio_config
@@ -153,13 +138,13 @@ def test_the_fast_scheduler_serving_16_robots_runs_as_on_the_engine():
     air = Air()
     on_air = _Recorder()
     for robot_id in range(16):
-        node = AirNode(air, f"robot{robot_id}", **node_settings(PROFILE))
-        link = RadioLink(robot_id, node.driver(**radio_settings(PROFILE)), node.clock,
+        node = AirNode(air, f"robot{robot_id}", **node_costs(PROFILE))
+        link = RadioLink(robot_id, node.driver(**driver_settings(PROFILE)), node.clock,
                          robot_radio_config("fast", profile), lambda cmd: None, lambda fb: None,
                          node.timer)
         link.start()
-    base = AirNode(air, "base", **node_settings(PROFILE))
-    scheduler = make_scheduler("fast", base.driver(**radio_settings(PROFILE)), base.clock, base.timer,
+    base = AirNode(air, "base", **node_costs(PROFILE))
+    scheduler = make_scheduler("fast", base.driver(**driver_settings(PROFILE)), base.clock, base.timer,
                                CommandTable(range(16)), on_air, scheduler_config("fast", profile))
     air.run_until(radios_ready_us(profile))
     scheduler.start()
