@@ -4,7 +4,7 @@ Time is an integer count of microseconds. Events sit in a heapq of (t_us, seq, f
 `seq` keeps equal-time events in scheduling order, so a run is a pure function of the seed and
 the calls made. The air lives here: who hears a packet (mode, channel, address at its start and
 for its whole length), collisions (any two overlapping transmissions on one channel are lost at
-every receiver), per-link loss models, the fault-injection hook, and observation (subscribers
+every receiver), per-link loss models and per-channel time models, the fault-injection hook, and observation (subscribers
 and an optional JSONL trace; no event object is built while nobody listens).
 
 Deliberately not modelled: geometry and path loss (every node hears every other), RSSI and
@@ -25,7 +25,7 @@ from sim_radio.air import Air, AirNode, Periodic, Transmission
 from sim_radio.bus import DigitalInOut
 from sim_radio.chip import Nrf24Chip
 from sim_radio.faults import Delivery, Packet
-from sim_radio.loss import LossModel, NoLoss, parse_loss_spec
+from sim_radio.loss import ChannelLossModel, ChannelState, LossModel, NoLoss, parse_loss_spec
 
 EVENT_KINDS = (
     "tx_start",  # a packet (or ACK) starts on air
@@ -40,7 +40,7 @@ EVENT_KINDS = (
 )
 
 DROP_CAUSES = (
-    "loss",  # the link's loss model
+    "loss",  # the link's loss model (or its channel's time model)
     "collision",
     "not_listening",  # not in RX (or still settling) at the packet's start, or left RX during it
     "address",  # nobody has a pipe at that address
@@ -127,7 +127,8 @@ class Node(AirNode):
     after those costs, as a real MCU would."""
 
     def __init__(
-        self, sim: Simulator, name: str, index: int, link: LossModel | None, driver: bool
+        self, sim: Simulator, name: str, index: int, link: LossModel | ChannelLossModel | None,
+        driver: bool,
     ) -> None:
         super().__init__(sim, name, **node_costs(sim.profile))
         self.index = index
@@ -171,18 +172,25 @@ class Node(AirNode):
 
 
 class _Link:
-    """Loss state of one pair of nodes (both directions share it, as interference does)."""
+    """Loss state of one pair of nodes (both directions share it, as interference does): its
+    packet models' own copies, and the time models whose channel states the simulator keeps."""
 
-    __slots__ = ("models", "rng")
+    __slots__ = ("models", "in_time", "rng")
 
-    def __init__(self, models: list[LossModel], rng: random.Random) -> None:
+    def __init__(
+        self, models: list[LossModel], in_time: list[ChannelLossModel], rng: random.Random
+    ) -> None:
         self.models = models
+        self.in_time = in_time
         self.rng = rng
 
-    def lost(self) -> bool:
+    def lost(self, sim: Simulator, channel: int) -> bool:
         lost = False
         for model in self.models:
             if model.lost(self.rng):
+                lost = True
+        for model in self.in_time:
+            if sim._channel_state(model, channel).lost_at(sim._now, self.rng):
                 lost = True
         return lost
 
@@ -207,15 +215,16 @@ class Simulator(Air):
         profile: str | Profile = "nrf24-2mbps",
         seed: int = 0,
         trace_path: str | None = None,
-        loss: str | LossModel | None = "none",
+        loss: str | LossModel | ChannelLossModel | None = "none",
     ) -> None:
         super().__init__()
         self.profile = get_profile(profile)
         self.seed = seed
         self._nodes: dict[str, Node] = {}
         self._default_loss = parse_loss_spec(loss)
-        self._pair_loss: dict[tuple[str, str], LossModel] = {}
+        self._pair_loss: dict[tuple[str, str], LossModel | ChannelLossModel] = {}
         self._links: dict[tuple[int, int], _Link | None] = {}
+        self._channel_states: dict[tuple[str, int], ChannelState] = {}
         self._subscribers: list[Callable[[Event], None]] = []
         self._manipulator: Callable[[Packet], list[Delivery] | None] | None = None
         self._trace: IO[str] | None = None
@@ -228,7 +237,8 @@ class Simulator(Air):
     # ----- building -----
 
     def add_node(
-        self, name: str, link: str | LossModel | None = None, driver: bool = True
+        self, name: str, link: str | LossModel | ChannelLossModel | None = None,
+        driver: bool = True,
     ) -> Node:
         """A node on the air. With `driver` (the default) its `radio` is the project's driver,
         initialised from the profile now (the chip is ready `power_up_us` later); without, the
@@ -253,12 +263,15 @@ class Simulator(Air):
     def nodes(self) -> list[Node]:
         return list(self._nodes.values())
 
-    def set_default_loss(self, spec: str | LossModel | None) -> None:
-        """Loss for links where neither node has its own `link` (resets every link's state)."""
+    def set_default_loss(self, spec: str | LossModel | ChannelLossModel | None) -> None:
+        """Loss for links where neither node has its own `link` (resets every link's state; a
+        time model's channel states go on: they belong to the channels)."""
         self._default_loss = parse_loss_spec(spec)
         self._links.clear()
 
-    def set_link_loss(self, a: str, b: str, spec: str | LossModel | None) -> None:
+    def set_link_loss(
+        self, a: str, b: str, spec: str | LossModel | ChannelLossModel | None
+    ) -> None:
         """Loss for the one link between nodes `a` and `b`, overriding their own and the
         default (None removes the override). Resets every link's state."""
         key = tuple(sorted((self.node(a).name, self.node(b).name)))
@@ -401,14 +414,24 @@ class Simulator(Air):
             if tx.dst is None:
                 self._emit("dropped", tx.src, None, tx.channel, len(tx.payload), "address")
 
-    def _link_lost(self, a: Nrf24Chip, b: Nrf24Chip) -> bool:
+    def _link_lost(self, a: Nrf24Chip, b: Nrf24Chip, channel: int) -> bool:
         ia, ib = a._node.index, b._node.index
         key = (ia, ib) if ia < ib else (ib, ia)
         try:
             link = self._links[key]
         except KeyError:
             link = self._links[key] = self._make_link(a._node, b._node)
-        return link is not None and link.lost()
+        return link is not None and link.lost(self, channel)
+
+    def _channel_state(self, model: ChannelLossModel, channel: int) -> ChannelState:
+        """The state of `channel` under a time model: one per (spec, channel), whatever link
+        asks, drawing from its own `random.Random(f"{seed}/{spec}/ch{channel}")`."""
+        key = (model.spec, channel)
+        state = self._channel_states.get(key)
+        if state is None:
+            rng = random.Random(f"{self.seed}/{model.spec}/ch{channel}")
+            state = self._channel_states[key] = model.channel(rng)
+        return state
 
     def _make_link(self, a: Node, b: Node) -> _Link | None:
         first, second = sorted((a.name, b.name))
@@ -417,14 +440,15 @@ class Simulator(Air):
             models = [override]
         else:
             models = [n.link for n in (a, b) if n.link is not None] or [self._default_loss]
-        models = [m.fresh() for m in models if not isinstance(m, NoLoss)]
-        if not models:
+        in_time = [m for m in models if isinstance(m, ChannelLossModel)]
+        models = [m.fresh() for m in models if isinstance(m, LossModel) and not isinstance(m, NoLoss)]
+        if not models and not in_time:
             return None
-        return _Link(models, random.Random(f"{self.seed}/{first}/{second}"))
+        return _Link(models, in_time, random.Random(f"{self.seed}/{first}/{second}"))
 
     def _drop_cause(self, tx: Transmission, rx: Nrf24Chip, epoch: int) -> str | None:
         cause = super()._drop_cause(tx, rx, epoch)
-        if cause is None and self._link_lost(tx.src, rx):
+        if cause is None and self._link_lost(tx.src, rx, tx.channel):
             return "loss"
         return cause
 
@@ -508,7 +532,7 @@ class Simulator(Air):
             cause = "collision"
         elif tx.aborted:
             cause = "crc"
-        elif self._link_lost(tx.src, ptx):
+        elif self._link_lost(tx.src, ptx, tx.channel):
             cause = "loss"
         payload = tx.payload
         if cause is None and self._manipulator is not None:

@@ -304,6 +304,61 @@ def test_link_override_applies_to_one_pair_only():
     assert send_many(sim, tx, rx, 20) == 20
 
 
+def broadcast_outcomes(sim, tx, receivers, count, spacing_us=400):
+    """For each of `count` NO_ACK packets, the names of the receivers that got it."""
+    got = []
+    for _ in range(count):
+        tx.radio.send_start(bytes(12), no_ack=True)
+        sim.run_for(spacing_us)
+        heard = set()
+        for node in receivers:
+            while node.radio.any():
+                node.radio.recv()
+                heard.add(node.name)
+        got.append(heard)
+    return got
+
+
+def test_time_model_state_is_the_channels_so_every_link_loses_together():
+    sim = Simulator(loss="ge-t:0.2,2", seed=4)
+    tx, a, b = sim.add_node("tx"), sim.add_node("a"), sim.add_node("b")
+    tx.radio.open_tx_pipe(ADDRESS)
+    for node in (a, b):
+        node.radio.open_rx_pipe(1, ADDRESS)
+        node.radio.start_listening()
+    sim.run_for(ready_us(sim))
+    got = broadcast_outcomes(sim, tx, (a, b), 3000)
+    assert all(heard in ({"a", "b"}, set()) for heard in got)
+    loss = sum(not heard for heard in got) / len(got)
+    assert 0.1 < loss < 0.3  # 1.2 s at a 2 ms bad mean: loose, the mean is tested in test_loss
+
+
+def test_time_model_channels_have_their_own_bad_periods():
+    outcomes = []
+    for channel in (10, 80):
+        sim = Simulator(loss="ge-t:0.2,2", seed=4)
+        tx, rx = sim.add_node("tx"), sim.add_node("rx")
+        for node in (tx, rx):
+            node.radio.set_channel(channel)
+        tx.radio.open_tx_pipe(ADDRESS)
+        rx.radio.open_rx_pipe(1, ADDRESS)
+        rx.radio.start_listening()
+        sim.run_for(ready_us(sim))
+        outcomes.append([bool(heard) for heard in broadcast_outcomes(sim, tx, (rx,), 1000)])
+    assert outcomes[0] != outcomes[1]
+
+
+def test_time_model_serves_as_a_nodes_link():
+    sim = Simulator(seed=2)
+    tx, rx = sim.add_node("tx"), sim.add_node("rx", link="ge-t:0.3,1")
+    tx.radio.open_tx_pipe(ADDRESS)
+    rx.radio.open_rx_pipe(1, ADDRESS)
+    rx.radio.start_listening()
+    sim.run_for(ready_us(sim))
+    received = send_many(sim, tx, rx, 2000)
+    assert 0.2 < 1 - received / 2000 < 0.4
+
+
 def test_manipulator_sees_the_packet_and_can_corrupt_past_the_crc():
     sim, tx, rx = make_link()
     seen = []

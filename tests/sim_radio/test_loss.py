@@ -108,3 +108,118 @@ def test_gilbert_elliott_spec_round_trips(p_gb, p_bg, loss_good, loss_bad):
 @given(mean=st.floats(0.0, 0.79))
 def test_ge_mean_spec_keeps_its_mean(mean):
     assert parse_loss_spec(f"ge:{mean!r}").mean_loss == pytest.approx(mean, abs=1e-12)
+
+
+# ----- the time model (ge-t): the state is the channel's and moves in simulated time -----
+
+SIM_S = 100.0
+
+
+def sampled_states(state, step_us, seconds):
+    """The channel's bad flag every `step_us` for `seconds` of simulated time."""
+    return [state.bad_at(i * step_us) for i in range(int(seconds * 1e6 / step_us))]
+
+
+def time_fraction_sigma(model, seconds):
+    """Standard deviation of the bad fraction of time over `seconds`: the two-state chain in time
+    has indicator covariance f (1 - f) exp(-(1/good + 1/bad) t)."""
+    f = model.bad_fraction
+    rate_per_us = 1.0 / model.good_us + 1.0 / model.bad_us
+    return math.sqrt(2.0 * f * (1.0 - f) / (rate_per_us * seconds * 1e6))
+
+
+@pytest.mark.parametrize("spec", ["ge-t:0.1,2", "ge-t:0.05,0.5"])
+def test_time_model_mean_loss_within_3_sigma(spec):
+    model = parse_loss_spec(spec)
+    state = model.channel(random.Random(4))
+    rng = random.Random(5)
+    samples = [state.lost_at(i * 100, rng) for i in range(int(SIM_S * 1e4))]
+    assert abs(sum(samples) / len(samples) - model.mean_loss) < 3 * time_fraction_sigma(model, SIM_S)
+
+
+def test_time_model_bad_periods_have_their_mean_length():
+    model = parse_loss_spec("ge-t:0.1,2")
+    step_us = 50
+    states = sampled_states(model.channel(random.Random(7)), step_us, 30.0)
+    runs, run = [], 0
+    for bad in states:
+        if bad:
+            run += 1
+        elif run:
+            runs.append(run * step_us)
+            run = 0
+    mean_us = sum(runs) / len(runs)
+    # about 1500 bad periods: the mean of exponentials has sigma 2000 / sqrt(1500) = 52 us
+    assert len(runs) > 1000
+    assert abs(mean_us - 2000) < 4 * 2000 / math.sqrt(len(runs)) + step_us
+
+
+def test_time_model_four_parameter_form_keeps_its_mean():
+    model = parse_loss_spec("ge-t:0.1,2,0.02,0.6")
+    assert model.bad_fraction == pytest.approx((0.1 - 0.02) / (0.6 - 0.02))
+    state = model.channel(random.Random(1))
+    rng = random.Random(2)
+    samples = [state.lost_at(i * 100, rng) for i in range(int(SIM_S * 1e4))]
+    # the chain's spread plus the packets' own draws
+    sigma = math.hypot(0.58 * time_fraction_sigma(model, SIM_S), math.sqrt(0.1 * 0.9 / len(samples)))
+    assert abs(sum(samples) / len(samples) - 0.1) < 3 * sigma
+
+
+def recovery_us(lost_at, spacing_us, bursts=400):
+    """Mean time from a lost packet to the first retry that gets through, retrying every
+    `spacing_us`; a new burst is looked for 50 ms after each recovery."""
+    total, t, found = 0, 0, 0
+    while found < bursts:
+        if lost_at(t):
+            start = t
+            while lost_at(t):
+                t += spacing_us
+            total += t - start
+            found += 1
+            t += 50_000
+        else:
+            t += 1000
+    return total / bursts
+
+
+def test_retrying_faster_does_not_get_through_a_time_burst():
+    model = parse_loss_spec("ge-t:0.1,2")
+    rng = random.Random(0)
+    slow = model.channel(random.Random(3))
+    fast = model.channel(random.Random(3))
+    slow_us = recovery_us(lambda t: slow.lost_at(t, rng), 500)
+    fast_us = recovery_us(lambda t: fast.lost_at(t, rng), 50)
+    # memoryless bad periods of 2 ms mean: whatever the spacing, the wait is the rest of the burst
+    assert 1700 < fast_us < 2300
+    assert fast_us > slow_us - 500
+
+
+def test_retrying_faster_gets_through_a_per_packet_burst():
+    # the contrast: in the per-packet chain a burst is 4 packets, however fast they come
+    model = parse_loss_spec("ge:0.1")
+    rng = random.Random(0)
+    assert recovery_us(lambda t: model.lost(rng), 50) < 300
+
+
+def test_time_model_spec_round_trips():
+    for spec in ["ge-t:0.1,2", "ge-t:0.05,0.5,0.01,0.9", "GE-T:0,3"]:
+        model = parse_loss_spec(spec)
+        again = parse_loss_spec(model.spec)
+        assert (again.mean_loss, again.bad_ms, again.loss_good, again.loss_bad) == (
+            model.mean_loss, model.bad_ms, model.loss_good, model.loss_bad)
+
+
+def test_time_model_with_no_mean_loss_is_never_bad():
+    state = parse_loss_spec("ge-t:0,2").channel(random.Random(1))
+    assert not any(sampled_states(state, 1000, 10.0))
+
+
+@pytest.mark.parametrize(
+    "spec",
+    ["ge-t:0.1", "ge-t:0.1,0", "ge-t:0.1,-2", "ge-t:1,2", "ge-t:0.1,2,0.5", "ge-t:0.1,2,0.2,0.6",
+     "ge-t:0.1,2,0.6,0.2", "ge-t:0.1,inf", "ge-t:x,2"],
+)
+def test_bad_time_specs_raise_one_line_value_errors(spec):
+    with pytest.raises(ValueError) as info:
+        parse_loss_spec(spec)
+    assert "\n" not in str(info.value)
