@@ -46,6 +46,8 @@ class SimRobotRadio:
     log: LocalLog = field(default_factory=lambda: LocalLog(16))
     pager: LogPager = field(init=False)
     obeyed: int = 0
+    # called as observer(robot_id, seq, t_us) each time the firmware applies a command (sim.delivery)
+    observers: list[Any] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self.pager = LogPager(self.log)
@@ -55,6 +57,8 @@ class SimRobotRadio:
         if len(self.commands) > 64:
             del self.commands[:32]
         self.obeyed += 1
+        for observer in self.observers:
+            observer(self.robot_id, cmd.seq, self.node.clock.ticks_us())
         if self.obeyed % LOG_EVERY_COMMANDS == 0:
             self.log.append(self.node.clock.ticks_us() // 1000, round(self.battery_v * 10), 0, 0, 0)
 

@@ -3,6 +3,8 @@
     mrl-sim match   [--robots N] [--scheme S] [--loss SPEC] [--seed N] ...   the simulated match (`make run`)
     mrl-sim bench   [--robots 8,11,14,16] [--schemes ...] [--profile P] [--loss SPEC]
                     [--seconds S] [--json FILE] [--plot FILE.png]             update rate vs the paper
+    mrl-sim delivery [--schemes ...] [--robots 11,16] [--condition SPEC ...] [--seconds S]
+                     [--json FILE] [--plot FILE.png]          delivery of 60 Hz AI frames (sim.delivery)
     mrl-sim emulate [--path PATH] [--robots N] [--scheme S] [--team-key K] ...  a simulated board on a pty
     mrl-sim serve   [--host H] [--base-port P] [--vision URL] [--yellow N] [--blue N] ...
                                                    our world over the SSL simulation protocol
@@ -37,6 +39,14 @@ from basestation.profiles import PROFILES, get_profile
 from basestation.timing import SCHEMES
 from protocol.addresses import DEFAULT_TEAM_KEY
 from sim.board import SimSystem
+from sim.delivery import (
+    DEFAULT_CONDITIONS,
+    DEFAULT_ROBOTS,
+    DEFAULT_SCHEMES,
+    delivery_markdown,
+    delivery_plot,
+    delivery_rows,
+)
 from sim_radio.loss import parse_loss_spec
 
 # The paper's Table 1 (MRL 2020, section 3.2): update frame rate, frames per second.
@@ -99,6 +109,18 @@ def build_parser() -> OneLineParser:
     bench.add_argument("--seed", type=int, default=0)
     bench.add_argument("--json", type=output_path)
     bench.add_argument("--plot", type=image_path, help="an image (.png, .svg, .pdf, ...)")
+
+    delivery = sub.add_parser("delivery", help="delivery of 60 Hz AI frames per scheme, robot count and condition")
+    delivery.add_argument("--robots", type=robot_counts, default=list(DEFAULT_ROBOTS))
+    delivery.add_argument("--schemes", type=scheme_list, default=list(DEFAULT_SCHEMES))
+    delivery.add_argument("--profile", type=profile_name, default="nrf24-2mbps", help=f"one of {', '.join(PROFILES)}")
+    delivery.add_argument("--condition", type=loss_spec, action="append", dest="conditions",
+                          help="a row's channel, passed to the simulator (repeat for more rows; default: "
+                               f"{', '.join(DEFAULT_CONDITIONS)})")
+    delivery.add_argument("--seconds", type=positive_float, default=60.0, help="simulated seconds per row")
+    delivery.add_argument("--seed", type=int, default=0)
+    delivery.add_argument("--json", type=output_path)
+    delivery.add_argument("--plot", type=image_path, help="delivery within 5 ms against time (.png, ...)")
 
     emulate = sub.add_parser("emulate", help="a simulated board behind a pseudo-terminal")
     emulate.add_argument("--path", type=emulator_path, default=Path("/tmp/basestation-board"))
@@ -186,6 +208,18 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_delivery(args: argparse.Namespace) -> int:
+    conditions = args.conditions or list(DEFAULT_CONDITIONS)
+    rows = delivery_rows(args.schemes, args.robots, conditions, args.seconds, args.seed, args.profile)
+    print(delivery_markdown(rows))
+    if args.json:
+        args.json.write_text(json.dumps({"profile": args.profile, "seconds": args.seconds, "seed": args.seed,
+                                         "rows": rows}, indent=2) + "\n")
+    if args.plot:
+        delivery_plot(rows, args.plot)
+    return 0
+
+
 def cmd_emulate(args: argparse.Namespace) -> int:
     from sim.emulator import Emulator
 
@@ -225,7 +259,7 @@ def main(argv: list[str] | None = None) -> int:
         return serve_main(rest)
     try:
         with stop_on_signals():
-            return {"bench": cmd_bench, "emulate": cmd_emulate}[args.command](args)
+            return {"bench": cmd_bench, "delivery": cmd_delivery, "emulate": cmd_emulate}[args.command](args)
     except Interrupted as exc:
         print(f"mrl-sim: stopped by {exc}", file=sys.stderr)
         return exc.exit_status

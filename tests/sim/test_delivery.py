@@ -1,0 +1,114 @@
+"""The delivery of AI frames (sim.delivery): the meter's rules, a short run, and `mrl-sim delivery`."""
+
+import json
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sim.cli import main
+from sim.delivery import DeliveryMeter, run_delivery
+
+
+class _Forward:
+    def __init__(self):
+        self.calls = []
+
+    def on_sent(self, *args):
+        self.calls.append(("sent", *args))
+
+
+def _meter():
+    return DeliveryMeter([0], _Forward())
+
+
+def test_a_newer_frames_command_delivers_the_older_frame_at_that_time():
+    meter = _meter()
+    meter.enter(0, 1_000)
+    meter.enter(1, 2_000)
+    meter.on_sent(0, 7, 2_100)  # stamped while frame 1 was the newest
+    meter.applied(0, 7, 2_500)
+    assert meter.delay_us[0] == [1_500, 500]
+    summary = meter.summary(2)
+    assert summary["superseded"] == 1 and summary["never_delivered"] == 0
+
+
+def test_a_frame_no_command_of_which_or_of_a_newer_one_was_applied_is_never_delivered():
+    meter = _meter()
+    meter.enter(0, 0)
+    meter.on_sent(0, 1, 10)
+    meter.applied(0, 1, 300)
+    meter.enter(1, 16_667)
+    meter.on_sent(0, 2, 16_700)  # sent, never applied
+    summary = meter.summary(2)
+    assert summary["never_delivered"] == 1
+    assert summary["within_5ms_pct"] == 50.0
+
+
+def test_commands_stamped_before_the_first_frame_deliver_nothing():
+    meter = _meter()
+    meter.on_sent(0, 1, 0)
+    meter.enter(0, 100)
+    meter.applied(0, 1, 200)
+    assert meter.summary(1)["never_delivered"] == 1
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(["enter", "send", "apply"]), st.integers(0, 255),
+                          st.integers(1, 3_000)), max_size=80))
+def test_every_frame_is_delivered_at_the_first_application_of_it_or_a_newer_one(steps):
+    meter = _meter()
+    t = 0
+    stamped = {}
+    applications = []  # (t, frame)
+    for kind, seq, dt in steps:
+        t += dt
+        if kind == "enter":
+            meter.enter(len(meter.entered_us), t)
+        elif kind == "send":
+            meter.on_sent(0, seq, t)
+            stamped[seq] = len(meter.entered_us) - 1
+        else:
+            meter.applied(0, seq, t)
+            if stamped.get(seq, -1) >= 0:
+                applications.append((t, stamped[seq]))
+    frames = len(meter.entered_us)
+    for k in range(frames):
+        first = next((at for at, frame in applications if frame >= k), None)
+        expected = None if first is None else first - meter.entered_us[k]
+        assert meter.delay_us[0][k] == expected
+    summary = meter.summary(frames)
+    assert summary["never_delivered"] == sum(1 for d in meter.delay_us[0] if d is None)
+
+
+def test_a_short_clean_slotted_run_delivers_every_frame_within_5_ms_with_exact_accounting():
+    row = run_delivery("slotted", 11, "none", seconds=0.3)
+    assert row["frames"] == 18 and row["robot_frames"] == 198
+    assert row["within_5ms_pct"] == 100.0 and row["never_delivered"] == 0
+    assert row["exact"]
+
+
+def test_a_robot_switched_off_has_its_frames_counted_never_delivered():
+    def switch_off(system, start_us):
+        system.set_powered(3, False)
+
+    row = run_delivery("fast", 4, "none", seconds=0.2, setup=switch_off)
+    assert row["never_delivered"] == row["frames"]  # robot 3's, all of them
+    assert row["within_10ms_pct"] == 75.0
+
+
+def test_the_delivery_command_writes_the_table_and_the_plot(tmp_path, capsys):
+    out = tmp_path / "delivery.json"
+    plot = tmp_path / "delivery.png"
+    code = main(["delivery", "--schemes", "fast", "--robots", "4", "--condition", "none",
+                 "--condition", "ge-t:0.10,2", "--seconds", "0.2", "--json", str(out), "--plot", str(plot)])
+    assert code == 0
+    rows = json.loads(out.read_text())["rows"]
+    assert [(r["scheme"], r["robots"], r["loss"]) for r in rows] == [("fast", 4, "none"), ("fast", 4, "ge-t:0.10,2")]
+    assert all(r["exact"] for r in rows)
+    assert plot.stat().st_size > 10_000
+    assert "| ge-t:0.10,2 | fast | 4 |" in capsys.readouterr().out
+
+
+def test_a_bad_condition_is_one_line_and_exit_2(capsys):
+    assert main(["delivery", "--condition", "bern:2"]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
