@@ -17,6 +17,7 @@ if sys.implementation.name != "micropython":
     from sim_radio.chip import Nrf24Chip
     from sim_radio.engine import DROP_CAUSES, EVENT_KINDS, Event, Node, Simulator
     from sim_radio.faults import Delivery, Packet, flip_byte
+    from sim_radio.interference import parse_interferer, parse_interferers
     from sim_radio.loss import parse_loss_spec
 
 __all__ = [
@@ -35,5 +36,7 @@ __all__ = [
     "SpiBus",
     "Timer",
     "flip_byte",
+    "parse_interferer",
+    "parse_interferers",
     "parse_loss_spec",
 ]

@@ -45,6 +45,7 @@ class Transmission:
         self.start_us = start_us
         self.end_us = end_us
         self.collided = False
+        self.jammed = False  # overlapped an interferer's transmission (the engine's)
         self.aborted = False
         self.receivers = []  # (chip, pipe, rx_epoch) that heard its start
         self.misses = []  # (chip, cause): owners of its address that could not hear it

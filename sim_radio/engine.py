@@ -4,7 +4,8 @@ Time is an integer count of microseconds. Events sit in a heapq of (t_us, seq, f
 `seq` keeps equal-time events in scheduling order, so a run is a pure function of the seed and
 the calls made. The air lives here: who hears a packet (mode, channel, address at its start and
 for its whole length), collisions (any two overlapping transmissions on one channel are lost at
-every receiver), per-link loss models and per-channel time models, the fault-injection hook, and observation (subscribers
+every receiver), per-link loss models and per-channel time models, interferers (other
+transmitters on the band, sim_radio.interference), the fault-injection hook, and observation (subscribers
 and an optional JSONL trace; no event object is built while nobody listens).
 
 Deliberately not modelled: geometry and path loss (every node hears every other), RSSI and
@@ -25,6 +26,7 @@ from sim_radio.air import Air, AirNode, Periodic, Transmission
 from sim_radio.bus import DigitalInOut
 from sim_radio.chip import Nrf24Chip
 from sim_radio.faults import Delivery, Packet
+from sim_radio.interference import Interferer, Schedule, parse_interferer
 from sim_radio.loss import ChannelLossModel, ChannelState, LossModel, NoLoss, parse_loss_spec
 
 EVENT_KINDS = (
@@ -42,6 +44,7 @@ EVENT_KINDS = (
 DROP_CAUSES = (
     "loss",  # the link's loss model (or its channel's time model)
     "collision",
+    "interference",  # it overlapped an interferer's transmission on its channel
     "not_listening",  # not in RX (or still settling) at the packet's start, or left RX during it
     "address",  # nobody has a pipe at that address
     "channel",  # the intended receiver listens on another channel
@@ -225,6 +228,8 @@ class Simulator(Air):
         self._pair_loss: dict[tuple[str, str], LossModel | ChannelLossModel] = {}
         self._links: dict[tuple[int, int], _Link | None] = {}
         self._channel_states: dict[tuple[str, int], ChannelState] = {}
+        self._interferers: list[Schedule] = []
+        self._jammers: dict[int, list[Schedule]] | None = None  # channel -> its interferers
         self._subscribers: list[Callable[[Event], None]] = []
         self._manipulator: Callable[[Packet], list[Delivery] | None] | None = None
         self._trace: IO[str] | None = None
@@ -262,6 +267,27 @@ class Simulator(Air):
     @property
     def nodes(self) -> list[Node]:
         return list(self._nodes.values())
+
+    def add_interferer(self, spec: str | Interferer) -> Interferer:
+        """Another transmitter on the band (sim_radio.interference: an Interferer or one spec
+        such as "wifi:ch=6,duty=0.5,on=20"): from its switch-on, our packets on the channels it
+        covers that overlap its transmissions are lost ("interference") and chips listening there
+        read RPD. Its train draws from `random.Random(f"{seed}/interferer{i}/{spec}")`, i its
+        index in the order added."""
+        interferer = parse_interferer(spec)
+        index = len(self._interferers)
+        schedule = Schedule(interferer, random.Random(f"{self.seed}/interferer{index}/{interferer.spec}"))
+        self._interferers.append(schedule)
+        jammers = self._jammers if self._jammers is not None else {}
+        for channel in interferer.channels:
+            jammers.setdefault(channel, []).append(schedule)
+        self._jammers = jammers or None
+        return interferer
+
+    @property
+    def interferers(self) -> list[Schedule]:
+        """The interferers' schedules, in the order added (`interferer`, `bursts` so far)."""
+        return list(self._interferers)
 
     def set_default_loss(self, spec: str | LossModel | ChannelLossModel | None) -> None:
         """Loss for links where neither node has its own `link` (resets every link's state; a
@@ -394,12 +420,28 @@ class Simulator(Air):
 
     # ----- what the air's delivery rules (sim_radio.air) leave to the engine -----
 
+    def _jammed(self, channel: int, start_us: int, end_us: int) -> bool:
+        jammers = self._jammers.get(channel) if self._jammers is not None else None
+        if jammers:
+            for schedule in jammers:
+                if schedule.on_air(start_us, end_us):
+                    return True
+        return False
+
+    def _carrier(self, channel: int, since_us: int, now_us: int, listener: Nrf24Chip) -> bool:
+        """RPD: a node's carrier (the air's rule) or an interferer's since `since_us`."""
+        if super()._carrier(channel, since_us, now_us, listener):
+            return True
+        return self._jammed(channel, since_us, now_us + 1)
+
     def _started(self, tx: Transmission) -> None:
         if self._subscribers:
             self._emit("tx_start", tx.src, tx.dst, tx.channel, len(tx.payload), None,
                        tx.ack_for is not None)
 
     def _ended(self, tx: Transmission) -> None:
+        if self._jammers is not None and self._jammed(tx.channel, tx.start_us, tx.end_us):
+            tx.jammed = True
         if self._subscribers:
             is_ack = tx.ack_for is not None
             length = len(tx.payload)
@@ -448,8 +490,11 @@ class Simulator(Air):
 
     def _drop_cause(self, tx: Transmission, rx: Nrf24Chip, epoch: int) -> str | None:
         cause = super()._drop_cause(tx, rx, epoch)
-        if cause is None and self._link_lost(tx.src, rx, tx.channel):
-            return "loss"
+        if cause is None:
+            if tx.jammed:
+                return "interference"
+            if self._link_lost(tx.src, rx, tx.channel):
+                return "loss"
         return cause
 
     def _receive(self, tx: Transmission, rx: Nrf24Chip, pipe: int, epoch: int) -> None:
@@ -532,6 +577,8 @@ class Simulator(Air):
             cause = "collision"
         elif tx.aborted:
             cause = "crc"
+        elif tx.jammed:
+            cause = "interference"
         elif self._link_lost(tx.src, ptx, tx.channel):
             cause = "loss"
         payload = tx.payload
