@@ -14,7 +14,7 @@ from protocol.errors import (
     ProtocolError,
     UnknownTypeError,
 )
-from protocol.messages import Broadcast, Command, Feedback
+from protocol.messages import Broadcast, Burst, Command, Feedback
 
 if sys.implementation.name != "micropython":
     from protocol.codec import decode, encode
@@ -22,6 +22,7 @@ if sys.implementation.name != "micropython":
 __all__ = [
     "BadIdError",
     "Broadcast",
+    "Burst",
     "Command",
     "CrcError",
     "Feedback",

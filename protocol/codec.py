@@ -11,16 +11,16 @@ from construct import ConstructError
 from protocol import frames
 from protocol import portable as p
 from protocol.errors import CrcError, FieldRangeError, LengthError, ProtocolError, UnknownTypeError
-from protocol.messages import Broadcast, Command, Feedback
+from protocol.messages import Broadcast, Burst, Command, Feedback
 
-Message = Command | Feedback | Broadcast
+Message = Command | Feedback | Broadcast | Burst
 
 
 class FrameCodec:
     """The frame structs, either as declared or compiled; both produce identical bytes."""
 
     def __init__(self, compiled: bool) -> None:
-        self.command, self.feedback, self.broadcast = frames.frame_structs(compiled)
+        self.command, self.feedback, self.broadcast, self.burst = frames.frame_structs(compiled)
 
     def encode(self, message: Message) -> bytes:
         try:
@@ -32,6 +32,9 @@ class FrameCodec:
                 return body + bytes((_crc8(body),))
             if isinstance(message, Broadcast):
                 body = self.broadcast.build(message)
+                return body + _crc16(body).to_bytes(2, "little")
+            if isinstance(message, Burst):
+                body = self.burst.build(message)
                 return body + _crc16(body).to_bytes(2, "little")
         except ConstructError as exc:
             raise FieldRangeError(f"cannot build {type(message).__name__}: {exc}") from None
@@ -53,9 +56,13 @@ class FrameCodec:
                 if _crc16(data[:-2]) != int.from_bytes(data[-2:], "little"):
                     raise CrcError("CRC-16 mismatch")
                 return self.broadcast.parse(data)
+            if n >= p.burst_len(1) and data[0] >> 4 == p.TYPE_BURST:
+                if _crc16(data[:-2]) != int.from_bytes(data[-2:], "little"):
+                    raise CrcError("CRC-16 mismatch")
+                return self.burst.parse(data[:-2])
         except ConstructError as exc:
             raise FieldRangeError(str(exc)) from None
-        raise LengthError(f"frame of {n} bytes: frames are 12 or 128 bytes")
+        raise LengthError(f"frame of {n} bytes: frames are 12 or 128 bytes, or a burst (type 4)")
 
 
 def _make_crcs():
@@ -73,12 +80,12 @@ COMPILED = FrameCodec(compiled=True)
 
 
 def encode(message: Message) -> bytes:
-    """The frame for a Command, Feedback or Broadcast; FieldRangeError/BadIdError when a value does not fit."""
+    """The frame for a Command, Feedback, Broadcast or Burst; FieldRangeError/BadIdError when a value does not fit."""
     return COMPILED.encode(message)
 
 
 def decode(data: bytes) -> Message:
-    """The message in a 12- or 128-byte frame; a ProtocolError subclass for anything else."""
+    """The message in a 12- or 128-byte frame or a burst; a ProtocolError subclass for anything else."""
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise ProtocolError(f"frames are bytes, got {type(data).__name__}")
     return COMPILED.decode(bytes(data))

@@ -16,6 +16,7 @@ from construct import (
     Bytes,
     Construct,
     Container,
+    GreedyBytes,
     Int8sl,
     Int8ul,
     Int16sl,
@@ -25,7 +26,7 @@ from construct import (
 
 from protocol import portable as p
 from protocol.errors import BadIdError, FieldRangeError, UnknownTypeError
-from protocol.messages import Broadcast, Command, Feedback
+from protocol.messages import Broadcast, Burst, Command, Feedback
 
 # A scaled field: (message attribute, raw field, raw units per SI unit, raw min, raw max).
 Scale = tuple[str, str, int, int, int]
@@ -97,6 +98,18 @@ BROADCAST_RAW = Struct(
 )
 """Bytes 0..125 of the broadcast frame; bytes 126..127 are the CRC-16 (little-endian).
 Records stay raw bytes here: an empty slot is ten zero bytes and is never parsed as a command."""
+
+MOTION_RAW = Struct(*_MOTION_RAW)
+"""One 9-byte record of the burst frame: a command's bytes 2..10 (its robot id is the mask's)."""
+
+BURST_RAW = Struct(
+    "header" / Int8ul,
+    "seq" / Int8ul,
+    "robot_mask" / Int16ul,  # bit i set = robot i has a record; records in increasing id
+    "records" / GreedyBytes,
+)
+"""The burst frame without its last two bytes, the CRC-16 (little-endian); the records stay raw
+bytes here, 9 per set bit of the mask. On the air it goes in 32-byte chunks (docs/protocol.md)."""
 
 
 def _decode_scaled(raw: Container, message: Any, scales: tuple[Scale, ...], flags: tuple[Flag, ...],
@@ -219,8 +232,49 @@ class BroadcastAdapter(Adapter):
         }
 
 
-def frame_structs(compiled: bool) -> tuple[Construct, Construct, Construct]:
-    """(command, feedback, broadcast) message structs, with the raw structs compiled or not."""
+class BurstAdapter(Adapter):
+    """BURST_RAW <-> Burst; each record goes through MOTION_RAW."""
+
+    def __init__(self, subcon: Construct, record: Construct) -> None:
+        super().__init__(subcon)
+        self.record = record
+
+    def _decode(self, raw: Container, context: Any, path: str) -> Burst:
+        _check_type(raw.header, p.TYPE_BURST)
+        if raw.header & 0x0F:
+            raise FieldRangeError(f"reserved header bits set: 0x{raw.header:02x}")
+        ids = [robot_id for robot_id in range(p.ROBOT_COUNT_MAX) if raw.robot_mask >> robot_id & 1]
+        if not ids:
+            raise FieldRangeError("a burst names no robot")
+        if len(raw.records) != len(ids) * p.BURST_RECORD_LEN:
+            raise FieldRangeError(f"{len(raw.records)} record bytes for {len(ids)} robots")
+        records = []
+        for i, robot_id in enumerate(ids):
+            fields = self.record.parse(raw.records[i * p.BURST_RECORD_LEN : (i + 1) * p.BURST_RECORD_LEN])
+            cmd = Command(robot_id=robot_id, seq=raw.seq)
+            _decode_scaled(fields, cmd, MOTION_SCALES, MOTION_FLAGS, p.CMD_FLAGS_MASK, "flags")
+            records.append(cmd)
+        return Burst(raw.seq, records)
+
+    def _encode(self, burst: Burst, context: Any, path: str) -> dict[str, Any]:
+        seq = p.check_int(burst.seq, 0, 255, "seq")
+        if not 1 <= burst.count <= p.ROBOT_COUNT_MAX:
+            raise FieldRangeError(f"a burst holds 1..{p.ROBOT_COUNT_MAX} records, got {burst.count}")
+        datas, mask, last = [], 0, -1
+        for record in burst.commands():
+            robot_id = p.check_id(record.robot_id)
+            if robot_id <= last:
+                raise FieldRangeError("burst records must be in increasing robot id")
+            last = robot_id
+            mask |= 1 << robot_id
+            fields: dict[str, int] = {}
+            _encode_scaled(record, fields, MOTION_SCALES, MOTION_FLAGS)
+            datas.append(self.record.build(fields))
+        return {"header": p.TYPE_BURST << 4, "seq": seq, "robot_mask": mask, "records": b"".join(datas)}
+
+
+def frame_structs(compiled: bool) -> tuple[Construct, Construct, Construct, Construct]:
+    """(command, feedback, broadcast, burst) message structs, with the raw structs compiled or not."""
 
     def raw(struct: Construct) -> Construct:
         return struct.compile() if compiled else struct
@@ -229,4 +283,5 @@ def frame_structs(compiled: bool) -> tuple[Construct, Construct, Construct]:
         CommandAdapter(raw(COMMAND_RAW)),
         FeedbackAdapter(raw(FEEDBACK_RAW)),
         BroadcastAdapter(raw(BROADCAST_RAW), raw(RECORD_RAW)),
+        BurstAdapter(raw(BURST_RAW), raw(MOTION_RAW)),
     )

@@ -4,7 +4,7 @@
 docs/protocol.md lists the same hex strings (a test keeps the two in step).
 """
 
-from protocol.messages import Broadcast, Command, Feedback
+from protocol.messages import Broadcast, Burst, Command, Feedback
 
 COMMANDS = [
     ("command_zero", Command(robot_id=0, seq=0), "1000000000000000000000f7"),
@@ -66,4 +66,26 @@ BROADCASTS.append((
     ),
 ))
 
-ALL = COMMANDS + FEEDBACKS + BROADCASTS
+BURSTS = [
+    (
+        "burst_two_robots",
+        Burst(seq=9, records=[Command(robot_id=4, seq=9, vx_m_s=0.25), Command(robot_id=5, seq=9, omega_rad_s=1.0)]),
+        "40093000fa000000000000000000000000e803000000ea55",
+    ),
+    (
+        "burst_sixteen_robots",
+        Burst(seq=200, records=[
+            Command(robot_id=i, seq=200, vx_m_s=(i - 8) / 10, vy_m_s=-i / 20, omega_rad_s=(1 if i % 2 else -1) / 2,
+                    kick_m_s=6.5 if i == 7 else 0.0, kicker_arm=i == 7, chip=i == 7,
+                    dribbler=0.5 if i == 3 else 0.0, estop=i == 15)
+            for i in range(16)
+        ]),
+        "40c8ffffe0fc00000cfe00000044fdcefff401000000a8fd9cff0cfe0000000c"
+        "fe6afff40100640070fe38ff0cfe000000d4fe06fff40100000038ffd4fe0cfe"
+        "0000009cffa2fef401820006000070fe0cfe00000064003efef401000000c800"
+        "0cfe0cfe0000002c01dafdf4010000009001a8fd0cfe000000f40176fdf40100"
+        "0000580244fd0cfe000000bc0212fdf4010000011f38",
+    ),
+]
+
+ALL = COMMANDS + FEEDBACKS + BROADCASTS + BURSTS

@@ -27,7 +27,18 @@ ROBOT_COUNT_MAX = const(ROBOT_ID_MAX + 1)  # robots one board can serve: ids 0..
 TYPE_COMMAND = const(1)
 TYPE_FEEDBACK = const(2)
 TYPE_BROADCAST = const(3)
+TYPE_BURST = const(4)
 BROADCAST_REPLY_SLOTS = const(0x01)  # low nibble of a broadcast's byte 0: robots answer in slots
+
+# The slotted scheme's burst (docs/protocol.md): header 0x40, seq, robot mask u16, a 9-byte
+# record per robot in id order, CRC-16; on the air as chunks of 32 bytes whose byte 0 is
+# 0x40 | chunk index and whose other 31 bytes are the frame's bytes after its header, in turn.
+BURST_HEADER_LEN = const(4)
+BURST_RECORD_LEN = const(9)
+BURST_CHUNK_BODY = const(BROADCAST_CHUNK_LEN - 1)
+BURST_LEN_MAX = const(BURST_HEADER_LEN + ROBOT_COUNT_MAX * BURST_RECORD_LEN + 2)  # 150
+BURST_CHUNKS_MAX = const((BURST_LEN_MAX - 1 + BURST_CHUNK_BODY - 1) // BURST_CHUNK_BODY)  # 5
+BURST_BUFFER_LEN = const(1 + BURST_CHUNKS_MAX * BURST_CHUNK_BODY)  # a frame and its chunks' padding
 
 # Raw units per SI unit (scale factors) and the raw ranges: the byte tables in docs/protocol.md.
 VEL_PER_M_S = const(1000)  # 1 mm/s
@@ -407,6 +418,151 @@ def decode_broadcast_into(frame, buf, make_command):
     frame.frame_count = count
     frame.reply_slots = header & BROADCAST_REPLY_SLOTS != 0
     return frame
+
+
+def burst_len(count):
+    """The bytes of a burst frame with `count` records."""
+    return BURST_HEADER_LEN + count * BURST_RECORD_LEN + 2
+
+
+def burst_chunks(length):
+    """How many 32-byte chunks carry a burst frame of `length` bytes."""
+    return (length - 1 + BURST_CHUNK_BODY - 1) // BURST_CHUNK_BODY
+
+
+def _popcount(mask):
+    count = 0
+    while mask:
+        mask &= mask - 1
+        count += 1
+    return count
+
+
+def encode_burst_into(buf, burst):
+    """Pack a Burst into `buf` (BURST_BUFFER_LEN long), zero padding to its last chunk's end;
+    returns the frame's length. Its records must be in increasing robot id."""
+    seq = check_int(burst.seq, 0, 255, "seq")
+    count = burst.count
+    if count < 1 or count > ROBOT_COUNT_MAX:
+        raise FieldRangeError("a burst holds 1.." + str(ROBOT_COUNT_MAX) + " records, got " + str(count))
+    records = burst.records
+    mask = 0
+    last = -1
+    offset = BURST_HEADER_LEN
+    for i in range(count):
+        record = records[i]
+        robot_id = record.robot_id
+        if type(robot_id) is not int or robot_id < 0 or robot_id > ROBOT_ID_MAX:
+            check_id(robot_id)
+        if robot_id <= last:
+            raise FieldRangeError("burst records must be in increasing robot id")
+        last = robot_id
+        mask |= 1 << robot_id
+        _pack_motion_into(buf, offset, record)
+        offset += BURST_RECORD_LEN
+    buf[0] = TYPE_BURST << 4
+    pack_into("<BH", buf, 1, seq, mask)
+    pack_into("<H", buf, offset, crc16(buf, offset))
+    length = offset + 2
+    for i in range(length, 1 + burst_chunks(length) * BURST_CHUNK_BODY):
+        buf[i] = 0
+    return length
+
+
+def decode_burst_into(burst, buf, make_command):
+    """Check and parse the burst frame at the start of `buf` into `burst`; bytes after the frame
+    (its last chunk's padding) are not read. `make_command()` supplies a Command per record (the
+    firmware hands out preallocated ones). On any error `burst` is left as it was."""
+    if len(buf) < BURST_HEADER_LEN + 2:
+        raise LengthError("burst of " + str(len(buf)) + " bytes")
+    # The mask says how long the frame is, so it is read first; every other field only after
+    # the CRC-16 over that length.
+    header, seq, mask = unpack_from("<BBH", buf, 0)
+    count = _popcount(mask)
+    length = burst_len(count)
+    if len(buf) < length:
+        raise LengthError("burst of " + str(len(buf)) + " bytes, its mask needs " + str(length))
+    if crc16(buf, length - 2) != unpack_from("<H", buf, length - 2)[0]:
+        raise CrcError("CRC-16 mismatch")
+    if header >> 4 != TYPE_BURST:
+        raise UnknownTypeError("frame type " + str(header >> 4) + ", expected 4")
+    if header & 0x0F:
+        raise FieldRangeError("reserved header bits set")
+    if count == 0:
+        raise FieldRangeError("a burst names no robot")
+    for offset in range(BURST_HEADER_LEN, length - 2, BURST_RECORD_LEN):
+        _check_motion(buf, offset)
+    records = burst.records
+    offset = BURST_HEADER_LEN
+    i = 0
+    for robot_id in range(ROBOT_COUNT_MAX):
+        if mask >> robot_id & 1:
+            cmd = make_command()
+            cmd.robot_id = robot_id
+            cmd.seq = seq
+            _unpack_motion_into(cmd, buf, offset)
+            records[i] = cmd
+            offset += BURST_RECORD_LEN
+            i += 1
+    for j in range(count, ROBOT_COUNT_MAX):
+        records[j] = None
+    burst.seq = seq
+    burst.count = count
+    return burst
+
+
+def burst_chunk_into(out, frame, index):
+    """Chunk `index` of the burst frame in `frame` into the 32-byte `out`: 0x40 | index, then the
+    frame's bytes 1 + 31 index .. 31 (index + 1) (the padding after the frame is zero)."""
+    out[0] = TYPE_BURST << 4 | index
+    start = index * BURST_CHUNK_BODY
+    for i in range(1, BROADCAST_CHUNK_LEN):
+        out[i] = frame[start + i]
+    return out
+
+
+class BurstAssembler:
+    """Rebuilds a burst frame from its chunks: chunk 0 (byte 0x40) starts a frame and its robot
+    mask says how many chunks follow; each next chunk must carry the next index, so a lost chunk
+    is seen at once (the frame is dropped, the next chunk 0 starts afresh). `feed` is True when
+    `self.frame` holds a whole frame with a good CRC-16 (decode it with decode_burst_into)."""
+
+    def __init__(self):
+        self.frame = bytearray(BURST_BUFFER_LEN)
+        self.next_index = 0  # the chunk expected next; 0: waiting for a frame's first chunk
+        self.chunks = 0  # chunks in the frame being assembled
+        self.bad_frames = 0
+
+    def feed(self, chunk):
+        if len(chunk) != BROADCAST_CHUNK_LEN:
+            self.next_index = 0
+            raise LengthError("burst chunk of " + str(len(chunk)) + " bytes, expected 32")
+        index = chunk[0] & 0x0F
+        if index == 0:
+            self.chunks = burst_chunks(burst_len(_popcount(chunk[2] | chunk[3] << 8)))
+        elif index != self.next_index:
+            self.next_index = 0
+            return False
+        frame = self.frame
+        if index == 0:
+            frame[0] = chunk[0]
+        start = index * BURST_CHUNK_BODY
+        for i in range(1, BROADCAST_CHUNK_LEN):  # a copy without a slice (nothing allocated)
+            frame[start + i] = chunk[i]
+        self.next_index = index + 1
+        if self.next_index < self.chunks:
+            return False
+        self.next_index = 0
+        length = burst_len(_popcount(self.frame[2] | self.frame[3] << 8))
+        if crc16(self.frame, length - 2) != unpack_from("<H", self.frame, length - 2)[0]:
+            self.bad_frames += 1
+            return False
+        return True
+
+
+def is_burst_chunk(first_byte):
+    """Whether a 32-byte packet that begins with this byte is a burst chunk."""
+    return first_byte >> 4 == TYPE_BURST and first_byte & 0x0F < BURST_CHUNKS_MAX
 
 
 def is_broadcast_start(first_byte):

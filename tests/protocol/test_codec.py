@@ -8,7 +8,7 @@ import protocol
 from protocol import codec
 from protocol import portable as pp
 from protocol.golden import ALL
-from protocol.messages import BROADCAST_SLOTS, Broadcast, Command, Feedback
+from protocol.messages import BROADCAST_SLOTS, ROBOT_COUNT_MAX, Broadcast, Burst, Command, Feedback
 
 
 def grid(per_unit: int, lo: int, hi: int) -> st.SearchStrategy[float]:
@@ -65,18 +65,35 @@ def broadcasts(draw: st.DrawFn) -> Broadcast:
     return Broadcast(seq, draw(st.integers(0, count - 1)), count, slots, reply_slots=draw(st.booleans()))
 
 
-messages = st.one_of(commands, feedbacks, broadcasts())
+@st.composite
+def bursts(draw: st.DrawFn) -> Burst:
+    seq = draw(seqs)
+    robot_ids = sorted(draw(st.sets(st.integers(0, ROBOT_COUNT_MAX - 1), min_size=1)))
+    records = []
+    for robot_id in robot_ids:
+        record = draw(motion(seq=st.just(seq)))
+        record.robot_id = robot_id
+        records.append(record)
+    return Burst(seq, records)
 
 
-def portable_encode(message: Command | Feedback | Broadcast) -> bytes:
+messages = st.one_of(commands, feedbacks, broadcasts(), bursts())
+
+
+def portable_encode(message: Command | Feedback | Broadcast | Burst) -> bytes:
     if isinstance(message, Command):
         return bytes(pp.encode_command_into(bytearray(pp.COMMAND_LEN), message))
     if isinstance(message, Feedback):
         return bytes(pp.encode_feedback_into(bytearray(pp.FEEDBACK_LEN), message))
+    if isinstance(message, Burst):
+        buf = bytearray(pp.BURST_BUFFER_LEN)
+        return bytes(buf[: pp.encode_burst_into(buf, message)])
     return bytes(pp.encode_broadcast_into(bytearray(pp.BROADCAST_LEN), message))
 
 
-def portable_decode(data: bytes) -> Command | Feedback | Broadcast:
+def portable_decode(data: bytes) -> Command | Feedback | Broadcast | Burst:
+    if len(data) not in (pp.COMMAND_LEN, pp.BROADCAST_LEN) and pp.frame_type(data) == pp.TYPE_BURST:
+        return pp.decode_burst_into(Burst(), data, Command)
     if len(data) == pp.BROADCAST_LEN:
         return pp.decode_broadcast_into(Broadcast(), data, Command)
     if pp.frame_type(data) == pp.TYPE_FEEDBACK:
@@ -87,7 +104,7 @@ def portable_decode(data: bytes) -> Command | Feedback | Broadcast:
 @given(messages)
 def test_build_parse_build_round_trip(message):
     frame = protocol.encode(message)
-    assert len(frame) in (12, 128)
+    assert len(frame) in (12, 128) or len(frame) == pp.burst_len(message.count)
     decoded = protocol.decode(frame)
     assert decoded == message
     assert protocol.encode(decoded) == frame
@@ -132,7 +149,9 @@ def test_a_flipped_bit_always_fails_the_crc(message, data):
     frame[bit // 8] ^= 1 << (bit % 8)
     with pytest.raises(protocol.CrcError):
         protocol.decode(bytes(frame))
-    with pytest.raises(protocol.CrcError):
+    # a burst's mask says how long it is: a flipped mask bit may make the frame too short for it
+    mask_bit = isinstance(message, Burst) and 2 <= bit // 8 <= 3
+    with pytest.raises((protocol.CrcError, protocol.LengthError) if mask_bit else protocol.CrcError):
         portable_decode(bytes(frame))
 
 
@@ -180,6 +199,20 @@ def test_broadcast_record_with_a_bad_robot_id_is_a_bad_id_error():
         protocol.decode(bytes(frame))
     with pytest.raises(protocol.BadIdError):
         portable_decode(bytes(frame))
+
+
+def test_burst_records_out_of_id_order_are_refused_by_both_codecs():
+    burst = Burst(1, [Command(robot_id=6), Command(robot_id=2)])
+    for encode in (protocol.encode, portable_encode):
+        with pytest.raises(protocol.FieldRangeError):
+            encode(burst)
+
+
+def test_a_burst_whose_length_does_not_fit_its_mask_is_refused():
+    frame = protocol.encode(Burst(1, [Command(robot_id=3)]))[:-2] + bytes(9)
+    frame += pp.crc16(frame, len(frame)).to_bytes(2, "little")
+    with pytest.raises(protocol.FieldRangeError):
+        protocol.decode(frame)
 
 
 def test_docs_list_every_golden_vector():

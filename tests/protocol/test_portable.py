@@ -1,5 +1,5 @@
 # portable: these tests also run under the real micropython command (make test-mpy)
-"""The struct-only codec against the golden vectors, its errors, and the broadcast assembler."""
+"""The struct-only codec against the golden vectors, its errors, and the broadcast and burst assemblers."""
 
 from struct import unpack_from
 
@@ -13,8 +13,8 @@ from protocol.errors import (
     ProtocolError,
     UnknownTypeError,
 )
-from protocol.golden import BROADCASTS, COMMANDS, FEEDBACKS
-from protocol.messages import Broadcast, Command, Feedback
+from protocol.golden import BROADCASTS, BURSTS, COMMANDS, FEEDBACKS
+from protocol.messages import Broadcast, Burst, Command, Feedback
 
 
 def _hex(buf):
@@ -199,3 +199,91 @@ def test_assembler_ignores_chunks_until_a_frame_start():
     assembler = pp.BroadcastAssembler()
     assert not assembler.feed(chunks[2])
     assert assembler.chunks == 0
+
+
+def _burst_chunks(hex_text):
+    frame = bytearray(pp.BURST_BUFFER_LEN)
+    data = bytes.fromhex(hex_text)
+    frame[: len(data)] = data
+    return [bytes(pp.burst_chunk_into(bytearray(pp.BROADCAST_CHUNK_LEN), frame, i))
+            for i in range(pp.burst_chunks(len(data)))]
+
+
+def test_burst_round_trips_golden_bytes():
+    buf = bytearray(pp.BURST_BUFFER_LEN)
+    for name, burst, hex_text in BURSTS:
+        n = pp.encode_burst_into(buf, burst)
+        assert _hex(buf[:n]) == hex_text, name
+        assert pp.decode_burst_into(Burst(), _frame(hex_text), Command) == burst, name
+
+
+def test_sixteen_robots_fit_one_burst_of_five_chunks():
+    assert pp.BURST_LEN_MAX == 150 and pp.BURST_CHUNKS_MAX == 5
+    assert len(_burst_chunks(BURSTS[1][2])) == 5
+    assert len(_burst_chunks(BURSTS[0][2])) == 1
+
+
+def test_burst_assembler_rebuilds_the_frame_from_its_chunks():
+    for name, burst, hex_text in BURSTS:
+        assembler = pp.BurstAssembler()
+        chunks = _burst_chunks(hex_text)
+        results = [assembler.feed(chunk) for chunk in chunks]
+        assert results == [False] * (len(chunks) - 1) + [True], name
+        assert pp.decode_burst_into(Burst(), assembler.frame, Command) == burst, name
+
+
+def test_burst_chunks_carry_their_index_and_pad_with_zeros():
+    chunks = _burst_chunks(BURSTS[1][2])
+    assert [c[0] for c in chunks] == [0x40, 0x41, 0x42, 0x43, 0x44]
+    assert all(pp.is_burst_chunk(c[0]) for c in chunks)
+    assert chunks[-1][1 + 150 - 1 - 4 * 31 :] == bytes(32 - (150 - 4 * 31))
+
+
+def test_burst_assembler_drops_a_frame_with_a_lost_chunk_and_takes_the_next():
+    chunks = _burst_chunks(BURSTS[1][2])
+    assembler = pp.BurstAssembler()
+    results = [assembler.feed(c) for c in (chunks[0], chunks[1], chunks[3], chunks[4])]
+    results += [assembler.feed(c) for c in chunks]
+    assert results == [False] * 8 + [True]
+    assert assembler.bad_frames == 0  # a gap in the indices is seen at once, never CRC-checked
+
+
+def test_burst_assembler_ignores_chunks_until_a_first_chunk():
+    chunks = _burst_chunks(BURSTS[1][2])
+    assembler = pp.BurstAssembler()
+    assert not assembler.feed(chunks[2])
+    assert assembler.next_index == 0
+
+
+def test_a_flipped_bit_in_a_burst_fails_its_crc_and_leaves_the_burst_untouched():
+    frame = _frame(BURSTS[0][2])
+    before = Burst(seq=1, records=[Command(robot_id=2, seq=1)])
+    for bit in range(4 * 8, len(frame) * 8):  # past the header (a changed mask changes the length)
+        flipped = bytearray(frame)
+        flipped[bit // 8] ^= 1 << (bit % 8)
+        target = Burst(seq=1, records=[Command(robot_id=2, seq=1)])
+        _raises(CrcError, pp.decode_burst_into, target, flipped, Command)
+        assert target == before
+
+
+def test_burst_records_out_of_id_order_or_too_many_are_refused():
+    buf = bytearray(pp.BURST_BUFFER_LEN)
+    _raises(FieldRangeError, pp.encode_burst_into, buf, Burst(records=[Command(robot_id=5), Command(robot_id=4)]))
+    _raises(FieldRangeError, pp.encode_burst_into, buf, Burst(records=[Command(robot_id=5), Command(robot_id=5)]))
+    _raises(FieldRangeError, pp.encode_burst_into, buf, Burst(records=[]))
+    _raises(FieldRangeError, Burst, 0, [Command(robot_id=i % 16) for i in range(17)])
+
+
+def test_a_burst_without_robots_or_with_a_short_buffer_is_refused():
+    frame = _frame(BURSTS[0][2])
+    _raises(LengthError, pp.decode_burst_into, Burst(), frame[:-1], Command)
+    empty = bytearray(b"\x40\x01\x00\x00")
+    empty += bytes(((pp.crc16(empty, 4) & 0xFF), pp.crc16(empty, 4) >> 8))
+    _raises(FieldRangeError, pp.decode_burst_into, Burst(), empty, Command)
+    other = bytearray(frame)
+    other[0] = 0x41
+    crc = pp.crc16(other, len(other) - 2)
+    other[-2] = crc & 0xFF
+    other[-1] = crc >> 8
+    _raises(FieldRangeError, pp.decode_burst_into, Burst(), other, Command)
+    _raises(CrcError, pp.decode_burst_into, Burst(), frame[:-2] + b"\x00\x00", Command)
