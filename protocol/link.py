@@ -6,15 +6,19 @@ A frame on the wire is COBS(type, body..., CRC-16/CCITT-FALSE little-endian) fol
 0x00 delimiter, so a receiver resynchronises at the next zero after any garbage. The messages:
 
     down  COMMANDS  0x01  set_seq u16, count u8, count x 12-byte command frames (their seq is ignored)
+    down  SCAN      0x02  sweeps u16, dwell_us u16 (a channel survey: basestation.board.scan)
     up    SET_ACK   0x81  set_seq u16, accepted u8 (commands the board took)
     up    SENT      0x82  robot u8, seq u8, t_us u32 (board ticks, wrapping)
     up    REPLY     0x83  robot u8, seq u8, latency_us u32, 12-byte feedback frame
     up    LOST      0x84  robot u8, seq u8, cause u8 (1 timeout, 2 crc, 3 gap)
     up    CYCLE     0x85  t_us u32, polled u8
     up    BOARD     0x86  bad_frames u32, commands u32 (the board's own link counters)
+    up    SCAN_RESULT 0x87  status u8, sweeps u16, first u8, count u8, count x hits u16: channels
+                      first..first+count-1, in chunks of at most SCAN_CHUNK (a status other than
+                      SCAN_OK comes alone, with no channels)
 
-The up messages are exactly the scheduler-listener calls (basestation.board.scheduler), so the PC
-feeds them to the same statistics as the simulator does. This module frames and packs; it does
+The up messages SENT..CYCLE are exactly the scheduler-listener calls (basestation.board.scheduler),
+so the PC feeds them to the same statistics as the simulator does. This module frames and packs; it does
 not open ports or retry.
 """
 
@@ -23,6 +27,7 @@ from struct import pack_into, unpack_from
 from protocol.compat import const
 from protocol.errors import CrcError, LengthError, ProtocolError, UnknownTypeError
 from protocol.portable import COMMAND_LEN, FEEDBACK_LEN, crc16
+from protocol.radio import CHANNEL_MAX
 
 MSG_COMMANDS = const(0x01)
 MSG_SET_ACK = const(0x81)
@@ -31,6 +36,15 @@ MSG_REPLY = const(0x83)
 MSG_LOST = const(0x84)
 MSG_CYCLE = const(0x85)
 MSG_BOARD = const(0x86)
+MSG_SCAN = const(0x02)
+MSG_SCAN_RESULT = const(0x87)
+
+SCAN_OK = const(0)
+SCAN_BUSY = const(1)  # a survey is running already
+SCAN_UNSUPPORTED = const(2)  # this board cannot survey
+SCAN_BAD_REQUEST = const(3)  # sweeps or dwell outside what the board takes
+SCAN_STATUSES = ("ok", "busy", "unsupported", "bad request")
+SCAN_CHUNK = const(63)  # channels per SCAN_RESULT: 126 channels in two frames
 
 MAX_FRAME = const(256)  # the longest decoded frame (16 commands: 4 + 16 * 12 + 2)
 CAUSES = ("timeout", "crc", "gap")
@@ -42,6 +56,7 @@ _LENGTHS = {
     MSG_LOST: 3,
     MSG_CYCLE: 5,
     MSG_BOARD: 8,
+    MSG_SCAN: 4,
 }
 
 
@@ -200,6 +215,38 @@ class Framer:
         pack_into("<II", self.msg, 1, bad_frames & 0xFFFFFFFF, commands & 0xFFFFFFFF)
         return self.frame(9)
 
+    def scan(self, sweeps, dwell_us):
+        """SCAN: survey every channel `sweeps` times, listening `dwell_us` after settling."""
+        if not 0 < sweeps <= 0xFFFF or not 0 < dwell_us <= 0xFFFF:
+            raise ValueError("scan: sweeps and dwell_us are 1..65535")
+        self.msg[0] = MSG_SCAN
+        pack_into("<HH", self.msg, 1, sweeps, dwell_us)
+        return self.frame(5)
+
+    def scan_result(self, status, sweeps, first, hits, count):
+        """SCAN_RESULT: `hits` holds every channel's count (index = channel); this frame carries
+        channels first..first+count-1 (count 0 with a status other than SCAN_OK)."""
+        if count > SCAN_CHUNK or first + count > CHANNEL_MAX + 1:
+            raise LengthError("scan result of channels " + str(first) + "+" + str(count))
+        msg = self.msg
+        msg[0] = MSG_SCAN_RESULT
+        pack_into("<BHBB", msg, 1, status, sweeps & 0xFFFF, first, count)
+        for i in range(count):
+            pack_into("<H", msg, 6 + 2 * i, hits[first + i] & 0xFFFF)
+        return self.frame(6 + 2 * count)
+
+
+def read_scan(buf, n):
+    """(sweeps, dwell_us) of a checked SCAN message in buf[0:n]."""
+    return unpack_from("<HH", buf, 1)
+
+
+def read_scan_result(buf, n):
+    """(status, sweeps, first, hits) of a checked SCAN_RESULT message in buf[0:n]; `hits` is a
+    list of the counts of channels first, first + 1, ..."""
+    status, sweeps, first, count = unpack_from("<BHBB", buf, 1)
+    return status, sweeps, first, [unpack_from("<H", buf, 6 + 2 * i)[0] for i in range(count)]
+
 
 def check_message(buf, n):
     """The type of the message in buf[0:n]; raises unless its length fits the type."""
@@ -207,6 +254,12 @@ def check_message(buf, n):
     if kind == MSG_COMMANDS:
         if n < 4 or n != 4 + buf[3] * COMMAND_LEN:
             raise LengthError("COMMANDS of " + str(n) + " bytes")
+        return kind
+    if kind == MSG_SCAN_RESULT:
+        if n < 6 or n != 6 + 2 * buf[5] or buf[5] > SCAN_CHUNK or buf[4] + buf[5] > CHANNEL_MAX + 1:
+            raise LengthError("SCAN_RESULT of " + str(n) + " bytes")
+        if buf[1] >= len(SCAN_STATUSES) or (buf[1] != SCAN_OK and buf[5]):
+            raise ProtocolError("SCAN_RESULT status " + str(buf[1]))
         return kind
     expected = _LENGTHS.get(kind)
     if expected is None:

@@ -2,15 +2,15 @@
 """The board image: every module that goes onto the wireless board (micropython-lib style).
 
 Evaluated by tools/images.py (`make images` -> build/board/) like firmware/manifest.py. The
-image's entry points are the schedulers (basestation.board.scheduler) and the board's end of the
-PC serial link (basestation.board.pc_link), with the packages they sit in and the protocol
+image's entry points are the schedulers (basestation.board.scheduler), the channel survey
+(basestation.board.scan) and the board's end of the PC serial link (basestation.board.pc_link), with the packages they sit in and the protocol
 modules they import. The PC side of basestation (link, stats, timing, profiles, cli) is not
 listed: it runs on the team PC.
 """
 
 package(
     "basestation",
-    files=["__init__.py", "board/__init__.py", "board/pc_link.py", "board/scheduler.py"],
+    files=["__init__.py", "board/__init__.py", "board/pc_link.py", "board/scan.py", "board/scheduler.py"],
     base_path="../..",
 )
 package(

@@ -1,13 +1,25 @@
 # portable: the wireless board's serial side runs on its microcontroller
 """The wireless board's end of the PC link: command sets in (into the CommandTable, newest wins,
-each acknowledged), scheduler events out (the scheduler's listener, forwarded as link frames).
+each acknowledged), scheduler events out (the scheduler's listener, forwarded as link frames),
+and channel surveys on request (SCAN in, SCAN_RESULT out, through a
+basestation.board.scan.ScanService; a board without one answers SCAN_UNSUPPORTED).
 
 `uart` is anything with `read()` (bytes or None when nothing waits) and `write(buf)`: a
 machine.UART on the board, a pseudo-terminal in the emulator. Nothing here blocks or retries.
 """
 
 from protocol.errors import ProtocolError
-from protocol.link import MSG_COMMANDS, Deframer, Framer, check_message
+from protocol.link import (
+    MSG_COMMANDS,
+    MSG_SCAN,
+    SCAN_CHUNK,
+    SCAN_OK,
+    SCAN_UNSUPPORTED,
+    Deframer,
+    Framer,
+    check_message,
+    read_scan,
+)
 from protocol.messages import Command
 from protocol.portable import COMMAND_LEN, FEEDBACK_LEN, decode_command_into, encode_feedback_into
 
@@ -35,11 +47,13 @@ class UplinkListener:
 
 
 class BoardLink:
-    """Reads command sets from `uart` into `table` and acknowledges each one."""
+    """Reads command sets from `uart` into `table` and acknowledges each one; hands survey
+    requests to `scan` (a ScanService, or None) and sends the results up."""
 
-    def __init__(self, uart, table):
+    def __init__(self, uart, table, scan=None):
         self.uart = uart
         self.table = table
+        self.scan = scan
         self.deframer = Deframer(self._on_frame)
         self.framer = Framer()
         self.command = Command()
@@ -65,6 +79,9 @@ class BoardLink:
         except ProtocolError:
             self.bad_messages += 1
             return
+        if kind == MSG_SCAN:
+            self._scan_request(buf, n)
+            return
         if kind != MSG_COMMANDS:
             self.bad_messages += 1
             return
@@ -82,6 +99,21 @@ class BoardLink:
         self.command_sets += 1
         self.commands += accepted
         self.uart.write(self.framer.set_ack(set_seq, accepted))
+
+    def _scan_request(self, buf, n):
+        sweeps, dwell_us = read_scan(buf, n)
+        status = SCAN_UNSUPPORTED if self.scan is None else self.scan.request(sweeps, dwell_us, self._scan_done)
+        if status != SCAN_OK:
+            self.uart.write(self.framer.scan_result(status, 0, 0, None, 0))
+
+    def _scan_done(self, scanner):
+        """Every channel's count, SCAN_CHUNK channels a frame."""
+        hits = scanner.hits
+        first = 0
+        while first < len(hits):
+            count = min(SCAN_CHUNK, len(hits) - first)
+            self.uart.write(self.framer.scan_result(SCAN_OK, scanner.sweeps, first, hits, count))
+            first += count
 
     def report(self):
         """Send the board's own link counters (BOARD message)."""

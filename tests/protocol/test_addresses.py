@@ -6,16 +6,20 @@ from protocol.addresses import (
     ADDRESS_WIDTH,
     BASE_ADDRESS,
     BROADCAST_ADDRESS,
+    DEFAULT_CHANNEL,
     DEFAULT_TEAM_KEY,
+    PLAN_LENGTH,
     TEAM_KEY_MAX,
     base_address,
     broadcast_address,
+    channel_plan,
     check_team_key,
     parse_team_key,
     robot_address,
     team_prefix,
 )
 from protocol.portable import ROBOT_ID_MAX
+from protocol.radio import CHANNEL_MAX
 
 
 def _raises(exc_type, fn, *args):
@@ -71,3 +75,34 @@ def test_a_key_is_parsed_in_decimal_or_with_a_base_prefix():
     assert parse_team_key(str(TEAM_KEY_MAX)) == TEAM_KEY_MAX
     for bad in ("", "x", "1.5", "-1", str(TEAM_KEY_MAX + 1), "0x100"):
         _raises(ValueError, parse_team_key, bad)
+
+
+def test_every_keys_channel_plan_is_distinct_channels_spread_over_the_band():
+    for team_key in range(TEAM_KEY_MAX + 1):
+        plan = channel_plan(team_key)
+        assert len(plan) == PLAN_LENGTH == len(set(plan))
+        assert all(0 <= channel <= CHANNEL_MAX for channel in plan)
+        ordered = sorted(plan)
+        assert min(ordered[i + 1] - ordered[i] for i in range(len(ordered) - 1)) >= 15
+        assert ordered[-1] - ordered[0] >= 100
+
+
+def test_successive_plan_channels_are_more_than_a_wifi_channel_apart():
+    for team_key in range(TEAM_KEY_MAX + 1):
+        plan = channel_plan(team_key)
+        for i in range(len(plan) - 1):
+            assert abs(plan[i + 1] - plan[i]) > 22
+
+
+def test_the_default_keys_plan_starts_on_the_default_channel():
+    assert channel_plan()[0] == DEFAULT_CHANNEL
+    assert channel_plan(DEFAULT_TEAM_KEY) == channel_plan()
+
+
+def test_neighbouring_keys_start_two_channels_apart():
+    assert channel_plan(11)[0] - channel_plan(10)[0] == 2
+
+
+def test_a_bad_key_has_no_plan():
+    for bad in (-1, TEAM_KEY_MAX + 1, None):
+        _raises(ValueError, channel_plan, bad)
