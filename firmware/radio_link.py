@@ -11,10 +11,11 @@ Reply modes (firmware.config): ONE_BY_ONE answers each Command with a separate F
 (NO_ACK) as soon as it is decoded; FAST keeps the newest Feedback loaded as the pipe-1 ACK
 payload, so the auto-ACK of the next Command carries it; BROADCAST takes this robot's record out
 of a 128-byte frame sent as four 32-byte chunks and does not answer, unless the frame is flagged
-`reply_slots` (the slotted scheme): then the robot answers in its own reply slot, timed by its
-`timer` from the IRQ of the frame's last chunk, at `slot_first_us + position * slot_spacing_us`
-where position is its record's place among the frame's filled slots. AUTO follows what it hears:
-broadcast chunks -> BROADCAST; for unicast it keeps a Feedback loaded as the ACK payload and
+`reply_slots`; the slotted scheme's burst (protocol: up to 16 records in up to five 32-byte
+chunks, each carrying its index) is always answered. Then the robot answers in its own reply
+slot, timed by its `timer` from the IRQ of the frame's last chunk, at
+`slot_first_us + position * slot_spacing_us` where position is its record's place among the
+frame's records. AUTO follows what it hears: broadcast or burst chunks -> BROADCAST; for unicast it keeps a Feedback loaded as the ACK payload and
 watches whether it leaves: TX_DS while listening (the chip sent an ACK payload, so the base
 sends with auto-ACK) since the previous Command -> FAST, none -> ONE_BY_ONE (the base sends
 NO_ACK and waits for a separate reply; the queued ACK payload is flushed before that reply
@@ -30,17 +31,21 @@ from firmware.config import REPLY_AUTO, REPLY_BROADCAST, REPLY_FAST, REPLY_ONE_B
 from protocol.addresses import base_address, broadcast_address, robot_address
 from protocol.compat import const, ticks_add, ticks_diff
 from protocol.errors import CrcError, LengthError, ProtocolError, UnknownTypeError
-from protocol.messages import Broadcast, Command, Feedback
+from protocol.messages import Broadcast, Burst, Command, Feedback
 from protocol.portable import (
     BROADCAST_CHUNK_LEN,
     BROADCAST_SLOTS,
     COMMAND_LEN,
     FEEDBACK_LEN,
+    ROBOT_COUNT_MAX,
     BroadcastAssembler,
+    BurstAssembler,
     decode_broadcast_into,
+    decode_burst_into,
     decode_command_into,
     encode_feedback_into,
     is_broadcast_start,
+    is_burst_chunk,
 )
 from protocol.radio import MAX_RT, RX_DR, TX_DS
 
@@ -94,9 +99,11 @@ class RadioLink:
         self.feedback = Feedback(robot_id=robot_id)
         self._fb_buf = bytearray(FEEDBACK_LEN)
         self._assembler = BroadcastAssembler()
-        self._pool = [Command() for _ in range(BROADCAST_SLOTS)]
+        self._burst_assembler = BurstAssembler()
+        self._pool = [Command() for _ in range(ROBOT_COUNT_MAX)]  # a burst's records, or a broadcast's
         self._pool_next = 0
         self._broadcast = Broadcast(records=[None] * BROADCAST_SLOTS)
+        self._burst = Burst()
         self._sending = False
         self._ack_seen = False  # an ACK payload left since the previous unicast Command
         self.last_valid_us = None
@@ -195,6 +202,10 @@ class RadioLink:
         return True
 
     def _feed_chunk(self, chunk):
+        # A burst's chunk, unless it could only continue a broadcast being assembled.
+        if is_burst_chunk(chunk[0]) and (chunk[0] & 0x0F == 0 or self._assembler.chunks == 0):
+            self._feed_burst_chunk(chunk)
+            return
         assembler = self._assembler
         if assembler.chunks == 0 and not is_broadcast_start(chunk[0]):
             self.stats.bad_type += 1  # 32 bytes that neither start nor continue a broadcast
@@ -204,6 +215,26 @@ class RadioLink:
             self._take_broadcast()
         elif assembler.bad_frames != failed:
             self.stats.bad_crc += 1  # four chunks whose CRC-16 failed
+
+    def _feed_burst_chunk(self, chunk):
+        assembler = self._burst_assembler
+        failed = assembler.bad_frames
+        if assembler.feed(chunk):
+            self._take_burst()
+        elif assembler.bad_frames != failed:
+            self.stats.bad_crc += 1  # a whole burst whose CRC-16 failed
+
+    def _take_burst(self):
+        self._pool_next = 0
+        try:
+            decode_burst_into(self._burst, self._burst_assembler.frame, self._next_command)
+        except ProtocolError:
+            self.stats.bad_field += 1
+            return
+        self.stats.broadcasts += 1
+        if self.reply_mode == REPLY_AUTO:
+            self.mode = REPLY_BROADCAST
+        self._take_own_record(True)
 
     def _take_broadcast(self):
         self._pool_next = 0
@@ -215,13 +246,18 @@ class RadioLink:
         self.stats.broadcasts += 1
         if self.reply_mode == REPLY_AUTO:
             self.mode = REPLY_BROADCAST
+        self._take_own_record(self._broadcast.reply_slots)
+
+    def _take_own_record(self, reply_slots):
+        """Apply this robot's record among the frame's (the pool's first _pool_next, in frame
+        order); answer in the slot of its place when the frame asks for replies."""
         pool = self._pool
         for i in range(self._pool_next):
             record = pool[i]
             if record.robot_id == self.robot_id:
                 self._accept(record)
                 pool[i], self.command = self.command, record
-                if self._broadcast.reply_slots:
+                if reply_slots:
                     self._arm_slot_reply(i)
                 return
         self.stats.not_in_broadcast += 1

@@ -32,7 +32,7 @@ from protocol.addresses import (
 )
 from protocol.compat import const, ticks_add, ticks_diff
 from protocol.errors import CrcError, ProtocolError
-from protocol.messages import Broadcast, Command, Feedback
+from protocol.messages import Broadcast, Burst, Command, Feedback
 from protocol.radio import MAX_RT, RX_DR, TX_DS
 
 OFFLINE_AFTER_MISSES = const(5)  # K: misses in a row that move a robot to the probe slot
@@ -441,15 +441,14 @@ class BroadcastScheduler(_Scheduler):
 
 
 class SlottedScheduler(_Scheduler):
-    """Beyond the per-exchange floor: every command of a group of up to 12 robots goes out in one
-    broadcast frame flagged `reply_slots`; each robot then answers in its own reply slot, in the
-    order of its record, while the board stays in RX. Robots time their slot from the IRQ of the
-    frame's last chunk (the board from that chunk's TX_DS, which the same air event raises), so
-    one TX settling and one RX turnaround at the board serve the whole group. More than 12 robots
-    take one group (frame + slots) after another. A reply counts when it carries the frame's seq
-    from a robot of the group; a corrupted one is charged, by its arrival time, to the slot it
-    fell in. config: first_slot_us, reply_slot_us, slot_lead_us (a robot's send call to its
-    reply on air), slot_guard_us."""
+    """Beyond the per-exchange floor: every command of the cycle's robots (up to 16) goes out in
+    one burst (protocol: 9 bytes a robot, in 32-byte chunks); each robot then answers in its own
+    reply slot, in the order of its record (increasing id), while the board stays in RX. Robots
+    time their slot from the IRQ of the burst's last chunk (the board from that chunk's TX_DS,
+    which the same air event raises), so one TX settling and one RX turnaround at the board serve
+    the whole group. A reply counts when it carries the burst's seq from a robot of the group; a
+    corrupted one is charged, by its arrival time, to the slot it fell in. config: first_slot_us,
+    reply_slot_us, slot_lead_us (a robot's send call to its reply on air), slot_guard_us."""
 
     NEEDS = ("first_slot_us", "reply_slot_us", "slot_lead_us", "slot_guard_us")
 
@@ -462,8 +461,12 @@ class SlottedScheduler(_Scheduler):
         self.reply_slot_us = config.reply_slot_us
         self.slot_lead_us = config.slot_lead_us
         self.slot_guard_us = config.slot_guard_us
-        self.frame = bytearray(pp.BROADCAST_LEN)
-        self.message = Broadcast(reply_slots=True)
+        # the burst's records go in increasing robot id, so the cycle polls in that order
+        self.plan = PollPlan(sorted(self.table.robot_ids), config.offline_after, config.probe_every)
+        self.frame = bytearray(pp.BURST_BUFFER_LEN)
+        self.chunk_buf = bytearray(pp.BROADCAST_CHUNK_LEN)
+        self.message = Burst()
+        self.chunks = 0
         self.group = []
         self.answered = []
         self.crc_slots = []
@@ -486,15 +489,16 @@ class SlottedScheduler(_Scheduler):
             return
         group = self.group
         del group[:]
-        while self.index < len(self.order) and len(group) < pp.BROADCAST_SLOTS:
+        while self.index < len(self.order) and len(group) < pp.ROBOT_COUNT_MAX:
             group.append(self.order[self.index])
             self.index += 1
         self.frame_seq = (self.frame_seq + 1) & 0xFF
         msg = self.message
         msg.seq = self.frame_seq
-        for slot in range(pp.BROADCAST_SLOTS):
-            msg.records[slot] = self.table.commands[group[slot]] if slot < len(group) else None
-        pp.encode_broadcast_into(self.frame, msg)
+        for slot in range(len(group)):
+            msg.records[slot] = self.table.commands[group[slot]]
+        msg.count = len(group)
+        self.chunks = pp.burst_chunks(pp.encode_burst_into(self.frame, msg))
         self.answered = [False] * len(group)
         self.crc_slots = [False] * len(group)
         self.group_start = self.clock.ticks_us()
@@ -507,14 +511,14 @@ class SlottedScheduler(_Scheduler):
         self._send_chunk()
 
     def _send_chunk(self):
-        start = self.chunk * pp.BROADCAST_CHUNK_LEN
+        pp.burst_chunk_into(self.chunk_buf, self.frame, self.chunk)
         self.chunk += 1
         self.state = _SENDING
-        self.radio.send_start(memoryview(self.frame)[start : start + pp.BROADCAST_CHUNK_LEN], True)
+        self.radio.send_start(self.chunk_buf, True)
 
     def _irq(self, flags):
         if flags & (TX_DS | MAX_RT) and self.state == _SENDING:
-            if self.chunk < pp.BROADCAST_CHUNKS:
+            if self.chunk < self.chunks:
                 self._send_chunk()
                 return
             self.slot_origin = self.clock.ticks_us()

@@ -7,13 +7,17 @@ from protocol.addresses import (
     broadcast_address,
     robot_address,
 )
-from protocol.messages import Broadcast, Command, Feedback
+from protocol.messages import Broadcast, Burst, Command, Feedback
 from protocol.portable import (
     BROADCAST_CHUNK_LEN,
     BROADCAST_LEN,
+    BURST_BUFFER_LEN,
+    burst_chunk_into,
+    burst_chunks,
     crc8_short,
     decode_feedback_into,
     encode_broadcast_into,
+    encode_burst_into,
 )
 from tests.firmware.helpers import ROBOT_ID, command_frame, make_robot, outputs, tick
 
@@ -213,6 +217,50 @@ def test_a_slotted_broadcast_without_this_robot_arms_no_reply():
     for chunk in slotted_chunks([Command(robot_id=ROBOT_ID + 1)]):
         radio.deliver(chunk)
     assert hal.timer.deadline is None and radio.sent == []
+
+
+def burst_chunks_of(records, seq=33):
+    frame = bytearray(BURST_BUFFER_LEN)
+    length = encode_burst_into(frame, Burst(seq, records))
+    return [burst_chunk_into(bytearray(BROADCAST_CHUNK_LEN), frame, i) for i in range(burst_chunks(length))]
+
+
+def _sixteen(vx_m_s=0.5):
+    return [Command(robot_id=i, vx_m_s=vx_m_s if i == ROBOT_ID else 0.0) for i in range(16)]
+
+
+def test_a_burst_is_applied_and_answered_in_the_slot_of_the_robots_record():
+    config = RobotConfig(slot_first_us=80, slot_spacing_us=95)
+    robot, hal, clock, radio = make_robot(config)
+    for chunk in burst_chunks_of(_sixteen()):
+        radio.deliver(chunk)
+    origin = clock.ticks_us()
+    assert robot.link.command.vx_m_s == 0.5 and robot.link.command.seq == 33
+    assert hal.timer.deadline == origin + 80 + ROBOT_ID * 95
+    clock.advance(80 + ROBOT_ID * 95)
+    hal.timer.poll()
+    assert len(radio.sent) == 1
+    assert decode_feedback_into(Feedback(), radio.sent[0][1]).seq == 33
+
+
+def test_a_burst_with_a_lost_chunk_is_not_applied_and_the_next_one_is():
+    robot, hal, clock, radio = make_robot()
+    chunks = burst_chunks_of(_sixteen(), seq=1)
+    for chunk in chunks[:2] + chunks[3:]:
+        radio.deliver(chunk)
+    assert robot.link.accepted == 0 and hal.timer.deadline is None
+    for chunk in burst_chunks_of(_sixteen(0.25), seq=2):
+        radio.deliver(chunk)
+    assert robot.link.accepted == 1 and robot.link.command.vx_m_s == 0.25
+    assert robot.link.stats.bad_type == 0  # the orphaned chunks are not bad frames
+
+
+def test_a_burst_without_this_robot_arms_no_reply():
+    robot, hal, clock, radio = make_robot()
+    for chunk in burst_chunks_of([Command(robot_id=ROBOT_ID + 1)]):
+        radio.deliver(chunk)
+    assert hal.timer.deadline is None and radio.sent == []
+    assert robot.link.stats.not_in_broadcast == 1
 
 
 def test_a_team_key_moves_every_pipe_to_that_teams_addresses():

@@ -7,6 +7,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from basestation.profiles import PROFILES
+from protocol import portable as pp
 from protocol.messages import Command
 from sim.board import SimSystem
 
@@ -42,13 +43,15 @@ def test_received_counts_match_what_the_robots_answered():
         assert link_stats.commands <= row["sent"]
 
 
-@pytest.mark.parametrize("scheme, packets", [("one-by-one", 2), ("fast", 2), ("slotted", 5)])
+# an exchange needs all its packets to get through: command and reply (or ACK); in the slotted
+# scheme the burst's chunks (two for four robots) and the reply
+@pytest.mark.parametrize("scheme, packets", [
+    ("one-by-one", 2), ("fast", 2), ("slotted", pp.burst_chunks(pp.burst_len(4)) + 1),
+])
 def test_measured_loss_is_within_three_sigma_of_bernoulli_p(scheme, packets):
     p_link = 0.1
     system = SimSystem(scheme, 4, loss=f"bern:{p_link}", seed=11, offline_after=1000)
     snap = system.run_for(3.0)
-    # an exchange needs all its packets to get through: command and reply (or ACK); in the
-    # slotted scheme the four chunks of the broadcast and the reply
     p_exchange = 1 - (1 - p_link) ** packets
     n = sum(settled(r) for r in snap["robots"])
     lost = sum(r["lost"] for r in snap["robots"])

@@ -20,7 +20,7 @@ def _setup(scheme, robots=3, **config):
     radio, clock, timer, events = FakeRadio(), FakeClock(), FakeTimer(), Events()
     config.setdefault("reply_window_us", 600)
     config.setdefault("ack_window_us", 700)
-    table = CommandTable(range(robots))
+    table = CommandTable(range(robots) if isinstance(robots, int) else robots)
     scheduler = make_scheduler(scheme, radio, clock, timer, table, events, SchedulerConfig(**config))
     return scheduler, radio, clock, timer, events, table
 
@@ -225,20 +225,22 @@ def _slotted(robots):
                   slot_guard_us=60)
 
 
-def test_slotted_sends_one_flagged_frame_then_listens_for_every_slot():
+def _burst_sent(radio):
+    """The burst the radio's chunks carry (they must assemble into one)."""
+    from protocol.messages import Burst
+
+    assembler = pp.BurstAssembler()
+    done = [assembler.feed(payload) for _, payload, _ in radio.sent]
+    assert done[-1] and not any(done[:-1])
+    return pp.decode_burst_into(Burst(), assembler.frame, Command)
+
+
+def test_slotted_sends_one_burst_then_listens_for_every_slot():
     scheduler, radio, clock, timer, events, _ = _slotted(3)
     scheduler.start()
-    for _ in range(3):
-        radio.fire(TX_DS)
-    assert len(radio.sent) == 4
-    assembler = pp.BroadcastAssembler()
-    for _, payload, _ in radio.sent:
-        assembler.feed(payload)
-    from protocol.messages import Broadcast
-
-    frame = pp.decode_broadcast_into(Broadcast(), assembler.frame, Command)
-    assert frame.reply_slots
-    assert [r.robot_id for r in frame.commands()] == [0, 1, 2]
+    radio.fire(TX_DS)
+    assert len(radio.sent) == 2  # 3 robots: 33 bytes, two chunks
+    assert [r.robot_id for r in _burst_sent(radio).commands()] == [0, 1, 2]
     clock.now += 10
     radio.fire(TX_DS)
     assert radio.listening
@@ -279,19 +281,26 @@ def test_slotted_charges_a_corrupted_reply_to_the_slot_it_arrived_in():
     assert ("lost", 0, seq, "timeout") in events.calls
 
 
-def test_slotted_with_more_than_twelve_robots_runs_one_group_after_another():
-    scheduler, radio, clock, timer, events, _ = _slotted(14)
+def test_slotted_serves_sixteen_robots_with_one_burst_of_five_chunks():
+    scheduler, radio, clock, timer, events, _ = _slotted(16)
     scheduler.start()
     for _ in range(4):
         radio.fire(TX_DS)
+    assert len(radio.sent) == 5
+    assert [r.robot_id for r in _burst_sent(radio).commands()] == list(range(16))
+    radio.fire(TX_DS)
+    assert radio.listening
     timer.fire(clock)
-    assert len(radio.sent) == 5  # the second group's first chunk
-    assert radio.sent[4][1][3] == 1  # frame_count byte of one frame each (groups are separate frames)
-    for _ in range(4):
-        radio.fire(TX_DS)
-    timer.fire(clock)
-    assert events.kinds().count("lost") == 14
+    assert events.kinds().count("lost") == 16
     assert events.kinds().count("cycle") == 1
+
+
+def test_slotted_puts_the_records_in_increasing_robot_id_whatever_the_tables_order():
+    scheduler, radio, clock, timer, events, table = _setup(
+        "slotted", robots=[5, 2, 9], first_slot_us=80, slot_lead_us=150, reply_slot_us=95, slot_guard_us=60)
+    scheduler.start()
+    radio.fire(TX_DS)
+    assert [r.robot_id for r in _burst_sent(radio).commands()] == [2, 5, 9]
 
 
 def test_every_scheme_sends_and_listens_on_its_team_keys_addresses():
