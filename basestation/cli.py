@@ -1,6 +1,7 @@
 """`basestation`: the tool a team runs at a competition to see every robot's loss and update rate.
 
     basestation run [--port URL] [--robots N] [--scheme S] [--team-key K] [--duration S] [--json FILE] [--plain]
+    basestation scan [--port URL] [--sweeps N] [--dwell US] [--team-key K] [--recommend N] [--json FILE] [--plot PNG]
 
 `run` opens the board only through pyserial's `serial_for_url`: a device (`/dev/ttyACM0`), a
 `socket://host:port`, or, with the simulator installed, `sim://?robots=11&scheme=fast&loss=ge:0.05`
@@ -14,6 +15,14 @@ over the time it was there. Bad arguments (a --json path that cannot be written 
 one line and exit 2 before anything starts; a port that cannot be opened prints one line naming
 it and exits 1, and so does a board that was lost at the end of the run. SIGINT or SIGTERM ends
 the run early: the summary and --json are still written, exit status 128 + the signal.
+
+`scan` asks the board for a channel survey (basestation.board.scan: every channel 0..125 listened
+to --sweeps times, RPD read after settling and --dwell microseconds) and prints a bar per channel
+with the fraction of sweeps that heard a carrier, the busy runs, and the cleanest channels of the
+team's plan (protocol.addresses.channel_plan of --team-key); --json and --plot write the same.
+The board's robots get no commands while it surveys. The simulated board takes interferers in
+its URL: `sim://?interferers=wifi:ch=6,duty=0.5` (sim_radio.interference's grammar). A board
+that refuses, or no result in time, is one line and exit 1.
 """
 
 from __future__ import annotations
@@ -25,10 +34,12 @@ import time
 import urllib.parse
 from typing import Any
 
+from basestation.board.scan import DWELL_MIN_US, DWELL_US, SWEEPS
 from basestation.cli_args import (
     Interrupted,
     OneLineParser,
     UsageError,
+    image_path,
     output_path,
     positive_float,
     robot_count,
@@ -36,9 +47,10 @@ from basestation.cli_args import (
     team_key_arg,
 )
 from basestation.link import BoardClient, LinkError
+from basestation.scan import RECOMMEND, as_json, plot, recommend, render_bars, survey
 from basestation.stats import LinkStats, LiveTable, board_line, render_markdown
 from basestation.timing import SCHEMES
-from protocol.addresses import parse_team_key
+from protocol.addresses import DEFAULT_TEAM_KEY, PLAN_LENGTH, channel_plan, parse_team_key
 from protocol.messages import Command
 
 REFRESH_S = 0.25
@@ -58,7 +70,31 @@ def build_parser() -> OneLineParser:
     run.add_argument("--duration", type=positive_float, default=10.0, help="seconds")
     run.add_argument("--json", type=output_path, help="write the final statistics here")
     run.add_argument("--plain", action="store_true", help="print Markdown snapshots, no live view")
+    scan = sub.add_parser("scan", help="channel survey: the fraction of sweeps with a carrier per channel")
+    scan.add_argument("--port", type=port_url, help="serial URL of the board (default: sim://)")
+    scan.add_argument("--sweeps", type=bounded_int("--sweeps", 1, 0xFFFF), default=SWEEPS,
+                      help=f"sweeps over the 126 channels (default {SWEEPS})")
+    scan.add_argument("--dwell", type=bounded_int("--dwell", DWELL_MIN_US, 0xFFFF), default=DWELL_US,
+                      help=f"microseconds listened per channel after the 130 us settling (default {DWELL_US})")
+    scan.add_argument("--team-key", type=team_key_arg, help="whose channel plan to recommend from (default: the default key)")
+    scan.add_argument("--recommend", type=bounded_int("--recommend", 1, PLAN_LENGTH), default=RECOMMEND,
+                      help=f"how many of the plan's channels to recommend (default {RECOMMEND})")
+    scan.add_argument("--timeout", type=positive_float, help="seconds to wait for the result (default: from the survey's length)")
+    scan.add_argument("--json", type=output_path, help="write the survey here")
+    scan.add_argument("--plot", type=image_path, help="draw the survey into this image (PNG)")
     return parser
+
+
+def bounded_int(name: str, low: int, high: int) -> Any:
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a whole number, got {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{name} must be {low}..{high}, got {value}")
+        return value
+    return parse
 
 
 def port_url(text: str) -> str:
@@ -158,17 +194,31 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_scan(args: argparse.Namespace) -> int:
+    result = survey(args.port or "sim://", args.sweeps, args.dwell, args.timeout)
+    team_key = DEFAULT_TEAM_KEY if args.team_key is None else args.team_key
+    plan = channel_plan(team_key)
+    recommended = recommend(result, plan, args.recommend)
+    print(render_bars(result, plan, recommended))
+    if args.json:
+        args.json.write_text(json.dumps(as_json(result, plan, recommended, team_key), indent=2) + "\n")
+    if args.plot:
+        plot(result, plan, recommended, args.plot)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-        board_url(args.port, args.robots, args.scheme, args.team_key)
+        if args.command == "run":
+            board_url(args.port, args.robots, args.scheme, args.team_key)
     except UsageError as exc:
         print(f"basestation: {exc}", file=sys.stderr)
         return 2
     try:
         with stop_on_signals():
-            return cmd_run(args)
+            return cmd_scan(args) if args.command == "scan" else cmd_run(args)
     except Interrupted as exc:  # a signal before the run began or after it ended
         print(f"basestation: stopped by {exc}", file=sys.stderr)
         return exc.exit_status

@@ -34,6 +34,7 @@ from typing import Any
 
 import serial
 
+from basestation.board.scan import SETTLE_US
 from protocol import decode
 from protocol.compat import ticks_diff
 from protocol.errors import ProtocolError
@@ -43,16 +44,23 @@ from protocol.link import (
     MSG_CYCLE,
     MSG_LOST,
     MSG_REPLY,
+    MSG_SCAN_RESULT,
     MSG_SENT,
     MSG_SET_ACK,
+    SCAN_OK,
+    SCAN_STATUSES,
     Deframer,
     Framer,
     check_message,
+    read_scan_result,
 )
 from protocol.messages import Command
 from protocol.portable import COMMAND_LEN, ROBOT_COUNT_MAX, encode_command_into
+from protocol.radio import CHANNEL_MAX
 
 ACK_TIMEOUT_S = 0.5
+SCAN_CHANNEL_OVERHEAD_US = 100  # a survey's SPI and timer work per channel, beyond settling and dwell (generous)
+SCAN_WAIT_S = 2.0  # beyond the survey's own length: the board's cycle to end, the line, the PC
 URL_HANDLER_GROUP = "mrl_ssl_stack.serial_urls"
 
 
@@ -112,6 +120,10 @@ class BoardClient:
         self._bad_frames_before = 0  # bad frames of the deframers of earlier connections
         self._last_cycle_t: int | None = None
         self._last_board: tuple[int, int] | None = None
+        self._scan_hits: list[int | None] | None = None  # the survey asked for, as its frames come
+        self._scan_status: int | None = None
+        self._scan_sweeps = 0
+        self._scan_ready = threading.Event()
 
     # ----- lifecycle -----
     def open(self, reader: bool = True) -> BoardClient:
@@ -202,6 +214,37 @@ class BoardClient:
         self.counters.sets_dropped += len(self._outstanding)
         self._outstanding.clear()
 
+    def scan(self, sweeps: int, dwell_us: int, timeout_s: float | None = None) -> tuple[int, list[int]]:
+        """Ask the board for a channel survey (basestation.board.scan) and wait for its counts:
+        (sweeps, hits per channel 0..CHANNEL_MAX). LinkError when the port is gone, the board
+        refuses (its status), or the counts are not all there within `timeout_s` (default: twice
+        the survey's own length plus SCAN_WAIT_S). Bad sweeps or dwell: ValueError."""
+        if timeout_s is None:
+            per_channel_us = SETTLE_US + dwell_us + SCAN_CHANNEL_OVERHEAD_US
+            timeout_s = SCAN_WAIT_S + 2 * sweeps * (CHANNEL_MAX + 1) * per_channel_us / 1e6
+        with self._lock:
+            wire = bytes(self._framer.scan(sweeps, dwell_us))
+            self._scan_hits = [None] * (CHANNEL_MAX + 1)
+            self._scan_status = None
+            self._scan_ready.clear()
+            port = self._port
+        if port is None:
+            raise LinkError(f"{self.url}: the port is gone")
+        try:
+            with self._write_lock:
+                port.write(wire)
+            self.counters.bytes_out += len(wire)
+        except (serial.SerialException, OSError):
+            self._lost_port()
+            raise LinkError(f"{self.url}: the port went away while asking for a survey") from None
+        if not self._scan_ready.wait(timeout_s):
+            raise LinkError(f"{self.url}: no complete survey within {timeout_s:.1f} s")
+        with self._lock:
+            status, hits, self._scan_hits = self._scan_status, self._scan_hits, None
+        if status != SCAN_OK:
+            raise LinkError(f"{self.url}: the board refused the survey ({SCAN_STATUSES[status]})")
+        return self._scan_sweeps, [h or 0 for h in hits]
+
     # ----- receiving -----
     def _lost_port(self) -> None:
         self._close_port()
@@ -275,6 +318,8 @@ class BoardClient:
             self.listener.on_cycle(t, body[4])
         elif kind == MSG_SET_ACK:
             self._acknowledged(int.from_bytes(body[0:2], "little"))
+        elif kind == MSG_SCAN_RESULT:
+            self._scan_frame(buf, n)
         elif kind == MSG_BOARD:
             board = (int.from_bytes(body[0:4], "little"), int.from_bytes(body[4:8], "little"))
             went_back = self._last_board is not None and (
@@ -286,6 +331,23 @@ class BoardClient:
                 self._board_reset()
         else:
             self.counters.bad_messages += 1
+
+    def _scan_frame(self, buf: bytearray, n: int) -> None:
+        """Part of the survey's counts, or the board's refusal; unasked for, a bad message."""
+        status, sweeps, first, hits = read_scan_result(buf, n)
+        with self._lock:
+            if self._scan_hits is None:
+                self.counters.bad_messages += 1
+                return
+            if status != SCAN_OK:
+                self._scan_status = status
+                self._scan_ready.set()
+                return
+            self._scan_hits[first : first + len(hits)] = hits
+            self._scan_sweeps = sweeps
+            if None not in self._scan_hits:
+                self._scan_status = SCAN_OK
+                self._scan_ready.set()
 
     def _board_reset(self) -> None:
         """The board started again: it forgot the sets it had not acknowledged."""

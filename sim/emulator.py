@@ -21,8 +21,10 @@ from pathlib import Path
 from typing import Any
 
 from basestation.board.pc_link import BoardLink, UplinkListener
+from basestation.board.scan import ScanService
 from protocol.addresses import DEFAULT_TEAM_KEY
 from sim.board import SimSystem
+from sim_radio.interference import parse_interferers
 
 
 def _link_target(path: Path) -> str | None:
@@ -121,16 +123,21 @@ class _SwitchablePort:
 class PacedBoard:
     """A SimSystem and its board's pc_link on `uart`, advanced in step with the wall clock (times
     `speed`) by `run()` or a thread (`start()` / `stop()`, or `with`). The board and its robots
-    use `team_key`'s addresses (protocol.addresses)."""
+    use `team_key`'s addresses (protocol.addresses); `interferers` (sim_radio.interference specs)
+    share their air. The board surveys the channels when the PC asks (a ScanService)."""
 
     def __init__(self, uart: Any, scheme: str = "one-by-one", robots: int = 11,
                  profile: str = "nrf24-2mbps", loss: str | None = "none", seed: int = 0,
-                 speed: float = 1.0, team_key: int = DEFAULT_TEAM_KEY) -> None:
+                 speed: float = 1.0, team_key: int = DEFAULT_TEAM_KEY, interferers: str | None = None) -> None:
         self.speed = speed
         self.uart = uart
         self.system = SimSystem(scheme, robots, profile, loss, seed, listener=UplinkListener(uart),
                                 team_key=team_key)
-        self.board = BoardLink(uart, self.system.table)
+        for interferer in parse_interferers(interferers):
+            self.system.sim.add_interferer(interferer)
+        node = self.system.board
+        self.scan = ScanService(node.radio, node.clock, node.timer, self.system.scheduler)
+        self.board = BoardLink(uart, self.system.table, self.scan)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()

@@ -34,9 +34,14 @@ from __future__ import annotations
 import random
 from collections.abc import Iterator
 
-from protocol.radio import CHANNEL_MAX, DATA_RATES_BPS, MAX_PAYLOAD_BYTES, air_time_us
+from protocol.radio import (
+    CHANNEL_BASE_MHZ,
+    CHANNEL_MAX,
+    DATA_RATES_BPS,
+    MAX_PAYLOAD_BYTES,
+    air_time_us,
+)
 
-NRF24_BASE_MHZ = 2400  # nRF24 channel n is 2400 + n MHz (RF_CH)
 WIFI_CHANNEL_1_MHZ = 2412  # 802.11 channel c (1..13) is centred at 2412 + 5 (c - 1) MHz
 WIFI_CHANNEL_14_MHZ = 2484
 WIFI_WIDTH_MHZ = 22.0  # the 802.11 (DSSS) transmit mask's main lobe
@@ -62,7 +67,7 @@ GRAMMAR = (
 
 def nrf24_mhz(channel: int) -> int:
     """The centre frequency of nRF24 channel `channel` (0..125)."""
-    return NRF24_BASE_MHZ + channel
+    return CHANNEL_BASE_MHZ + channel
 
 
 def wifi_centre_mhz(channel: int) -> int:

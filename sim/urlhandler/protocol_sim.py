@@ -4,7 +4,8 @@
 `sim://` with only a query starts a wall-clock-paced board for this port (sim.emulator.PacedBoard)
 with the query's settings and stops it on close: robots (default 11), scheme (one-by-one),
 profile (nrf24-2mbps), loss (none), seed (0), team (the team key of its address plan, decimal or
-0x hex; default protocol.addresses.DEFAULT_TEAM_KEY). Unknown or malformed settings are a
+0x hex; default protocol.addresses.DEFAULT_TEAM_KEY), interferers (none; sim_radio.interference's
+specs joined by ";", e.g. wifi:ch=6,duty=0.5). Unknown or malformed settings are a
 SerialException naming them, as for any port that cannot be opened.
 """
 
@@ -21,7 +22,7 @@ from protocol.addresses import DEFAULT_TEAM_KEY, parse_team_key
 from sim import serial_link
 
 QUERY_DEFAULTS = {"robots": "11", "scheme": "one-by-one", "profile": "nrf24-2mbps", "loss": "none", "seed": "0",
-                  "team": str(DEFAULT_TEAM_KEY)}
+                  "team": str(DEFAULT_TEAM_KEY), "interferers": "none"}
 
 
 class Serial(SerialBase):
@@ -54,7 +55,7 @@ class Serial(SerialBase):
         try:
             board = PacedBoard(end, settings["scheme"], int(settings["robots"]), settings["profile"],
                                settings["loss"], int(settings["seed"]),
-                               team_key=parse_team_key(settings["team"]))
+                               team_key=parse_team_key(settings["team"]), interferers=settings["interferers"])
         except ValueError as exc:
             raise SerialException(f"{self.portstr}: {exc}") from None
         self._paced = board.start()
