@@ -39,6 +39,7 @@ from basestation.cli_args import (
     Interrupted,
     OneLineParser,
     UsageError,
+    bounded_int,
     image_path,
     output_path,
     positive_float,
@@ -83,18 +84,6 @@ def build_parser() -> OneLineParser:
     scan.add_argument("--json", type=output_path, help="write the survey here")
     scan.add_argument("--plot", type=image_path, help="draw the survey into this image (PNG)")
     return parser
-
-
-def bounded_int(name: str, low: int, high: int) -> Any:
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a whole number, got {text!r}") from None
-        if not low <= value <= high:
-            raise argparse.ArgumentTypeError(f"{name} must be {low}..{high}, got {value}")
-        return value
-    return parse
 
 
 def port_url(text: str) -> str:

@@ -14,7 +14,7 @@ import contextlib
 import os
 import signal
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import NoReturn
 
@@ -91,6 +91,21 @@ def image_path(text: str) -> Path:
     if path.suffix.lstrip(".").lower() not in formats:
         raise argparse.ArgumentTypeError(f"{text}: not an image type matplotlib writes ({', '.join(sorted(formats))})")
     return path
+
+
+def bounded_int(name: str, low: int, high: int) -> Callable[[str], int]:
+    """An argparse type: a whole number low..high, the usage error naming `name`."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a whole number, got {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{name} must be {low}..{high}, got {value}")
+        return value
+
+    return parse
 
 
 def finite_float(text: str) -> float:

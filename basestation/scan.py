@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from basestation.link import BoardClient
+from basestation.stats import LinkStats
 from protocol.radio import CHANNEL_BASE_MHZ, CHANNEL_MAX
 
 BUSY_FRACTION = 0.1  # a channel where at least this fraction of sweeps heard a carrier is busy
@@ -55,20 +56,13 @@ class ScanResult:
 def survey(url: str, sweeps: int, dwell_us: int, timeout_s: float | None = None) -> ScanResult:
     """Ask the board at `url` for a survey and wait for its counts (basestation.link.LinkError
     when the port cannot be opened, the board refuses, or no result comes in `timeout_s`)."""
-    client = BoardClient(url, _Ignore())
+    client = BoardClient(url, LinkStats([]))  # the scheduler's events around the survey: not ours to count
     client.open()
     try:
         got_sweeps, hits = client.scan(sweeps, dwell_us, timeout_s)
     finally:
         client.close()
     return ScanResult(got_sweeps, dwell_us, hits, url)
-
-
-class _Ignore:
-    """A listener for the scheduler events a board sends up around its survey."""
-
-    def __getattr__(self, name: str) -> Any:
-        return lambda *args: None
 
 
 def channel_score(result: ScanResult, channel: int) -> float:

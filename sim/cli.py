@@ -6,6 +6,8 @@
     mrl-sim delivery [--schemes ...] [--robots 11,16] [--condition SPEC ...] [--seconds S]
                      [--json FILE] [--plot FILE.png]          delivery of 60 Hz AI frames (sim.delivery)
     mrl-sim emulate [--path PATH] [--robots N] [--scheme S] [--team-key K] ...  a simulated board on a pty
+    mrl-sim scan    [--interferers SPECS] [--sweeps N] [--dwell US] [--start S] [--team-key K]
+                    [--recommend N] [--json FILE] [--plot FILE.png]   the channel survey (sim.scan)
     mrl-sim serve   [--host H] [--base-port P] [--vision URL] [--yellow N] [--blue N] ...
                                                    our world over the SSL simulation protocol
 
@@ -23,10 +25,13 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from basestation.board.scan import DWELL_MIN_US, DWELL_US, SWEEPS
 from basestation.cli_args import (
     Interrupted,
     OneLineParser,
     UsageError,
+    bounded_int,
+    finite_float,
     image_path,
     output_path,
     positive_float,
@@ -36,8 +41,9 @@ from basestation.cli_args import (
     team_key_arg,
 )
 from basestation.profiles import PROFILES, get_profile
+from basestation.scan import RECOMMEND, as_json, plot, recommend, render_bars
 from basestation.timing import SCHEMES
-from protocol.addresses import DEFAULT_TEAM_KEY
+from protocol.addresses import DEFAULT_TEAM_KEY, PLAN_LENGTH, channel_plan
 from sim.board import SimSystem
 from sim.delivery import (
     DEFAULT_CONDITIONS,
@@ -47,6 +53,7 @@ from sim.delivery import (
     delivery_plot,
     delivery_rows,
 )
+from sim_radio.interference import GRAMMAR, parse_interferers
 from sim_radio.loss import parse_loss_spec
 
 # The paper's Table 1 (MRL 2020, section 3.2): update frame rate, frames per second.
@@ -89,7 +96,15 @@ def emulator_path(text: str) -> Path:
     return path
 
 
+def start_seconds(text: str) -> float:
+    value = finite_float(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0 s, got {text}")
+    return value
+
+
 loss_spec = checked_by(parse_loss_spec)
+interferer_specs = checked_by(parse_interferers)
 profile_name = checked_by(get_profile)
 
 
@@ -109,6 +124,19 @@ def build_parser() -> OneLineParser:
     bench.add_argument("--seed", type=int, default=0)
     bench.add_argument("--json", type=output_path)
     bench.add_argument("--plot", type=image_path, help="an image (.png, .svg, .pdf, ...)")
+
+    scan = sub.add_parser("scan", help="the channel survey on a simulated board, with interferers")
+    scan.add_argument("--interferers", type=interferer_specs, default="none", help=GRAMMAR)
+    scan.add_argument("--sweeps", type=bounded_int("--sweeps", 1, 0xFFFF), default=SWEEPS)
+    scan.add_argument("--dwell", type=bounded_int("--dwell", DWELL_MIN_US, 0xFFFF), default=DWELL_US,
+                      help="microseconds listened per channel after the 130 us settling")
+    scan.add_argument("--start", type=start_seconds, default=0.0, help="simulated second the survey starts at")
+    scan.add_argument("--profile", type=profile_name, default="nrf24-2mbps", help=f"one of {', '.join(PROFILES)}")
+    scan.add_argument("--seed", type=int, default=0)
+    scan.add_argument("--team-key", type=team_key_arg, default=DEFAULT_TEAM_KEY, help="whose channel plan")
+    scan.add_argument("--recommend", type=bounded_int("--recommend", 1, PLAN_LENGTH), default=RECOMMEND)
+    scan.add_argument("--json", type=output_path)
+    scan.add_argument("--plot", type=image_path, help="an image (.png, .svg, .pdf, ...)")
 
     delivery = sub.add_parser("delivery", help="delivery of 60 Hz AI frames per scheme, robot count and condition")
     delivery.add_argument("--robots", type=robot_counts, default=list(DEFAULT_ROBOTS))
@@ -220,6 +248,20 @@ def cmd_delivery(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_scan(args: argparse.Namespace) -> int:
+    from sim.scan import simulate_scan
+
+    result = simulate_scan(args.interferers, args.sweeps, args.dwell, args.profile, args.seed, args.start)
+    plan = channel_plan(args.team_key)
+    recommended = recommend(result, plan, args.recommend)
+    print(render_bars(result, plan, recommended))
+    if args.json:
+        args.json.write_text(json.dumps(as_json(result, plan, recommended, args.team_key), indent=2) + "\n")
+    if args.plot:
+        plot(result, plan, recommended, args.plot)
+    return 0
+
+
 def cmd_emulate(args: argparse.Namespace) -> int:
     from sim.emulator import Emulator
 
@@ -259,7 +301,8 @@ def main(argv: list[str] | None = None) -> int:
         return serve_main(rest)
     try:
         with stop_on_signals():
-            return {"bench": cmd_bench, "delivery": cmd_delivery, "emulate": cmd_emulate}[args.command](args)
+            commands = {"bench": cmd_bench, "delivery": cmd_delivery, "emulate": cmd_emulate, "scan": cmd_scan}
+            return commands[args.command](args)
     except Interrupted as exc:
         print(f"mrl-sim: stopped by {exc}", file=sys.stderr)
         return exc.exit_status
