@@ -14,6 +14,10 @@ from dataclasses import dataclass
 
 from protocol.radio import DATA_RATES_BPS, MAX_PAYLOAD_BYTES, air_bits
 
+# RF_CH: nRF24 channel n is at 2400 + n MHz (datasheet, section 6.3). Here rather than in
+# protocol.radio: no station needs it on board, and the images' heaps have no byte to spare.
+CHANNEL_BASE_MHZ = 2400
+
 # What each radio-interface call moves over SPI with the project's driver (drivers/nrf24l01.py),
 # in its steady state, one entry per CSN-framed transaction or pin write: "command" is a 1-byte
 # command (NOP, FLUSH_*), "reg" a command byte + 1 data byte, "address" 1 + address width,

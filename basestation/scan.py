@@ -14,8 +14,9 @@ from pathlib import Path
 from typing import Any
 
 from basestation.link import BoardClient
+from basestation.profiles import CHANNEL_BASE_MHZ
 from basestation.stats import LinkStats
-from protocol.radio import CHANNEL_BASE_MHZ, CHANNEL_MAX
+from protocol.radio import CHANNEL_MAX
 
 BUSY_FRACTION = 0.1  # a channel where at least this fraction of sweeps heard a carrier is busy
 RECOMMEND = 3

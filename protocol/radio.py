@@ -20,7 +20,6 @@ SEND_FAILED = const(2)
 MAX_PAYLOAD_BYTES = const(32)
 FIFO_DEPTH = const(3)
 CHANNEL_MAX = const(125)
-CHANNEL_BASE_MHZ = const(2400)  # RF_CH: channel n is at 2400 + n MHz
 PIPE_COUNT = const(6)
 RESET_CHANNEL = const(2)  # RF_CH reset value
 

@@ -34,8 +34,8 @@ from __future__ import annotations
 import random
 from collections.abc import Iterator
 
+from basestation.profiles import CHANNEL_BASE_MHZ
 from protocol.radio import (
-    CHANNEL_BASE_MHZ,
     CHANNEL_MAX,
     DATA_RATES_BPS,
     MAX_PAYLOAD_BYTES,
