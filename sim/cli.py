@@ -120,6 +120,7 @@ def build_parser() -> OneLineParser:
     bench.add_argument("--schemes", type=scheme_list, default=list(SCHEMES))
     bench.add_argument("--profile", type=profile_name, default="mrl-2020", help=f"one of {', '.join(PROFILES)}")
     bench.add_argument("--loss", type=loss_spec, default="none")
+    bench.add_argument("--interferers", type=interferer_specs, default="none", help=GRAMMAR)
     bench.add_argument("--seconds", type=positive_float, default=2.0, help="simulated seconds per row")
     bench.add_argument("--seed", type=int, default=0)
     bench.add_argument("--json", type=output_path)
@@ -156,6 +157,7 @@ def build_parser() -> OneLineParser:
     emulate.add_argument("--scheme", choices=SCHEMES, default="one-by-one")
     emulate.add_argument("--profile", type=profile_name, default="nrf24-2mbps")
     emulate.add_argument("--loss", type=loss_spec, default="none")
+    emulate.add_argument("--interferers", type=interferer_specs, default="none", help=GRAMMAR)
     emulate.add_argument("--seed", type=int, default=0)
     emulate.add_argument("--team-key", type=team_key_arg, default=DEFAULT_TEAM_KEY,
                          help="the board's and robots' address plan key, 0..255 (protocol.addresses)")
@@ -164,12 +166,15 @@ def build_parser() -> OneLineParser:
 
 
 def bench_rows(schemes: list[str], robots: list[int], profile: str, loss: str, seconds: float,
-               seed: int = 0) -> list[dict[str, Any]]:
-    """One simulated run per (scheme, robot count); the figures `bench` prints and writes."""
+               seed: int = 0, interferers: str = "none") -> list[dict[str, Any]]:
+    """One simulated run per (scheme, robot count), with `interferers` (sim_radio.interference
+    specs) on the air; the figures `bench` prints and writes."""
     rows = []
     for scheme in schemes:
         for n in robots:
             system = SimSystem(scheme, n, profile, loss, seed)
+            for interferer in parse_interferers(interferers):
+                system.sim.add_interferer(interferer)
             snap = system.run_for(seconds)
             paper = PAPER_TABLE_1.get(scheme, {}).get(n)
             rate = snap["cycle_hz"]
@@ -226,11 +231,11 @@ def bench_plot(rows: list[dict[str, Any]], profile: str, path: Path) -> None:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    rows = bench_rows(args.schemes, args.robots, args.profile, args.loss, args.seconds, args.seed)
+    rows = bench_rows(args.schemes, args.robots, args.profile, args.loss, args.seconds, args.seed, args.interferers)
     print(bench_markdown(rows))
     if args.json:
-        args.json.write_text(json.dumps({"profile": args.profile, "loss": args.loss, "seconds": args.seconds,
-                                         "rows": rows}, indent=2) + "\n")
+        args.json.write_text(json.dumps({"profile": args.profile, "loss": args.loss, "interferers": args.interferers,
+                                         "seconds": args.seconds, "rows": rows}, indent=2) + "\n")
     if args.plot:
         bench_plot(rows, args.profile, args.plot)
     return 0
@@ -266,7 +271,7 @@ def cmd_emulate(args: argparse.Namespace) -> int:
     from sim.emulator import Emulator
 
     emulator = Emulator(args.path, args.scheme, args.robots, args.profile, args.loss, args.seed,
-                        team_key=args.team_key)
+                        team_key=args.team_key, interferers=args.interferers)
     stopped_by = "its duration"
     try:
         print(f"board emulator on {args.path} ({args.scheme}, {args.robots} robots, {args.profile}, "

@@ -194,11 +194,11 @@ class Emulator(PacedBoard):
 
     def __init__(self, path: str | Path, scheme: str = "one-by-one", robots: int = 11,
                  profile: str = "nrf24-2mbps", loss: str | None = "none", seed: int = 0,
-                 speed: float = 1.0, team_key: int = DEFAULT_TEAM_KEY) -> None:
+                 speed: float = 1.0, team_key: int = DEFAULT_TEAM_KEY, interferers: str | None = None) -> None:
         self.path = Path(path)
         self._published: str | None = None  # the pty the path links to, while it is ours
         _check_publishable(self.path, None)
-        super().__init__(_SwitchablePort(), scheme, robots, profile, loss, seed, speed, team_key)
+        super().__init__(_SwitchablePort(), scheme, robots, profile, loss, seed, speed, team_key, interferers)
         self.come_back()
 
     # ----- the port -----

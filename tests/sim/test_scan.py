@@ -59,3 +59,11 @@ def test_bad_scan_arguments_are_one_line_and_exit_2(argv, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("mrl-sim: ")
+
+
+def test_the_rate_bench_takes_interferers_on_its_air():
+    from sim.cli import bench_rows
+
+    clean, jammed = (bench_rows(["fast"], [3], "nrf24-2mbps", "none", 0.3, 0, spec)[0]
+                     for spec in ("none", "base:ch=100,period=300"))
+    assert clean["loss"] == 0.0 and jammed["loss"] > 0.2
