@@ -65,5 +65,5 @@ def test_the_rate_bench_takes_interferers_on_its_air():
     from sim.cli import bench_rows
 
     clean, jammed = (bench_rows(["fast"], [3], "nrf24-2mbps", "none", 0.3, 0, spec)[0]
-                     for spec in ("none", "base:ch=100,period=300"))
+                     for spec in ("none", "base:ch=100,period=400"))
     assert clean["loss"] == 0.0 and jammed["loss"] > 0.2
