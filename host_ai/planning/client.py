@@ -65,19 +65,22 @@ class PlannerClient:
         return reply
 
     def plan_batch(
-        self, field: Field, obstacles: list[dict], robots: list[dict], limits: dict, dt: float
+        self, field: Field, obstacles: list[dict], robots: list[dict], limits: dict, dt: float,
+        zones: list[dict] | None = None,
     ) -> list[dict]:
-        """Plans (dicts as in docs/host_ai.md) for every robot, in the order given, on `field`."""
-        reply = self.request(
-            {
-                "op": "plan_batch",
-                "field": field_message(field),
-                "obstacles": obstacles,
-                "robots": robots,
-                "limits": limits,
-                "dt": dt,
-            }
-        )
+        """Plans (dicts as in docs/host_ai.md) for every robot, in the order given, on `field`;
+        `zones` are forbidden rectangles ({"xmin", "ymin", "xmax", "ymax"}) for the batch."""
+        message = {
+            "op": "plan_batch",
+            "field": field_message(field),
+            "obstacles": obstacles,
+            "robots": robots,
+            "limits": limits,
+            "dt": dt,
+        }
+        if zones:
+            message["zones"] = zones
+        reply = self.request(message)
         return reply["plans"]
 
     def plan(

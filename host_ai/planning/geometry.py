@@ -209,7 +209,9 @@ def escape_point(scene: Scene, start: np.ndarray, step_out_m: float = 1e-3) -> n
     """The nearest point outside the disc or rectangle that contains `start`, or None if none does.
 
     Only the region(s) containing the start are left; leaving one disc into an overlapping one is
-    repeated a few times. The result is clamped to the field.
+    repeated a few times. The result is clamped to the field. Where regions overlap so that this
+    walk does not come out (a ball's circle across a defense area and a zone), the nearest free
+    point of rings round the start is taken instead (`nearest_free_point`).
     """
     point = np.asarray(start, dtype=float).copy()
     moved = False
@@ -248,7 +250,19 @@ def escape_point(scene: Scene, start: np.ndarray, step_out_m: float = 1e-3) -> n
                 cost = np.hypot(*(exits - point).T) + np.where(on_field, 0.0, np.inf)
                 point = exits[np.argmin(cost)]
         moved = True
-    return point if scene.points_free(point)[0] else None
+    return point if scene.points_free(point)[0] else nearest_free_point(scene, start)
+
+
+def nearest_free_point(
+    scene: Scene, start: np.ndarray, step_m: float = 0.05, reach_m: float = 4.0, directions: int = 36
+) -> np.ndarray | None:
+    """The nearest free point on rings step_m apart round `start` (out to reach_m), or None."""
+    radii = np.arange(step_m, reach_m + 1e-9, step_m)
+    angles = np.linspace(0.0, 2.0 * np.pi, directions, endpoint=False)
+    ring = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    points = (np.asarray(start, dtype=float)[None, None, :] + radii[:, None, None] * ring[None, :, :]).reshape(-1, 2)
+    free = np.flatnonzero(scene.points_free(points))
+    return points[free[0]].copy() if len(free) else None
 
 
 def resample_polyline(path: np.ndarray, spacing_m: float) -> np.ndarray:

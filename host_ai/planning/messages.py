@@ -49,6 +49,7 @@ MAX_FIELD_SIDE_M = 20.0  # field length and width, defense depth and width
 MAX_COORDINATE_M = MAX_FIELD_SIDE_M  # |x|, |y| of an obstacle
 MAX_OBSTACLE_RADIUS_M = 5.0
 MAX_OBSTACLES = 128  # both teams' robots and the ball are 23
+MAX_ZONES = 16  # the game state's forbidden rectangles: at most 3 in any state today
 MAX_SPEED_M_S = 10.0  # each velocity component, and limits.v_max
 MAX_ACCEL_M_S2 = 50.0  # limits.a_max
 MAX_DT_S = 1.0
@@ -85,6 +86,7 @@ class Request:
     robots: list[PlanRobot] = dataclass_field(default_factory=list)
     limits: Limits | None = None
     dt_s: float = 0.016
+    zones: np.ndarray = dataclass_field(default_factory=lambda: np.zeros((0, 4)))
 
 
 def _get(obj: dict, key: str, where: str) -> object:
@@ -126,22 +128,22 @@ def _object(value: object, where: str) -> dict:
     return value
 
 
-def _ignore(value: object, where: str, obstacle_count: int) -> tuple[int, ...]:
-    """Indices into the request's obstacles that do not apply to this robot."""
+def _ignore(value: object, where: str, obstacle_count: int, what: str = "obstacles") -> tuple[int, ...]:
+    """Indices into the request's obstacles (or zones) that do not apply to this robot."""
     if not isinstance(value, list):
-        raise RequestError("bad_type", f"{where} must be a list of obstacle indices")
+        raise RequestError("bad_type", f"{where} must be a list of indices into {what}")
     for k, index in enumerate(value):
         if isinstance(index, bool) or not isinstance(index, int):
             raise RequestError("bad_type", f"{where}[{k}] must be an integer")
         if not 0 <= index < obstacle_count:
-            message = f"{where}[{k}] = {index} is not an index of the {obstacle_count} obstacles"
+            message = f"{where}[{k}] = {index} is not an index of the {obstacle_count} {what}"
             raise RequestError("bad_value", message)
     if len(set(value)) != len(value):
-        raise RequestError("bad_value", f"{where} lists an obstacle twice")
+        raise RequestError("bad_value", f"{where} lists an index twice")
     return tuple(value)
 
 
-def _robot(value: object, where: str, field_: Field, obstacle_count: int) -> PlanRobot:
+def _robot(value: object, where: str, field_: Field, obstacle_count: int, zone_count: int = 0) -> PlanRobot:
     obj = _object(value, where)
     robot_id = _get(obj, "id", f"{where}.")
     if isinstance(robot_id, bool) or not isinstance(robot_id, int):
@@ -158,6 +160,7 @@ def _robot(value: object, where: str, field_: Field, obstacle_count: int) -> Pla
         _point(_get(obj, "target", f"{where}."), f"{where}.target", MAX_COORDINATE_M),
         allow,
         _ignore(obj.get("ignore", []), f"{where}.ignore", obstacle_count),
+        _ignore(obj.get("ignore_zones", []), f"{where}.ignore_zones", zone_count, "zones"),
     )
     half_x, half_y = field_.length_m / 2, field_.width_m / 2
     for name in ("pos", "target"):
@@ -192,6 +195,22 @@ _OBSTACLE_BOUNDS = (
     ("y", -MAX_COORDINATE_M, MAX_COORDINATE_M),
     ("r", 0.0, MAX_OBSTACLE_RADIUS_M),
 )
+
+
+_ZONE_KEYS = ("xmin", "ymin", "xmax", "ymax")
+
+
+def _zones(value: object) -> np.ndarray:
+    listed = _list(value, "zones", MAX_ZONES, "zones")
+    rows = np.zeros((len(listed), 4))
+    for k, item in enumerate(listed):
+        obj = _object(item, f"zones[{k}]")
+        for col, key in enumerate(_ZONE_KEYS):
+            where = f"zones[{k}].{key}"
+            rows[k, col] = _number(_get(obj, key, f"zones[{k}]."), where, -MAX_COORDINATE_M, MAX_COORDINATE_M)
+        if rows[k, 0] > rows[k, 2] or rows[k, 1] > rows[k, 3]:
+            raise RequestError("bad_value", f"zones[{k}] has xmin > xmax or ymin > ymax")
+    return rows
 
 
 def _obstacles(value: object) -> np.ndarray:
@@ -248,6 +267,7 @@ def _parse(message: dict, request_id: object) -> Request:
         return Request(op, request_id)
     field_ = _field(_get(message, "field", ""))
     obstacles = _obstacles(_get(message, "obstacles", ""))
+    zones = _zones(message.get("zones", []))
     limits_obj = _object(_get(message, "limits", ""), "limits")
     limits = Limits(
         _number(_get(limits_obj, "v_max", "limits."), "limits.v_max", 0.0, MAX_SPEED_M_S, True),
@@ -255,16 +275,16 @@ def _parse(message: dict, request_id: object) -> Request:
     )
     dt_s = _number(_get(message, "dt", ""), "dt", 0.0, MAX_DT_S, low_open=True)
     if op == "plan":
-        robots = [_robot(_get(message, "robot", ""), "robot", field_, len(obstacles))]
+        robots = [_robot(_get(message, "robot", ""), "robot", field_, len(obstacles), len(zones))]
     else:
         listed = _list(_get(message, "robots", ""), "robots", MAX_ROBOTS, "robots")
         robots = [
-            _robot(item, f"robots[{k}]", field_, len(obstacles)) for k, item in enumerate(listed)
+            _robot(item, f"robots[{k}]", field_, len(obstacles), len(zones)) for k, item in enumerate(listed)
         ]
         ids = [robot.robot_id for robot in robots]
         if len(set(ids)) != len(ids):
             raise RequestError("bad_value", "robot ids in one plan_batch must differ")
-    return Request(op, request_id, field_, obstacles, robots, limits, dt_s)
+    return Request(op, request_id, field_, obstacles, robots, limits, dt_s, zones)
 
 
 def error_reply(code: str, message: str, request_id: object = None) -> dict:

@@ -10,7 +10,9 @@ Rules it applies (documented in docs/host_ai.md): an obstacle's `r` is the clear
 robot's centre from the obstacle's centre, except for the obstacles a robot lists in `ignore`
 (its own body when every robot is passed as an obstacle), which do not exist for it; defense
 areas (grown by `defense_margin_m`) are forbidden unless the robot has `allow_defense_area` (the
-goalkeeper); a start inside a forbidden region first leaves it by the shortest way (flag
+goalkeeper); a batch's `zones` (rectangles the game state forbids: the opponents' half at a
+kickoff, the defense areas' margins in STOP, the space in front of a penalty) are forbidden for
+every robot that does not list them in `ignore_zones`; a start inside a forbidden region first leaves it by the shortest way (flag
 `escaped`); a target inside one is replaced by the nearest free point (flag `target_blocked`;
 method "none" if there is none).
 
@@ -67,6 +69,7 @@ class PlanRobot:
     target: np.ndarray
     allow_defense_area: bool = False
     ignore: tuple[int, ...] = ()  # indices of obstacles that do not apply (its own body, say)
+    ignore_zones: tuple[int, ...] = ()  # indices of the batch's zones that do not apply
 
 
 @dataclass
@@ -118,7 +121,7 @@ class _Task:
     """One robot's planning state between the stages of a batch."""
 
     robot: PlanRobot
-    shared: Scene  # the scene of every robot with the same defense-area flag
+    shared: Scene  # the scene of every robot with the same defense-area flag and zones
     start: np.ndarray
     target: np.ndarray
     escaped: bool = False
@@ -145,10 +148,16 @@ class HybridPlanner:
         # Sample a hair finer than promised so rounding the reply to 1e-6 m keeps the bound.
         self._sample_spacing_m = self.settings.spacing_m - 1e-5
 
-    def scene_for(self, field_: Field, obstacles: np.ndarray, allow_defense_area: bool) -> Scene:
-        rects = None if allow_defense_area else field_.defense_areas(self.settings.defense_margin_m)
+    def scene_for(
+        self, field_: Field, obstacles: np.ndarray, allow_defense_area: bool, zones: np.ndarray | None = None
+    ) -> Scene:
+        """The scene of a robot with this defense-area flag; `zones` are the batch's rectangles
+        that apply to it."""
+        rects = [np.zeros((0, 4)) if allow_defense_area else field_.defense_areas(self.settings.defense_margin_m)]
+        if zones is not None:
+            rects.append(np.asarray(zones, dtype=float).reshape(-1, 4))
         obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
-        return Scene.build(field_, obstacles[:, :2], obstacles[:, 2], rects, PLANNER_SLACK_M)
+        return Scene.build(field_, obstacles[:, :2], obstacles[:, 2], np.vstack(rects), PLANNER_SLACK_M)
 
     def plan(
         self, field_: Field, obstacles: np.ndarray, robot: PlanRobot, limits: Limits, dt_s: float
@@ -164,8 +173,10 @@ class HybridPlanner:
         limits: Limits,
         dt_s: float,
         expired: Callable[[], bool] | None = None,
+        zones: np.ndarray | None = None,
     ) -> list[Plan]:
-        """Plans for all robots against the same obstacles, in order.
+        """Plans for all robots against the same obstacles (and zones, rows [xmin, ymin, xmax,
+        ymax]), in order.
 
         Rules and the straight line per robot; one parabola search for all robots still
         unplanned (per defense-area flag); ERRT per robot for the rest. `expired` (optional) is
@@ -176,17 +187,18 @@ class HybridPlanner:
             if expired is not None and expired():
                 raise PlanningTimeout("the batch ran past its time budget")
 
+        zones = np.zeros((0, 4)) if zones is None else np.asarray(zones, dtype=float).reshape(-1, 4)
         scenes = {
-            allow: self.scene_for(field_, obstacles, allow)
-            for allow in {robot.allow_defense_area for robot in robots}
+            key: self.scene_for(field_, obstacles, key[0], np.delete(zones, list(key[1]), axis=0))
+            for key in {_scene_key(robot) for robot in robots}
         }
         tasks = []
         for robot in robots:
             pos, target = np.asarray(robot.pos, float), np.asarray(robot.target, float)
-            tasks.append(_Task(robot, scenes[robot.allow_defense_area], pos, target))
+            tasks.append(_Task(robot, scenes[_scene_key(robot)], pos, target))
             self._prepare(tasks[-1])
-        for allow, scene in scenes.items():
-            waiting = [t for t in tasks if t.method is None and t.robot.allow_defense_area == allow]
+        for key, scene in scenes.items():
+            waiting = [t for t in tasks if t.method is None and _scene_key(t.robot) == key]
             if waiting and self.settings.use_parabola:
                 check()
                 self._parabolas(waiting, scene, limits)
@@ -362,3 +374,8 @@ class HybridPlanner:
             target_blocked,
             "decelerate" if speed > 0 else "cruise",
         )
+
+
+def _scene_key(robot: PlanRobot) -> tuple[bool, tuple[int, ...]]:
+    """Robots with the same defense-area flag and ignored zones share one scene."""
+    return robot.allow_defense_area, tuple(sorted(set(robot.ignore_zones)))

@@ -138,6 +138,7 @@ class PlannerService:
                 request.limits,
                 request.dt_s,
                 expired=lambda: time.perf_counter() > deadline,
+                zones=request.zones,
             )
             longest = max((len(plan.path) for plan in plans), default=0)
             if longest > self.max_path_points:

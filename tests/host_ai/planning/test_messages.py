@@ -171,7 +171,7 @@ def test_ignore_lists_obstacle_indices_for_that_robot(op):
         ([1.0], "bad_type", "robots[0].ignore[0] must be an integer"),
         ([0, 2], "bad_value", "robots[0].ignore[1] = 2 is not an index"),
         ([-1], "bad_value", "robots[0].ignore[0] = -1 is not an index"),
-        ([1, 0, 1], "bad_value", "robots[0].ignore lists an obstacle twice"),
+        ([1, 0, 1], "bad_value", "robots[0].ignore lists an index twice"),
     ],
 )
 def test_bad_ignore_lists_are_refused_naming_the_entry(ignore, code, words):
@@ -232,3 +232,34 @@ def test_field_message_carries_every_dimension_the_request_reads():
 def test_field_message_refuses_anything_but_a_field():
     with pytest.raises(TypeError):
         field_message({"length": 12.0, "width": 9.0})
+
+
+def test_zones_are_read_as_rectangles_and_ignore_zones_indexes_them():
+    robot = {"id": 3, "pos": [-5.0, 0.0], "vel": [0.0, 0.0], "target": [5.0, 0.0], "ignore_zones": [0]}
+    request = parse_request(_request(zones=[{"xmin": -1, "ymin": -2, "xmax": 1, "ymax": 2}], robots=[robot]))
+    assert request.zones.tolist() == [[-1.0, -2.0, 1.0, 2.0]]
+    assert request.robots[0].ignore_zones == (0,)
+    assert parse_request(_request()).zones.shape == (0, 4)
+
+
+@pytest.mark.parametrize(
+    "zones, words",
+    [
+        ({"xmin": 0}, "zones must be a list"),
+        ([{"xmin": 0, "ymin": 0, "xmax": 1}], "zones[0].ymax"),
+        ([{"xmin": 2, "ymin": 0, "xmax": 1, "ymax": 1}], "xmin > xmax"),
+        ([{"xmin": float("nan"), "ymin": 0, "xmax": 1, "ymax": 1}], "zones[0].xmin"),
+        ([{"xmin": 0, "ymin": 0, "xmax": 1, "ymax": 1}] * 17, "zones"),
+    ],
+)
+def test_bad_zones_are_refused_naming_the_field(zones, words):
+    with pytest.raises(RequestError) as caught:
+        parse_request(_request(zones=zones))
+    assert words in caught.value.message
+
+
+def test_an_ignore_zones_index_beyond_the_zones_is_refused():
+    robot = {"id": 3, "pos": [-5.0, 0.0], "vel": [0.0, 0.0], "target": [5.0, 0.0], "ignore_zones": [1]}
+    with pytest.raises(RequestError) as caught:
+        parse_request(_request(zones=[{"xmin": -1, "ymin": -2, "xmax": 1, "ymax": 2}], robots=[robot]))
+    assert caught.value.code == "bad_value" and "ignore_zones[0] = 1" in caught.value.message

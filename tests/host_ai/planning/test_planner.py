@@ -242,3 +242,28 @@ def test_a_team_batch_with_ignore_lists_plans_like_one_robot_at_a_time(seed):
         if "errt" not in (plan.method, single.method):
             assert plan.method == single.method
             assert np.allclose(plan.path, single.path)
+
+
+ZONE = np.array([[-1.0, -1.0, 1.0, 1.0]])  # a forbidden square across the straight line
+
+
+def test_a_batch_zone_is_kept_out_of_by_every_robot_that_does_not_ignore_it():
+    planner = HybridPlanner()
+    plans = planner.plan_batch(FIELD, np.zeros((0, 3)), [_robot([-3.0, 0.0], [3.0, 0.0])], LIMITS, DT, zones=ZONE)
+    scene = Scene.build(FIELD, np.zeros((0, 2)), np.zeros(0), ZONE)
+    assert plans[0].method != "straight"
+    assert scene.segments_free(plans[0].path[:-1], plans[0].path[1:]).all()
+
+
+def test_a_robot_listing_a_zone_in_ignore_zones_goes_straight_through_it():
+    robot = PlanRobot(1, np.array([-3.0, 0.0]), np.zeros(2), np.array([3.0, 0.0]), ignore_zones=(0,))
+    other = _robot([-3.0, 2.0], [3.0, -0.5], robot_id=2)
+    plans = HybridPlanner().plan_batch(FIELD, np.zeros((0, 3)), [robot, other], LIMITS, DT, zones=ZONE)
+    assert plans[0].method == "straight" and plans[1].method != "straight"
+
+
+def test_a_start_inside_a_zone_and_a_disc_that_overlap_still_escapes():
+    zone = np.array([[3.8, -2.2, 6.4, 2.2]])
+    ball = np.array([[4.16, -0.68, 0.74]])  # a ball's circle across the zone's edge
+    plan = HybridPlanner().plan_batch(FIELD, ball, [_robot([4.27, -1.15], [3.3, -0.5])], LIMITS, DT, zones=zone)[0]
+    assert plan.escaped and plan.method != "none"
