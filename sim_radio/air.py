@@ -33,6 +33,8 @@ RECENT_PER_CHANNEL = const(4)  # a PRX's own ACKs interleave with its peers' pac
 class Transmission:
     """One packet on air (an ACK when `ack_for` is the waiting PTX): the fields a chip reads."""
 
+    jammed = False  # set on the instance when it overlapped an interferer (the engine's)
+
     def __init__(self, src, payload, address, channel, no_ack, ack_for, start_us, end_us):
         self.src = src
         self.payload = payload
@@ -45,7 +47,6 @@ class Transmission:
         self.start_us = start_us
         self.end_us = end_us
         self.collided = False
-        self.jammed = False  # overlapped an interferer's transmission (the engine's)
         self.aborted = False
         self.receivers = []  # (chip, pipe, rx_epoch) that heard its start
         self.misses = []  # (chip, cause): owners of its address that could not hear it
