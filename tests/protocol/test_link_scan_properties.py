@@ -1,4 +1,6 @@
-"""Property tests of the survey's link frames: whatever the counts, what is framed is what is read."""
+"""The survey's link frames: whatever the counts, what is framed is what is read; the docs list the goldens."""
+
+from pathlib import Path
 
 from hypothesis import given
 from hypothesis import strategies as st
@@ -15,6 +17,7 @@ from protocol.link import (
     read_scan_result,
 )
 from protocol.radio import CHANNEL_MAX
+from tests.protocol.test_link_scan import GOLDEN
 
 
 def decoded(wire: bytes) -> bytes:
@@ -42,3 +45,9 @@ def test_scan_results_round_trip(hits, sweeps, first, count):
     frame = decoded(bytes(Framer().scan_result(SCAN_OK, sweeps, first, hits, count)))
     assert check_message(frame, len(frame)) == MSG_SCAN_RESULT
     assert read_scan_result(frame, len(frame)) == (SCAN_OK, sweeps, first, hits[first:first + count])
+
+
+def test_docs_list_the_survey_frames_golden_bytes():
+    docs = (Path(__file__).resolve().parents[2] / "docs" / "protocol.md").read_text(encoding="utf-8")
+    for name, wire, _ in GOLDEN:
+        assert f"| {name} | `{wire}` |" in docs
