@@ -3,11 +3,12 @@
 Every part of the AI (world model, skills, roles, the planner and its wire format, the hub) and
 the simulation take these from here. Dimensions are the SSL Division A field of the league's
 rules since 2020 (https://robocup-ssl.github.io/ssl-rules/sslrules.html, "Field Setup"): 12 x 9 m,
-goals 1.8 m wide and 0.18 m deep, defense areas 3.6 x 1.8 m, a 0.3 m run-off at least (0.7 m here
-as on a competition carpet). The limits are the rules' ("Ball Speed": a kick may give the ball
-at most 6.5 m/s; "Robot Specifications": a robot fits a 0.18 m diameter cylinder) and our robots'
-(what the firmware's motion limiter and the command frame allow). It holds no behaviour beyond
-geometry on these numbers.
+goals 1.8 m wide and 0.18 m deep, defense areas 3.6 x 1.8 m, a centre circle of 0.5 m radius, a
+0.3 m run-off at least (0.7 m here as on a competition carpet). The robot's size is the rules'
+("Robot Specifications": a robot fits a 0.18 m diameter cylinder), its limits our robots' (what
+the firmware's motion limiter and the command frame allow); the rules' numbers for play (ball
+speed, distances in STOP, ...) are host_ai.game.rules's. It holds no behaviour beyond geometry
+on these numbers.
 """
 
 from __future__ import annotations
@@ -19,8 +20,6 @@ import numpy as np
 
 from host_ai.geometry import Vec, vec
 
-KICK_SPEED_MAX_M_S = 6.5
-"""The rules' ball speed limit; the AI never asks for more (the command frame can carry 6.5 too)."""
 ROBOT_RADIUS_M = 0.09
 """The rules' robot size: a 0.18 m diameter."""
 ROBOT_SPEED_MAX_M_S = 4.0
@@ -61,6 +60,7 @@ class Field:
     defense_width_m: float = 3.6
     defense_depth_m: float = 1.8
     boundary_m: float = 0.7
+    centre_circle_radius_m: float = 0.5
     robot_radius_m: float = ROBOT_RADIUS_M
     ball_radius_m: float = 0.0215
 

@@ -7,7 +7,12 @@ the simulated match.
       -> body-frame commands clamped to the robots' limits -> protocol.Command frames
       -> a BoardClient over `serial_for_url` (a device, `socket://`, or the simulator's `sim://`)
 
-`Hub.decide(world)` runs everything up to the frames; `Hub.send(frames)` hands them to the board
+`Hub.decide(world, game)` runs everything up to the frames; the game state (host_ai.game.state)
+is where its constraints come from: in HALT every robot gets the firmware's emergency stop
+(wheels braked at its failsafe deceleration, dribbler and kicker off) and nothing is planned;
+otherwise the planner gets the state's zones as obstacles and its ball distance as the ball's
+clearance for every robot but the one allowed at the ball, the top speed caps the planner and
+every direct velocity, and the dribbler and kicker stay off where the state forbids them. `Hub.send(frames)` hands them to the board
 (the simulated match sends them a processing latency later, on simulated time; a live loop sends
 at once). `BoardEvents` is the board client's listener: every event goes to the link statistics
 and each reply's feedback to the tracker, stamped by the one clock the caller gives.
@@ -27,6 +32,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from host_ai.field import ROBOT_OMEGA_MAX_RAD_S, ROBOT_SPEED_MAX_M_S, Field
+from host_ai.game.state import GameState
 from host_ai.geometry import wrap_angle
 from host_ai.planning.client import PlannerClient, PlannerError
 from host_ai.roles.assignment import ACTIVE
@@ -104,24 +110,35 @@ class Hub:
         self.last_cmd_vel: dict[int, np.ndarray] = {}
         self.last_commands: dict[int, RobotCommand] = {}
 
-    def decide(self, world: WorldState) -> list[Command]:
-        """The team's decisions for this world state, as command frames (empty without robots)."""
+    def decide(self, world: WorldState, game: GameState | None = None) -> list[Command]:
+        """The team's decisions for this world state in this game state (None: running play
+        without a referee), as command frames (empty without robots)."""
         if not world.ours:
             return []
-        commands = self.team.step(world)
+        game = game or GameState()
+        if game.stopped:
+            self.last_commands = {}
+            self.last_cmd_vel = {i: np.zeros(2) for i in world.ours}
+            return [Command(robot_id=i, estop=True) for i in sorted(world.ours)]
+        commands = self.team.step(world, game)
         self.last_commands = commands
-        planned = self._plan(world, commands)
-        return [self._frame(world, robot_id, command, planned.get(robot_id))
+        planned = self._plan(world, commands, game)
+        return [self._frame(world, robot_id, command, planned.get(robot_id), game)
                 for robot_id, command in commands.items()]
 
     def send(self, frames: list[Command]) -> int | None:
         """Hand one command set to the board; its set number, or None when the port is gone."""
         return self.board.send_commands(frames) if frames else None
 
-    def _frame(self, world: WorldState, robot_id: int, command: RobotCommand, planned: np.ndarray | None) -> Command:
+    def _frame(self, world: WorldState, robot_id: int, command: RobotCommand, planned: np.ndarray | None,
+               game: GameState) -> Command:
         c = self.config
         heading = world.ours[robot_id].heading_rad
         vel = command.vel_m_s if command.vel_m_s is not None else (planned if planned is not None else np.zeros(2))
+        speed = float(np.hypot(*vel))
+        if game.speed_max_m_s is not None and speed > game.speed_max_m_s:
+            vel = vel * (game.speed_max_m_s / speed)
+        touch = game.may_touch(robot_id)
         self.last_cmd_vel[robot_id] = np.asarray(vel, dtype=float)
         if command.omega_rad_s is not None:
             omega = command.omega_rad_s
@@ -135,12 +152,13 @@ class Hub:
             vx_m_s=_clamp(cos * vel[0] + sin * vel[1], c.speed_max_m_s),
             vy_m_s=_clamp(-sin * vel[0] + cos * vel[1], c.speed_max_m_s),
             omega_rad_s=_clamp(omega, c.omega_max_rad_s),
-            kick_m_s=command.kick_m_s,  # RobotCommand holds it within the rules' limit
-            dribbler=c.dribbler_on if command.dribbler else 0.0,
+            # RobotCommand holds the kick within the rules' limit; the game state may forbid it
+            kick_m_s=command.kick_m_s if touch and game.kick_allowed else 0.0,
+            dribbler=c.dribbler_on if command.dribbler and touch else 0.0,
             kicker_arm=True,
         )
 
-    def _plan(self, world: WorldState, commands: dict[int, RobotCommand]) -> dict[int, np.ndarray]:
+    def _plan(self, world: WorldState, commands: dict[int, RobotCommand], game: GameState) -> dict[int, np.ndarray]:
         """World-frame velocities from the planner service for every target-point command."""
         c = self.config
         wanted = {i: cmd for i, cmd in commands.items() if cmd.target_pos_m is not None}
@@ -152,35 +170,49 @@ class Hub:
         obstacles = [{"x": float(p[0]), "y": float(p[1]), "r": c.obstacle_clearance_m} for _, p in bodies]
         if world.ball is not None:  # only the Active robot may touch it (teammates ran through it)
             index[("ball",)] = len(obstacles)
-            obstacles.append({"x": float(world.ball.pos_m[0]), "y": float(world.ball.pos_m[1]),
-                              "r": c.ball_clearance_m})
-        active = {i for i, role in self.team.roles.items() if role.name == ACTIVE}
+            clearance = c.ball_clearance_m
+            if game.ball_distance_m is not None:  # the rule's distance from the hull, and the radius
+                clearance = max(clearance, game.ball_distance_m + self.field.robot_radius_m)
+            obstacles.append({"x": float(world.ball.pos_m[0]), "y": float(world.ball.pos_m[1]), "r": clearance})
+        zones = game.zones
+        for k, (x, y, r) in enumerate(zones.discs):
+            index[("disc", k)] = len(obstacles)
+            obstacles.append({"x": x, "y": y, "r": r})
+        if game.touch_allowed:
+            at_ball = {i for i, role in self.team.roles.items() if role.name == ACTIVE}
+        else:
+            at_ball = {game.ball_robot} if game.ball_robot is not None else set()
         half = np.array([self.field.half_length_m - c.field_margin_m, self.field.half_width_m - c.field_margin_m])
         request = []
         for robot_id, command in wanted.items():
             state = world.ours[robot_id]
-            ball_ignored = robot_id in active and ("ball",) in index
+            ball_ignored = robot_id in at_ball and ("ball",) in index
+            exempt_discs = [index[("disc", k)] for k, ex in enumerate(zones.disc_exempt) if robot_id in ex]
             request.append({
                 "id": robot_id,
                 "pos": [float(v) for v in np.clip(state.pos_m, -half, half)],
                 # the paper's v_last is the previous command, not the (lagging) measured velocity
                 "vel": [float(v) for v in self.last_cmd_vel.get(robot_id, state.vel_m_s)],
                 "target": [float(v) for v in np.clip(command.target_pos_m, -half, half)],
-                "ignore": [index[("o", robot_id)]] + ([index[("ball",)]] if ball_ignored else []),
+                "ignore": [index[("o", robot_id)]] + ([index[("ball",)]] if ball_ignored else []) + exempt_discs,
                 "allow_defense_area": robot_id == self.team.goalie_id,
+                "ignore_zones": [k for k, ex in enumerate(zones.rect_exempt) if robot_id in ex],
             })
+        rects = [dict(zip(("xmin", "ymin", "xmax", "ymax"), rect, strict=True)) for rect in zones.rects]
         started = time.perf_counter()
         limits = c.planner_limits()
+        if game.speed_max_m_s is not None:
+            limits["v_max"] = max(0.1, min(limits["v_max"], game.speed_max_m_s))
         if self.planner is None and not self._reconnect():
             self.planner_errors += len(request)
             return {}
         try:
-            replies = self.planner.plan_batch(self.field, obstacles, request, limits, c.frame_period_s)
+            replies = self.planner.plan_batch(self.field, obstacles, request, limits, c.frame_period_s, rects)
         except PlannerError:
             replies = []  # one robot's bad request fails the batch: plan the others one by one
             for robot in request:
                 try:
-                    replies += self.planner.plan_batch(self.field, obstacles, [robot], limits, c.frame_period_s)
+                    replies += self.planner.plan_batch(self.field, obstacles, [robot], limits, c.frame_period_s, rects)
                 except PlannerError:
                     self.planner_errors += 1
         except OSError:  # ConnectionError included: the service died or the socket broke

@@ -217,11 +217,11 @@ class SupervisedPlanner:
         match.planner = match.hub.planner = self  # type: ignore[assignment]
 
     def plan_batch(self, field: Field, obstacles: list[dict], robots: list[dict], limits: dict,
-                   dt: float) -> list[dict]:
+                   dt: float, zones: list[dict] | None = None) -> list[dict]:
         if self.client is None:
             raise PlannerError("unavailable", "the planner service is restarting")
         try:
-            return self.client.plan_batch(field, obstacles, robots, limits, dt)
+            return self.client.plan_batch(field, obstacles, robots, limits, dt, zones)
         except (OSError, ValueError) as exc:  # ConnectionError, a reset, a half line of JSON
             self.errors_seen += 1
             self._lost()

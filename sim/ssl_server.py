@@ -49,7 +49,8 @@ from basestation.cli_args import OneLineParser, UsageError
 from basestation.profiles import get_profile
 from basestation.stats import LinkStats
 from basestation.timing import SCHEMES
-from host_ai.field import KICK_SPEED_MAX_M_S, Field
+from host_ai.field import Field
+from host_ai.game.rules import KICK_SPEED_MAX_M_S
 from host_ai.ssl.proto.simulation.ssl_simulation_control_pb2 import (
     SimulatorCommand,
     SimulatorResponse,

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from host_ai.field import KICK_SPEED_MAX_M_S
+from host_ai.game.rules import KICK_SPEED_MAX_M_S
 from host_ai.geometry import Vec, angle_of, from_angle, norm, unit, wrap_angle
 from host_ai.roles.evaluation import (
     OffenseConfig,
@@ -82,13 +82,20 @@ class ActiveRole:
         self.get_ball = get_ball or GetBall()
         self.action: Action | None = None
 
-    def candidate_actions(self, world: WorldState, robot_id: int) -> list[Action]:
-        """Every action the layer weighs, each scored from where the ball is now."""
+    def candidate_actions(self, world: WorldState, robot_id: int, kinds: tuple[str, ...] | None = None,
+                          any_shot: bool = False) -> list[Action]:
+        """Every action the layer weighs (of `kinds`, all when None), each scored from where the
+        ball is now; `any_shot` keeps a shot however narrow its opening (a set piece that must
+        be kicked)."""
         c = self.config
         if world.ball is None:
             return []
         ball = world.ball.pos_m
         field = world.field
+
+        def kinds_ok(kind: str) -> bool:
+            return kinds is None or kind in kinds
+
         opponents = [r.pos_m for r in world.theirs.values()]
         attackers = [i for i in world.ours if i != robot_id]
         # Our own robots stop a kicked ball as well as theirs do (seen end to end: attackers
@@ -99,13 +106,15 @@ class ActiveRole:
         view = offense_view(world, c.offense)
         actions = []
         shot = open_shot(ball, blockers, field)
-        if shot.open_angle_rad >= c.min_shot_angle_rad:
+        if kinds_ok("shoot") and (any_shot or shot.open_angle_rad >= c.min_shot_angle_rad):
             distance = norm(field.their_goal_m - ball)
             reach = max(0.0, min(1.0, 2.0 - distance / c.shot_range_m))
             score = (shot.open_angle_rad / c.offense.angle_scale_rad + c.shot_bonus) * reach
             tolerance = min(c.kick_facing_tolerance_rad, c.shot_aim_fraction * shot.open_angle_rad)
+            if any_shot:  # a narrow (or closed) mouth: aim at its middle as well as a kick can
+                tolerance = max(tolerance, c.min_shot_angle_rad / 2.0)
             actions.append(Action("shoot", shot.target_m, score, c.shoot_speed_m_s, None, tolerance))
-        for receiver_id in attackers:
+        for receiver_id in attackers if kinds_ok("pass") else ():
             receiver = world.ours[receiver_id].pos_m
             distance = norm(receiver - ball)
             in_lane = [p for i, p in zip(attackers + attackers, mates, strict=True) if i != receiver_id]
@@ -116,7 +125,7 @@ class ActiveRole:
             kick = min(KICK_SPEED_MAX_M_S, c.ball_model.kick_speed_m_s(distance, c.pass_arrival_m_s))
             tolerance = min(c.kick_facing_tolerance_rad, math.atan2(c.pass_aim_m, distance))
             actions.append(Action("pass", receiver.copy(), score, kick, receiver_id, tolerance))
-        for k in range(c.dribble_directions):
+        for k in range(c.dribble_directions if kinds_ok("dribble") else 0):
             spot = ball + from_angle(2.0 * math.pi * k / c.dribble_directions, c.dribble_step_m)
             if not field.contains(spot, field.robot_radius_m) or field.in_defense_area(spot, ours=False):
                 continue
@@ -126,10 +135,11 @@ class ActiveRole:
             actions.append(Action("dribble", spot, score))
         return actions
 
-    def choose_action(self, world: WorldState, robot_id: int) -> Action | None:
+    def choose_action(self, world: WorldState, robot_id: int, kinds: tuple[str, ...] | None = None,
+                      any_shot: bool = False) -> Action | None:
         """The best candidate, keeping the current action unless a new one is clearly better
         (by far more while the robot holds the ball to kick it)."""
-        actions = self.candidate_actions(world, robot_id)
+        actions = self.candidate_actions(world, robot_id, kinds, any_shot)
         if not actions:
             self.action = None
             return None
@@ -159,9 +169,11 @@ class ActiveRole:
             return None
         return Action("dribble", self.action.target_m, nearest.score)
 
-    def step(self, world: WorldState, robot_id: int) -> RobotCommand:
-        """This frame's command for the Active robot robot_id."""
-        action = self.choose_action(world, robot_id)
+    def step(self, world: WorldState, robot_id: int, kinds: tuple[str, ...] | None = None,
+             any_shot: bool = False) -> RobotCommand:
+        """This frame's command for the Active robot robot_id (choosing among `kinds` of action,
+        all when None; see `candidate_actions` for `any_shot`)."""
+        action = self.choose_action(world, robot_id, kinds, any_shot)
         if action is None:
             return RobotCommand(vel_m_s=np.zeros(2))
         command = self.get_ball.step(world, robot_id, action.target_m)

@@ -1,6 +1,9 @@
 """One call per frame for the whole team: assign roles, run the Active role, and give every other
 robot its positional command (goalie on its goal mouth, the rest on their role's spot), all
-facing the ball.
+facing the ball. That is running play; in every other game state (host_ai.game.state: STOP,
+kickoffs, free kicks, penalties, placements, timeouts) host_ai.roles.set_plays gives the
+commands, and robots sent off by a card leave the field first. The goalkeeper is the one the
+referee names, when it names one of ours.
 
 The positional roles here only stand somewhere; the planner gets them there around obstacles.
 A positional spot that lies in the Active robot's way (near the line from it to the ball, the
@@ -20,9 +23,11 @@ from dataclasses import replace
 
 import numpy as np
 
+from host_ai.game.state import RUNNING, GameState
 from host_ai.geometry import Vec, angle_of, closest_point_on_segment, norm, perp, unit
 from host_ai.roles.active import ActiveRole
 from host_ai.roles.assignment import ACTIVE, GOALIE, AssignmentConfig, Role, assign_roles
+from host_ai.roles.set_plays import SetPlays
 from host_ai.skills.command import RobotCommand
 from host_ai.world.ball_model import BallModel
 from host_ai.world.state import WorldState
@@ -96,10 +101,27 @@ class TeamAI:
         self.corridor_clearance_m = corridor_clearance_m
         """Positional spots keep this far from the Active robot's corridor (0 turns it off)."""
         self.roles: dict[int, Role] = {}
+        self.set_plays = SetPlays(self.active)
 
-    def step(self, world: WorldState) -> dict[int, RobotCommand]:
-        """Every robot of ours in the world -> its command for this frame (roles in `.roles`)."""
+    def step(self, world: WorldState, game: GameState | None = None) -> dict[int, RobotCommand]:
+        """Every robot of ours in the world -> its command for this frame (roles in `.roles`, for
+        the robots on the field); `game` is the game state (None: running play, no referee)."""
+        game = game or GameState()
+        if game.goalie_id is not None and game.goalie_id in world.ours:
+            self.goalie_id = game.goalie_id
+        game = replace(game, goalie_id=self.goalie_id)
+        leaving = self.set_plays.sent_off(world, game)
+        commands = {i: self.set_plays.leave_command(world, i) for i in sorted(leaving)}
+        if leaving:
+            world = replace(world, ours={i: r for i, r in world.ours.items() if i not in leaving})
         self.roles = assign_roles(world, self.goalie_id, self.roles, self.assignment)
+        if game.phase == RUNNING:
+            commands.update(self._running(world))
+        else:
+            commands.update(self.set_plays.step(world, game, self.roles))
+        return commands
+
+    def _running(self, world: WorldState) -> dict[int, RobotCommand]:
         crossing = shot_crossing(world)
         shot_path = [] if crossing is None else [(world.ball.pos_m, crossing)]
         self._clear_active_corridor(world, shot_path)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from host_ai.field import KICK_SPEED_MAX_M_S
+from host_ai.game.rules import KICK_SPEED_MAX_M_S
 from host_ai.geometry import Vec
 
 

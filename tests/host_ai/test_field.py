@@ -3,7 +3,8 @@
 import pytest
 
 from firmware.config import RobotConfig
-from host_ai.field import KICK_SPEED_MAX_M_S, ROBOT_SPEED_MAX_M_S
+from host_ai.field import ROBOT_SPEED_MAX_M_S
+from host_ai.game.rules import KICK_SPEED_MAX_M_S
 from host_ai.skills.command import CommandError, RobotCommand
 from protocol import portable as pp
 from protocol.messages import Command

@@ -7,13 +7,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from host_ai.field import KICK_SPEED_MAX_M_S, ROBOT_SPEED_MAX_M_S, Field
+from host_ai.field import ROBOT_SPEED_MAX_M_S, Field
+from host_ai.game.rules import KICK_SPEED_MAX_M_S
+from host_ai.game.state import GameTracker
 from host_ai.hub import BoardEvents, Hub, HubConfig, distance_to_go_m, stoppable
 from host_ai.planning.client import PlannerError
 from host_ai.roles.assignment import ACTIVE, Role
 from host_ai.skills.command import RobotCommand
+from host_ai.ssl.referee import RefereeInput
 from host_ai.world.state import BallState, RobotState, WorldState
 from protocol.messages import Feedback
+from tests.host_ai.ssl.test_referee import referee_packet
 
 CONFIG = HubConfig()
 
@@ -26,7 +30,8 @@ class FakeTeam:
         self.roles = roles or {}
         self.goalie_id = goalie_id
 
-    def step(self, world):
+    def step(self, world, game=None):
+        self.game = game
         return self.commands
 
 
@@ -38,8 +43,9 @@ class FakePlanner:
         self.fail_ids = set(fail_ids)
         self.calls = []
 
-    def plan_batch(self, field, obstacles, robots, limits, dt):
+    def plan_batch(self, field, obstacles, robots, limits, dt, zones=None):
         self.calls.append((field, obstacles, robots, limits, dt))
+        self.zones = zones
         if any(r["id"] in self.fail_ids for r in robots):
             raise PlannerError("bad_value", "a robot the test refuses")
         return [{"id": r["id"], "cmd_vel": list(self.cmd_vel), "path": [r["target"]]} for r in robots]
@@ -160,7 +166,7 @@ def test_the_distance_to_go_is_the_straight_line_to_the_paths_end():
 
 def test_a_robot_on_a_long_detour_is_slowed_to_stop_within_the_straight_line():
     class DetourPlanner(FakePlanner):
-        def plan_batch(self, field, obstacles, robots, limits, dt):
+        def plan_batch(self, field, obstacles, robots, limits, dt, zones=None):
             return [{"id": r["id"], "cmd_vel": [2.5, 0.0], "path": [[0.0, 1.5], [1.0, 1.5], r["target"]]}
                     for r in robots]
 
@@ -195,7 +201,7 @@ class DeadPlanner:
     def __init__(self):
         self.closed = False
 
-    def plan_batch(self, field, obstacles, robots, limits, dt):
+    def plan_batch(self, field, obstacles, robots, limits, dt, zones=None):
         raise ConnectionError("planner service closed the connection")
 
     def close(self):
@@ -233,3 +239,45 @@ def test_a_lost_planner_is_reconnected_through_the_factory_and_planning_resumes(
 def test_the_planning_times_kept_are_bounded():
     hub, _ = _hub({0: RobotCommand(target_pos_m=np.array([3.0, 0.0]))})
     assert hub.plan_latencies_ms.maxlen is not None
+
+
+def _game(command, **kw):
+    referee = RefereeInput("yellow")
+    referee.feed(referee_packet(command, 1, **kw))
+    return GameTracker(Field()).update(referee.state, _world())
+
+
+def test_halt_sends_every_robot_the_emergency_stop_and_plans_nothing():
+    planner = FakePlanner()
+    hub = Hub(Field(), FakeTeam({0: RobotCommand(target_pos_m=np.array([2.0, 0.0]))}), planner, FakeBoard())
+    frames = hub.decide(_world(), _game("HALT"))
+    assert [(f.robot_id, f.estop, f.kick_m_s, f.dribbler, f.vx_m_s) for f in frames] == [(0, True, 0.0, 0.0, 0.0)]
+    assert planner.calls == []
+
+
+def test_stop_caps_the_planners_speed_and_every_direct_velocity():
+    game = _game("STOP")
+    planner = FakePlanner(cmd_vel=(3.0, 0.0))
+    team = FakeTeam({0: RobotCommand(target_pos_m=np.array([2.0, 0.0]))})
+    Hub(Field(), team, planner, FakeBoard()).decide(_world(), game)
+    assert planner.calls[0][3]["v_max"] == pytest.approx(game.speed_max_m_s)
+    fast = FakeTeam({0: RobotCommand(vel_m_s=np.array([3.0, 0.0]))})
+    frame = Hub(Field(), fast, FakePlanner(), FakeBoard()).decide(_world(), game)[0]
+    assert math.hypot(frame.vx_m_s, frame.vy_m_s) == pytest.approx(game.speed_max_m_s)
+
+
+def test_stop_grows_the_balls_clearance_and_sends_the_zones():
+    game = _game("STOP")
+    planner = FakePlanner()
+    Hub(Field(), FakeTeam({0: RobotCommand(target_pos_m=np.array([2.0, 0.0]))}), planner, FakeBoard()).decide(_world(), game)
+    ball = planner.calls[0][1][-1]
+    assert ball["r"] == pytest.approx(game.ball_distance_m + Field().robot_radius_m)
+    assert len(planner.zones) == len(game.zones.rects) == 1
+
+
+def test_a_kick_or_the_dribbler_where_the_game_state_forbids_them_is_not_sent():
+    team = FakeTeam({0: RobotCommand(vel_m_s=np.zeros(2), kick_m_s=5.0, dribbler=True)})
+    frame = Hub(Field(), team, FakePlanner(), FakeBoard()).decide(_world(), _game("STOP"))[0]
+    assert frame.kick_m_s == 0.0 and frame.dribbler == 0.0
+    frame = Hub(Field(), team, FakePlanner(), FakeBoard()).decide(_world())[0]
+    assert frame.kick_m_s == pytest.approx(5.0) and frame.dribbler > 0.0
