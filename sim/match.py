@@ -20,7 +20,9 @@ import argparse
 import gc
 import json
 import math
+import select
 import signal
+import socket
 import sys
 import time
 from dataclasses import dataclass, field
@@ -44,14 +46,16 @@ from basestation.profiles import get_profile
 from basestation.stats import LinkStats, LiveTable, percentile, render_markdown
 from basestation.timing import SCHEMES
 from host_ai.field import Field
+from host_ai.game.state import GameTracker
 from host_ai.hub import BoardEvents, Hub, HubConfig
 from host_ai.planning.client import PlannerClient, RunningServer, spawn_subprocess
 from host_ai.roles.active import ActiveConfig, ActiveRole
 from host_ai.roles.team import TeamAI
 from host_ai.skills.command import RobotCommand
 from host_ai.skills.get_ball import GetBall
+from host_ai.ssl.referee import RefereeInput, RefereeReceiver
 from host_ai.ssl.simulator import parse_simulator_url
-from host_ai.ssl.udp import UrlError, parse_udp_url
+from host_ai.ssl.udp import UdpUrl, UrlError, open_sender, parse_udp_url
 from host_ai.system import (
     DEFAULT_VISION,
     PASS_DISCOUNT,
@@ -60,9 +64,13 @@ from host_ai.system import (
     render_live_summary,
 )
 from host_ai.world.kalman import RobotFilterConfig
+from host_ai.world.state import BallState, RobotState, WorldState
 from host_ai.world.tracker import Tracker, TrackerConfig, VisionFrame
 from protocol.addresses import DEFAULT_CHANNEL, DEFAULT_TEAM_KEY, check_team_key
 from sim import serial_link
+from sim.fouls import FoulMeter, render_fouls
+from sim.opponents import Opponents
+from sim.referee import ScriptedReferee, ScriptError, Step, load_script
 from sim.robot import SimRobot
 from sim.vision import SyntheticVision
 from sim.world import COLORS, KickEvent, SimWorld, aims_at_goal, physics_key
@@ -70,6 +78,8 @@ from sim_radio import Simulator
 from sim_radio.loss import parse_loss_spec
 
 VISION_HZ = 60
+DEFAULT_DURATION_S = 12.0
+SCRIPT_DURATION_MAX_S = 600.0  # a scripted scene ends with its script, at the latest here
 RADIO_FIRMWARE_DELAY_S = 0.004  # command set sent -> command acting: kick 2.3 ms, wheels 6 ms (measured)
 FEEDBACK_OMEGA_SIGMA_RAD_S = 100.0
 BOARD_REPORT_EVERY_US = 500_000  # the board's own link counters go up this often
@@ -118,6 +128,12 @@ class MatchConfig:
     """Our colour (the opponents wear the other)."""
     team_key: int = DEFAULT_TEAM_KEY
     """Our board's and robots' address plan (protocol.addresses)."""
+    referee_script: list[Step] | None = None
+    """A scripted game controller's steps (sim.referee.load_script); None: no referee."""
+    adversarial: bool = False
+    """The opponents crowd the ball's 0.5 m circle where our robots want to stand."""
+    script_tail_s: float = 0.5
+    """How long a scripted scene goes on after its last step."""
 
 
 @dataclass
@@ -176,12 +192,13 @@ class Match:
             x, y = THEIR_START[robot_id]
             self.world.add_body(self.their_color, robot_id, x, y, math.pi)
         self.their_spots = {i: np.array(THEIR_START[i]) for i in range(config.opponents)}
+        self.opponents = Opponents(self.world, self.their_color, self.their_spots, config.adversarial)
         ball_pos, ball_vel = ball_start(config.seed)
         self.world.place_ball(ball_pos, ball_vel)
-        self.world.steer = self._move_opponents
+        self.world.steer = lambda: self.opponents.steer(self.physics.frame_dt_s)
         self.world.on_capture = self._on_capture
         self.world.on_kick = self._on_kick
-        self.world.after_frame = self._check_goal
+        self.world.after_frame = self._after_frame
 
         self.tracker = Tracker(TrackerConfig(
             our_color=self.our_color, attack_positive_x=True,
@@ -197,6 +214,11 @@ class Match:
         self.team = TeamAI(goalie_id=0 if 0 in ids else None, active=ActiveRole(
             ActiveConfig(pass_discount=PASS_DISCOUNT), GetBall(self.hub_config.get_ball_config())))
         self.stats = LinkStats(ids, clock=lambda: self.now_s)
+        self.game = GameTracker(self.field)
+        self.referee = RefereeInput(self.our_color, self.tracker)
+        self.fouls = FoulMeter(self.field)
+        self.script: ScriptedReferee | None = None
+        self._kicked_by_us = False
         self.ai_frames = 0
         self.ai_wall_s = 0.0
         # What the scene holds outside itself comes last, each released if a later one fails:
@@ -206,7 +228,18 @@ class Match:
         self.link_name = f"match-{id(self):x}"
         self.client: BoardClient | None = None
         self.planner: PlannerClient | None = None
+        self.referee_rx: RefereeReceiver | None = None
+        self.referee_tx: socket.socket | None = None
         try:
+            if config.referee_script is not None:
+                # the scripted controller's packets reach the AI as a real one's would: UDP on
+                # 127.0.0.1 into the production receiver
+                self.referee_rx = RefereeReceiver(UdpUrl("127.0.0.1", 0), self.referee, lambda: self.now_s)
+                port = self.referee_rx.sock.getsockname()[1]
+                self.referee_tx = open_sender(UdpUrl("127.0.0.1", port), bind_host="127.0.0.1")
+                self.referee_address = ("127.0.0.1", port)
+                self.script = ScriptedReferee(config.referee_script, self.our_color, self._send_referee, self,
+                                              robots=config.robots, opponents=config.opponents)
             if config.record is not None:
                 self.record = open(config.record, "w", encoding="utf-8")  # noqa: SIM115
             if planner_port is None:
@@ -243,18 +276,57 @@ class Match:
             self.outcome.shot_s, self.outcome.shot_by = self.now_s, kick.robot_id
             self.outcome.shot_speed_m_s = kick.speed_m_s
         self.outcome.kicks += 1
+        self._kicked_by_us = self._kicked_by_us or kick.color == self.our_color
         self._event(f"robot {kick.robot_id} {'shot' if on_goal else 'kicked'} at {kick.speed_m_s:.2f} m/s")
 
-    def _move_opponents(self) -> None:
-        """The world's steering, just before each physics step."""
-        ball = self.physics.ball.pos_m
-        half_goal = self.field.goal_width_m / 2.0 - self.field.robot_radius_m
-        for robot_id, spot in self.their_spots.items():
-            target = spot
-            if robot_id == 0:  # their goalie follows the ball along its goal line
-                target = np.array([spot[0], max(-half_goal, min(half_goal, float(ball[1]) * 0.5))])
-            self.physics.command(robot_id, RobotCommand(target_pos_m=target, target_heading_rad=math.pi),
-                                 ours=physics_key(self.their_color))
+    # ----- the referee (with a script) -----
+    def _send_referee(self, packet: bytes) -> None:
+        """One packet of the scripted controller: out over UDP, read at once by the production
+        receiver (loopback delivers before sendto returns; the wait is a bound, not a pace)."""
+        assert self.referee_tx is not None and self.referee_rx is not None
+        self.referee_tx.sendto(packet, self.referee_address)
+        before = self.referee.counters.packets
+        deadline = time.monotonic() + 1.0
+        while self.referee.counters.packets == before and time.monotonic() < deadline:
+            select.select([self.referee_rx.sock], [], [], 0.05)
+            self.referee_rx.read()
+        if self.referee.counters.packets == before:
+            raise RuntimeError("a referee packet sent on 127.0.0.1 did not arrive within 1 s")
+        self.opponents.feed(packet, self.now_s)
+
+    def _referee_tick(self) -> None:
+        assert self.script is not None
+        self.script.tick(self.now_s)
+
+    def truth(self) -> WorldState:
+        """The field's ground truth in our attacking frame (we attack +x here)."""
+        key = physics_key(self.our_color)
+        ours = {i: RobotState(i, b.pos_m.copy(), b.heading_rad, b.vel_m_s.copy(), b.omega_rad_s)
+                for (k, i), b in self.physics.robots.items() if k == key}
+        theirs = {i: RobotState(i, b.pos_m.copy(), b.heading_rad, b.vel_m_s.copy(), b.omega_rad_s)
+                  for (k, i), b in self.physics.robots.items() if k != key}
+        ball = BallState(self.physics.ball.pos_m.copy(), self.physics.ball.vel_m_s.copy())
+        return WorldState(self.now_s, ball, ours, theirs, self.field)
+
+    def ball_ai_m(self) -> tuple[float, float]:
+        x, y = self.physics.ball.pos_m
+        return float(x), float(y)
+
+    def our_top_speed_m_s(self) -> float:
+        key = physics_key(self.our_color)
+        return max((float(np.hypot(*b.vel_m_s)) for (k, _), b in self.physics.robots.items() if k == key), default=0.0)
+
+    def placement_done(self, target_ai_m: tuple[float, float], ours: bool) -> bool:
+        return self.fouls.placement_done(target_ai_m, ours)
+
+    def place_ball_ai(self, pos_ai_m: tuple[float, float]) -> None:
+        self.world.place_ball(pos_ai_m)
+
+    def _after_frame(self) -> None:
+        self._check_goal()
+        if self.script is not None:
+            self.fouls.observe(self.truth(), self.referee.state, self._kicked_by_us)
+            self._kicked_by_us = False
 
     def _check_goal(self) -> None:
         if self.outcome.goal_s is not None:
@@ -273,7 +345,8 @@ class Match:
     def _on_frame(self, frame: VisionFrame) -> None:
         started = time.perf_counter()
         self.tracker.update(frame, self.now_s)
-        frames = self.hub.decide(self.tracker.state())
+        world = self.tracker.state()
+        frames = self.hub.decide(world, self.game.update(self.referee.state, world))
         if not frames:
             return
         self.ai_frames += 1
@@ -312,6 +385,8 @@ class Match:
         self.world.start()
         self.sim.every(round(1e6 / VISION_HZ), self._camera)
         self.sim.every(BOARD_REPORT_EVERY_US, self._board_report)
+        if self.script is not None:
+            self.sim.every(round(1e6 / VISION_HZ), self._referee_tick)
         assert self.client is not None
         self.sim.every(round(self.client.reconnect_s * 1e6), self._on_pc_data)
 
@@ -347,7 +422,10 @@ class Match:
                 self.sim.run_until(min(end_us, self.sim.now_us + step_us))
                 if on_progress is not None:
                     on_progress(self)
-                if self.outcome.goal_s is not None and self.now_s > self.outcome.goal_s + 0.3:
+                if self.script is not None:
+                    if self.script.finished and self.now_s > self.script.played[-1].sent_s + self.config.script_tail_s:
+                        break
+                elif self.outcome.goal_s is not None and self.now_s > self.outcome.goal_s + 0.3:
                     break
         except Interrupted as exc:  # SIGINT or SIGTERM under main's stop_on_signals: end here
             interrupted = exc
@@ -374,6 +452,10 @@ class Match:
         if self.record is not None:
             self.record.close()
             self.record = None
+        for part in (self.referee_rx, self.referee_tx):
+            if part is not None:
+                part.close()
+        self.referee_rx = self.referee_tx = None
 
     def __enter__(self) -> Match:
         return self
@@ -419,6 +501,15 @@ class Match:
             },
             "ai_ms_per_frame": 1e3 * self.ai_wall_s / max(1, self.ai_frames),
             "link": snap,
+            **({} if self.script is None else {
+                "fouls": self.fouls.report(),
+                "referee": {
+                    "steps": [vars(played) for played in self.script.played],
+                    "finished": self.script.finished,
+                    "packets": vars(self.referee.counters),
+                    "adversarial": self.config.adversarial,
+                },
+            }),
         }
 
 
@@ -445,6 +536,13 @@ def render_summary(summary: dict[str, Any]) -> str:
         f"dropped {k['sets_dropped']}; {k['bytes_out']} bytes down; {k['frames_in']} frames up "
         f"({k['bytes_in']} bytes), bad {k['bad_frames']} at the PC, {k['board_bad_frames']} at the board",
     ]
+    if "fouls" in summary:
+        ref = summary["referee"]
+        lines.append(f"referee script: {len(ref['steps'])} steps played, "
+                     f"{'finished' if ref['finished'] else 'not finished'}; {ref['packets']['packets']} packets, "
+                     f"{ref['packets']['new_commands']} commands"
+                     + (" (opponents adversarial)" if ref["adversarial"] else ""))
+        lines.append(render_fouls(summary["fouls"]))
     return "\n".join(lines + ["events:"] + ["  " + e for e in o["events"]])
 
 
@@ -456,7 +554,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--profile", default="nrf24-2mbps")
     parser.add_argument("--loss", default="none", help="none, bern:P, ge:P or ge:pgb,pbg,lg,lb")
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--duration", type=positive_float, default=12.0, help="simulated seconds")
+    parser.add_argument("--duration", type=positive_float, default=None,
+                        help=f"simulated seconds (default {DEFAULT_DURATION_S:g}; with a referee script, "
+                             f"the script's length, at most {SCRIPT_DURATION_MAX_S:g})")
+    parser.add_argument("--referee-script", metavar="default|FILE",
+                        help="play a scripted game controller (sim/referee.py; 'default' visits every game state)")
+    parser.add_argument("--adversarial", action="store_true",
+                        help="with a referee script: opponents crowd the ball's circle where our robots want to stand")
     parser.add_argument("--record", type=output_path, help="write a JSONL log for `host-ai replay`")
     parser.add_argument("--json", type=output_path, help="write the summary as JSON")
     parser.add_argument("--plain", action="store_true", help="no live table")
@@ -471,7 +575,8 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-INTERNAL_ONLY = ("robots", "opponents", "scheme", "profile", "loss", "seed", "record", "plain", "team_key")
+INTERNAL_ONLY = ("robots", "opponents", "scheme", "profile", "loss", "seed", "record", "plain", "team_key",
+                 "referee_script", "adversarial")
 """Settings of the embedded simulation, refused with an external one."""
 
 
@@ -507,7 +612,7 @@ def _check_simulator_settings(parser: argparse.ArgumentParser, args: argparse.Na
 def _play_live(args: argparse.Namespace) -> int:
     """The main job against an external simulator: host_ai.system's live loop."""
     config = LiveConfig(vision=args.vision or DEFAULT_VISION, referee=args.referee, simulator=args.simulator,
-                        team=args.team, duration_s=args.duration)
+                        team=args.team, duration_s=args.duration or DEFAULT_DURATION_S)
     try:
         system = LiveSystem(config)
     except (ValueError, UrlError) as exc:
@@ -549,10 +654,21 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _play(args: argparse.Namespace) -> int:
+    script = None
+    if args.adversarial and not args.referee_script:
+        print("mrl-sim match: --adversarial needs --referee-script", file=sys.stderr)
+        return 2
+    try:
+        if args.referee_script:
+            script = load_script(args.referee_script)
+    except ScriptError as exc:
+        print(f"mrl-sim match: {exc}", file=sys.stderr)
+        return 2
+    duration = args.duration or (SCRIPT_DURATION_MAX_S if script else DEFAULT_DURATION_S)
     config = MatchConfig(robots=args.robots, opponents=args.opponents, scheme=args.scheme,
                          profile=args.profile, loss=args.loss, seed=args.seed,
-                         duration_s=args.duration, record=args.record, team=args.team,
-                         team_key=args.team_key)
+                         duration_s=duration, record=args.record, team=args.team,
+                         team_key=args.team_key, referee_script=script, adversarial=args.adversarial)
     try:
         match = Match(config)
     except ValueError as exc:

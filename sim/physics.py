@@ -40,6 +40,8 @@ class CaptureRule:
     robot_restitution: float = 0.3
     wall_restitution: float = 0.5
     kick_cooldown_s: float = 0.15
+    unheld_back_m_s: float = 0.05
+    """A robot whose dribbler is off and that moves backwards this fast lets the ball go."""
 
 
 @dataclass
@@ -220,6 +222,8 @@ class SkillSim:
         if (
             abs(robot.omega_rad_s) > self.capture.hold_omega_max_rad_s
             or back_accel > self.capture.hold_back_accel_max_m_s2
+            # a dribbler that does not spin pulls nothing: a robot backing away leaves the ball
+            or (not robot.command.dribbler and float(robot.vel_m_s @ heading) < -self.capture.unheld_back_m_s)
         ):
             self.ball.held_by = None
             self.ball.switch_speed_m_s = self.ball_model.switch_speed_m_s(float(np.hypot(*self.ball.vel_m_s)))

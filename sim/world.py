@@ -43,6 +43,9 @@ TEAM_KEYS = {"yellow": DEFAULT_TEAM_KEY, "blue": DEFAULT_TEAM_KEY + 1}
 """And each team's own address plan (protocol.addresses), as two teams that both run this stack."""
 
 
+DRIBBLER_SPINNING_RAD_S = 50.0  # the plant's dribbler roller turning this fast holds a ball
+
+
 def physics_key(color: str) -> bool:
     """The physics' `ours` flag for a team colour (yellow is True)."""
     if color not in COLORS:
@@ -193,7 +196,8 @@ class SimWorld:
                 mirror.heading_rad = heading
                 mirror.vel_m_s = np.array([vx, vy])
                 mirror.omega_rad_s = omega
-                mirror.command = RobotCommand(vel_m_s=mirror.vel_m_s, omega_rad_s=omega)
+                mirror.command = RobotCommand(vel_m_s=mirror.vel_m_s, omega_rad_s=omega,
+                                              dribbler=abs(robot.plant.dribbler.speed_rad_s) > DRIBBLER_SPINNING_RAD_S)
                 self._launch_kicks(team, robot_id, robot)
         if self.steer is not None:
             self.steer()
