@@ -4,11 +4,13 @@ simulator or a real field's commands out, the same AI in between.
     VisionReceiver -> VisionInput -> Tracker -> Hub.decide (TeamAI, the planner service) ->
       Hub.send -> SslSimClient (simulation protocol) or GrSimClient (grSim's legacy packet)
     RefereeReceiver -> RefereeInput -> the referee state (and the tracker's side)
+      -> GameTracker (host_ai.game.state) -> the game state Hub.decide plays by
     the simulator's answers (ball contact) -> the tracker
 
 Time is the host's monotonic clock: every datagram is stamped as it is read, and the AI decides
-once per vision frame (at most `decide_hz` times a second), sending at once. The referee's
-commands are followed only as far as the side goes (playing by them is the next issue).
+once per vision frame (at most `decide_hz` times a second), sending at once. Without a referee
+stream the game is running play; with one, every command is played through the game-state
+layer (docs/host_ai.md, "Playing by the referee").
 
 `python -m sim match --vision URL --simulator ssl-sim://HOST[:BASE]` (`make run ARGS=...`) runs
 this; with the default `--simulator internal` the embedded simulated match runs instead.
@@ -25,6 +27,7 @@ from typing import Any
 
 from basestation.stats import percentile
 from host_ai.field import Field
+from host_ai.game.state import GameTracker
 from host_ai.hub import Hub, HubConfig
 from host_ai.planning.client import PlannerClient, RunningServer, spawn_subprocess
 from host_ai.roles.active import ActiveConfig, ActiveRole
@@ -106,6 +109,7 @@ class LiveSystem:
                                              command_latency_s=config.command_latency_s))
         self.vision = VisionInput(self.tracker, cameras=config.cameras, on_geometry=self._on_geometry)
         self.referee = RefereeInput(config.team, self.tracker, default_attack_positive_x=attack)
+        self.game = GameTracker(self.field)
         self.hub_config = HubConfig(frame_period_s=1.0 / 60.0)
         self.team = TeamAI(goalie_id=0, active=ActiveRole(
             ActiveConfig(pass_discount=PASS_DISCOUNT), GetBall(self.hub_config.get_ball_config())))
@@ -137,6 +141,7 @@ class LiveSystem:
         """The vision's field becomes the one the AI plans on (the tracker already has it)."""
         self.field = field
         self.hub.field = field
+        self.game.field = field
 
     def _ball_contact(self, robot_id: int, contact: bool) -> None:
         now = self.clock()
@@ -157,8 +162,7 @@ class LiveSystem:
         ready = select.select(sources, [], [], timeout_s)[0]
         frames = self.vision_rx.read() if self.vision_rx in ready else []
         if self.referee_rx is not None and self.referee_rx in ready:
-            for state in self.referee_rx.read():
-                self.team.goalie_id = state.ours.goalkeeper_id  # the game controller names our keeper
+            self.referee_rx.read()
         if self.sink in ready:
             self.sink.poll()
         now = self.clock()
@@ -175,7 +179,7 @@ class LiveSystem:
             if x > self.field.half_length_m + self.field.ball_radius_m and abs(y) < self.field.goal_width_m / 2.0:
                 self.outcome.goal_s = self._since_start(now)
                 self._event(now, "GOAL (the tracked ball is in their goal)")
-        commands = self.hub.decide(world)
+        commands = self.hub.decide(world, self.game.update(self.referee.state, world))
         if not commands:
             return
         self.decisions += 1
@@ -220,6 +224,7 @@ class LiveSystem:
             "vision": {"counters": vars(self.vision.counters),
                        "cameras": [c.as_dict() for c in self.vision.camera.values()]},
             "referee": None if self.referee.state is None else self.referee.state.as_dict(),
+            "game": {"phase": self.game.phase, "transitions": len(self.game.transitions)},
             "simulator": vars(self.sink.counters) if self.sink is not None else None,
             "robots": {"ours": sorted(world.ours), "theirs": sorted(world.theirs)},
         }

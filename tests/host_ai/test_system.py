@@ -39,7 +39,7 @@ def test_the_referee_names_our_keeper_and_our_side():
         finally:
             sender.close()
             system.close()
-    assert system.team.goalie_id == 5
+    assert system.game.update(system.referee.state, system.tracker.state()).goalie_id == 5
     assert system.tracker.config.attack_positive_x is False  # blue defends the positive half
 
 
@@ -55,7 +55,7 @@ def test_the_vision_geometry_becomes_the_field_the_hub_plans_on():
         finally:
             system.close()
     assert (system.hub.field.length_m, system.hub.field.width_m) == (9.0, 6.0)
-    assert system.tracker.field is system.hub.field
+    assert system.tracker.field is system.hub.field is system.game.field
 
 
 def test_without_a_referee_blue_attacks_minus_x_as_on_our_server():
