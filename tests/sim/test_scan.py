@@ -67,3 +67,25 @@ def test_the_rate_bench_takes_interferers_on_its_air():
     clean, jammed = (bench_rows(["fast"], [3], "nrf24-2mbps", "none", 0.3, 0, spec)[0]
                      for spec in ("none", "base:ch=100,period=400"))
     assert clean["loss"] == 0.0 and jammed["loss"] > 0.2
+
+
+@pytest.mark.parametrize("scheme", ["broadcast", "one-by-one", "fast", "slotted"])
+def test_a_survey_between_cycles_keeps_every_schemes_accounting_exact(scheme):
+    from basestation.board.scan import ScanService
+    from sim.board import SimSystem
+
+    system = SimSystem(scheme, 4)
+    service = ScanService(system.board.radio, system.board.clock, system.board.timer, system.scheduler)
+    system.run_for(0.05)
+    done = []
+    assert service.request(3, 128, done.append) == 0
+    system.run_for(0.2)
+    assert done and done[0].sweeps_done == 3 and system.scheduler.running
+    cycles_after = system.scheduler.cycles
+    snap = system.run_for(0.1)
+    assert system.scheduler.cycles > cycles_after  # it serves the robots again
+    if scheme == "broadcast":
+        return  # no replies: nothing to account
+    for robot in snap["robots"]:
+        assert robot["sent"] == robot["received"] + robot["lost"] + robot["pending"]
+        assert robot["pending"] <= 1 and robot["lost_by_cause"]["outage"] == 0
