@@ -660,7 +660,7 @@ def _play(args: argparse.Namespace) -> int:
         return 2
     try:
         if args.referee_script:
-            script = load_script(args.referee_script)
+            script = load_script(args.referee_script, args.seed)
     except ScriptError as exc:
         print(f"mrl-sim match: {exc}", file=sys.stderr)
         return 2

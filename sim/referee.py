@@ -22,19 +22,27 @@ in it stand for our colour and theirs (PREPARE_KICKOFF_OURS). Keys:
 Coordinates are in our attacking frame (we attack +x), the frame the AI sees; the runner mirrors
 them into the vision frame when we defend the positive half. Packets go out at 10 Hz and at
 every new command, each with the counter the controller would give it. `DEFAULT_SCRIPT` visits
-every game state the AI plays (docs/host_ai.md, "Playing by the referee").
+every game state the AI plays (docs/host_ai.md, "Playing by the referee"), with positions drawn
+per seed (`default_script`).
 
 It judges nothing itself (sim.fouls does) and moves no robot.
 """
 
 from __future__ import annotations
 
+import math
+import random
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
-from host_ai.game.rules import BALL_IN_PLAY_M
+from host_ai.field import Field
+from host_ai.game.rules import (
+    BALL_IN_PLAY_M,
+    PLACEMENT_NEEDED_M,
+    PLACEMENT_TARGET_DEFENSE_DISTANCE_M,
+)
 from host_ai.ssl.proto.state.ssl_gc_referee_message_pb2 import Referee
 from host_ai.ssl.referee import COLORS
 
@@ -45,38 +53,72 @@ KEYS = ("pos", "ball", "next", "stage", "our_bots", "their_bots", "goalie", "tim
 UNIX_EPOCH_OFFSET_US = 1_765_000_000_000_000  # the scripted controller's clock at simulated time 0
 
 DEFAULT_SCRIPT = """\
-# Every game state, in the order a match could bring them (docs/host_ai.md).
+# Every game state, in the order a match could bring them (docs/host_ai.md). The positions are
+# positions drawn per seed (default_script); seed 1 has the ones written in DEFAULT_POSITIONS.
 +0.0 HALT stage=NORMAL_FIRST_HALF_PRE
 +0.6 STOP ball=0,0
-+2.0 PREPARE_KICKOFF_OURS
++1.5 PREPARE_KICKOFF_OURS
 rest+0.5 NORMAL_START timeout=10 stage=NORMAL_FIRST_HALF
-moved+2.5 STOP timeout=10
-+2.5 BALL_PLACEMENT_OURS pos=-1.5,2.0 next=DIRECT_FREE_OURS
+moved+1.5 STOP timeout=10
++2.5 BALL_PLACEMENT_OURS pos={place1} next=DIRECT_FREE_OURS
 placed+0.3 DIRECT_FREE_OURS timeout=30
 moved+1.5 HALT timeout=10
-+1.2 STOP ball=1.0,-1.0
++1.2 STOP ball={free_theirs}
 +2.5 DIRECT_FREE_THEIRS
-moved+2.0 STOP timeout=10
-+2.0 BALL_PLACEMENT_THEIRS pos=-2.0,-2.5 next=DIRECT_FREE_THEIRS
+moved+1.5 STOP timeout=10
++2.5 BALL_PLACEMENT_THEIRS pos={place_theirs} next=DIRECT_FREE_THEIRS
 placed+0.3 DIRECT_FREE_THEIRS timeout=30
-moved+2.0 STOP timeout=10 ball=0,0
-+2.0 PREPARE_KICKOFF_THEIRS
+moved+1.5 STOP timeout=10 ball=0,0
++2.5 PREPARE_KICKOFF_THEIRS
 rest+0.5 NORMAL_START timeout=10
-moved+2.0 STOP timeout=10 ball=2.0,0
-+2.0 PREPARE_PENALTY_OURS
+moved+1.5 STOP timeout=10 ball={penalty_ours}
++2.5 PREPARE_PENALTY_OURS
 rest+0.5 NORMAL_START timeout=10
-moved+2.0 STOP timeout=10 ball=-2.0,0
-+2.0 PREPARE_PENALTY_THEIRS
+moved+1.5 STOP timeout=10 ball={penalty_theirs}
++2.5 PREPARE_PENALTY_THEIRS
 rest+0.5 NORMAL_START timeout=10
-moved+2.0 STOP timeout=10 ball=0.5,1.0
-+1.5 BALL_PLACEMENT_OURS pos=2.5,-1.5 next=FORCE_START
+moved+1.5 STOP timeout=10 ball={place2_from}
++2.5 BALL_PLACEMENT_OURS pos={place2} next=FORCE_START
 placed+0.3 FORCE_START timeout=30
 +3.0 STOP our_bots=10
-+10.5 TIMEOUT_OURS
-+4.0 STOP stage=NORMAL_HALF_TIME our_bots=11
++6.0 TIMEOUT_OURS
++4.5 STOP stage=NORMAL_HALF_TIME our_bots=11
 +3.0 STOP stage=NORMAL_SECOND_HALF_PRE
 +1.0 HALT
 """
+DEFAULT_POSITIONS = {
+    "place1": (-1.5, 2.0), "free_theirs": (1.0, -1.0), "place_theirs": (-2.0, -2.5),
+    "penalty_ours": (2.0, 0.0), "penalty_theirs": (-2.0, 0.0), "place2_from": (0.5, 1.0), "place2": (2.5, -1.5),
+}
+
+
+def default_script(seed: int = 1) -> str:
+    """DEFAULT_SCRIPT with its positions for a seed: seed 1 has DEFAULT_POSITIONS; any other
+    draws them, deterministically, where the rules put them (placement targets at least
+    PLACEMENT_TARGET_DEFENSE_DISTANCE_M from a defense area and 1 m inside the field lines, the
+    ball at least PLACEMENT_NEEDED_M from each target, penalties 2-3 m from the goal line)."""
+    positions = dict(DEFAULT_POSITIONS)
+    if seed != 1:
+        rng = random.Random(seed * 7919 + 13)
+        field = Field()
+        free_area = field.defense_areas(PLACEMENT_TARGET_DEFENSE_DISTANCE_M)
+
+        def spot(avoid: tuple[float, float] | None = None) -> tuple[float, float]:
+            while True:
+                x = rng.uniform(-field.half_length_m + 1.0, field.half_length_m - 1.0)
+                y = rng.uniform(-field.half_width_m + 1.0, field.half_width_m - 1.0)
+                in_area = any(a[0] < x < a[2] and a[1] < y < a[3] for a in free_area)
+                if not in_area and (avoid is None or math.hypot(x - avoid[0], y - avoid[1]) >= PLACEMENT_NEEDED_M + 0.5):
+                    return round(x, 2), round(y, 2)
+
+        positions["place1"] = spot()
+        positions["free_theirs"] = spot()
+        positions["place_theirs"] = spot(positions["free_theirs"])
+        positions["penalty_ours"] = (round(field.half_length_m - rng.uniform(2.0, 3.0), 2), round(rng.uniform(-0.5, 0.5), 2))
+        positions["penalty_theirs"] = (-round(field.half_length_m - rng.uniform(2.0, 3.0), 2), round(rng.uniform(-0.5, 0.5), 2))
+        positions["place2_from"] = spot()
+        positions["place2"] = spot(positions["place2_from"])
+    return DEFAULT_SCRIPT.format(**{k: f"{x:g},{y:g}" for k, (x, y) in positions.items()})
 
 
 class ScriptError(ValueError):
@@ -184,10 +226,10 @@ def parse_script(text: str) -> list[Step]:
     return steps
 
 
-def load_script(name: str) -> list[Step]:
-    """`default` or a path to a script file."""
+def load_script(name: str, seed: int = 1) -> list[Step]:
+    """`default` (its positions for `seed`, see default_script) or a path to a script file."""
     if name == "default":
-        return parse_script(DEFAULT_SCRIPT)
+        return parse_script(default_script(seed))
     try:
         text = Path(name).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:

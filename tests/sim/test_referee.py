@@ -3,9 +3,18 @@ default script visiting every state, and packets played with counters, triggers 
 
 import pytest
 
+from host_ai.field import Field
+from host_ai.game.rules import PLACEMENT_TARGET_DEFENSE_DISTANCE_M
 from host_ai.ssl.proto.state.ssl_gc_referee_message_pb2 import Referee
 from host_ai.ssl.referee import RefereeInput
-from sim.referee import DEFAULT_SCRIPT, ScriptedReferee, ScriptError, load_script, parse_script
+from sim.referee import (
+    DEFAULT_SCRIPT,
+    ScriptedReferee,
+    ScriptError,
+    default_script,
+    load_script,
+    parse_script,
+)
 
 
 class FakeTruth:
@@ -53,6 +62,19 @@ def test_the_default_script_parses_and_visits_every_command_kind():
     assert any(step.our_bots is not None for step in steps)
     assert any(step.stage == "NORMAL_HALF_TIME" for step in steps)
     assert DEFAULT_SCRIPT.count("\n") >= len(steps)
+
+
+def test_the_default_scripts_positions_follow_the_rules_for_every_seed():
+    field = Field()
+    areas = field.defense_areas(PLACEMENT_TARGET_DEFENSE_DISTANCE_M)
+    assert default_script(1) == default_script(1) != default_script(2)
+    for seed in range(1, 30):
+        steps = parse_script(default_script(seed))
+        for step in steps:
+            if step.designated_m is not None:
+                x, y = step.designated_m
+                assert not any(a[0] < x < a[2] and a[1] < y < a[3] for a in areas)
+                assert abs(x) <= field.half_length_m - 1.0 and abs(y) <= field.half_width_m - 1.0
 
 
 @pytest.mark.parametrize("text, words", [
