@@ -5,9 +5,11 @@ import json
 
 import pytest
 
+from basestation.board.scan import ScanService
 from basestation.scan import recommend
 from protocol.addresses import channel_plan
-from sim.cli import main
+from sim.board import SimSystem
+from sim.cli import bench_rows, main
 from sim.scan import simulate_scan
 
 WIFI_6 = range(26, 49)  # 2437 MHz +- 11 MHz
@@ -62,8 +64,6 @@ def test_bad_scan_arguments_are_one_line_and_exit_2(argv, capsys):
 
 
 def test_the_rate_bench_takes_interferers_on_its_air():
-    from sim.cli import bench_rows
-
     clean, jammed = (bench_rows(["fast"], [3], "nrf24-2mbps", "none", 0.3, 0, spec)[0]
                      for spec in ("none", "base:ch=100,period=400"))
     assert clean["loss"] == 0.0 and jammed["loss"] > 0.2
@@ -71,9 +71,6 @@ def test_the_rate_bench_takes_interferers_on_its_air():
 
 @pytest.mark.parametrize("scheme", ["broadcast", "one-by-one", "fast", "slotted"])
 def test_a_survey_between_cycles_keeps_every_schemes_accounting_exact(scheme):
-    from basestation.board.scan import ScanService
-    from sim.board import SimSystem
-
     system = SimSystem(scheme, 4)
     service = ScanService(system.board.radio, system.board.clock, system.board.timer, system.scheduler)
     system.run_for(0.05)
