@@ -21,9 +21,8 @@ from tests.sim_radio.test_engine import ADDRESS, ready_us
 
 
 def airtime_fraction(interferer, seconds, seed=1):
-    schedule = Schedule(interferer, random.Random(seed))
+    """The fraction of `seconds` from switch-on the interferer is on air, and its transmissions."""
     end_us = int(seconds * 1e6)
-    schedule._extend(end_us)
     total, on_air = 0, []
     train = interferer.train(random.Random(seed), interferer.on_us)
     for start, end in train:
