@@ -219,10 +219,13 @@ class RadioLink:
     def _feed_burst_chunk(self, chunk):
         assembler = self._burst_assembler
         failed = assembler.bad_frames
+        dropped = assembler.dropped
         if assembler.feed(chunk):
             self._take_burst()
         elif assembler.bad_frames != failed:
             self.stats.bad_crc += 1  # a whole burst whose CRC-16 failed
+        elif assembler.dropped != dropped:
+            self.stats.bad_type += 1  # a chunk that continues no burst (one before it was lost)
 
     def _take_burst(self):
         self._pool_next = 0

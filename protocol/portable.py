@@ -532,6 +532,7 @@ class BurstAssembler:
         self.next_index = 0  # the chunk expected next; 0: waiting for a frame's first chunk
         self.chunks = 0  # chunks in the frame being assembled
         self.bad_frames = 0
+        self.dropped = 0  # chunks that continued no frame (a gap, or none in progress)
 
     def feed(self, chunk):
         if len(chunk) != BROADCAST_CHUNK_LEN:
@@ -542,6 +543,7 @@ class BurstAssembler:
             self.chunks = burst_chunks(burst_len(_popcount(chunk[2] | chunk[3] << 8)))
         elif index != self.next_index:
             self.next_index = 0
+            self.dropped += 1
             return False
         frame = self.frame
         if index == 0:

@@ -21,6 +21,8 @@ It does not pace to the wall clock, change any scheduler, or judge the figures.
 
 from __future__ import annotations
 
+import bisect
+import random
 from collections.abc import Iterable
 from typing import Any
 
@@ -29,6 +31,7 @@ from protocol.link import Framer
 from protocol.messages import Command
 from protocol.portable import COMMAND_LEN, encode_command_into
 from sim.board import SimSystem
+from sim_radio.loss import GilbertElliottInTime, parse_loss_spec
 
 AI_FRAME_HZ = 60
 WITHIN_US = (5_000, 10_000)  # the table's columns: delivered within 5 ms and within 10 ms
@@ -173,14 +176,15 @@ class AiFrames:
 
 def run_delivery(
     scheme: str, robots: int, loss: str = "none", seconds: float = 60.0, seed: int = 0,
-    profile: str = "nrf24-2mbps", setup: Any = None, bin_s: float = BIN_S,
+    profile: str = "nrf24-2mbps", setup: Any = None, bin_s: float = BIN_S, **config: Any,
 ) -> dict[str, Any]:
     """One row: `seconds` of 60 Hz AI frames into a simulated board running `scheme` for `robots`
     robots under `loss`, plus TAIL_S more; the delivery figures, the board's accounting and the
-    timeline. `setup(system, start_us)`, if given, is called before the run (to add interferers)."""
+    timeline. `setup(system, start_us)`, if given, is called before the run (to add interferers);
+    `config` overrides scheduler settings (SchedulerConfig, e.g. retry_unacked=False)."""
     robot_ids = list(range(robots))
     meter = DeliveryMeter(robot_ids)
-    system = SimSystem(scheme, robot_ids, profile, loss, seed, listener=meter)
+    system = SimSystem(scheme, robot_ids, profile, loss, seed, listener=meter, **config)
     meter.forward = system.stats
     for robot in system.robots.values():
         robot.observers.append(meter.applied)
@@ -263,3 +267,37 @@ def delivery_plot(rows: list[dict[str, Any]], path: Any) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def ideal_delivery(spec: str, need_us: float, frames: int = 100_000, seed: int = 0) -> dict[str, float]:
+    """The bound any scheme sits under on a time-based Gilbert-Elliott channel (`ge-t` with no
+    loss in the good state and all lost in the bad): a scheduler that knew the channel's state
+    would deliver a frame entering at a random instant `need_us` after the first moment from
+    which the channel stays good for `need_us` (the air time its commands need). Periods are
+    drawn as sim_radio.loss draws them (exponential, means good_us and bad_us)."""
+    model = parse_loss_spec(spec)
+    if not isinstance(model, GilbertElliottInTime) or (model.loss_good, model.loss_bad) != (0.0, 1.0):
+        raise ValueError(f"ideal_delivery needs a ge-t channel with loss 0 when good and 1 when bad, got {spec!r}")
+    rng = random.Random(seed)
+    starts: list[float] = []
+    ends: list[float] = []
+    bads: list[bool] = []
+    t, bad = 0.0, rng.random() < model.bad_fraction
+    horizon = frames * 1_000.0 + 100 * (model.good_us + model.bad_us)
+    while t < horizon:
+        length = rng.expovariate(1.0 / (model.bad_us if bad else model.good_us))
+        starts.append(t)
+        ends.append(t + length)
+        bads.append(bad)
+        t += length
+        bad = not bad
+    delays = []
+    for _ in range(frames):
+        entry = rng.uniform(0.0, frames * 1_000.0)
+        i = bisect.bisect_right(starts, entry) - 1
+        begin = entry
+        while bads[i] or ends[i] - max(begin, starts[i]) < need_us:
+            begin = ends[i]
+            i += 1
+        delays.append(max(begin, starts[i]) - entry + need_us)
+    return {f"within_{limit // 1000}ms_pct": 100.0 * sum(d <= limit for d in delays) / frames for limit in WITHIN_US}

@@ -7,7 +7,10 @@ Every scheduler is driven only by the radio's IRQ and a one-shot timer, both pas
 clock (docs/radio_interface.md), so the same code runs on the board and on sim_radio. The newest
 command for each robot always wins: the PC overwrites a robot's slot in a CommandTable and the
 scheduler reads the slot when that robot's turn comes; nothing queues. Per-robot sequence
-numbers are the scheduler's own. What happened is told to a listener (the statistics on the PC,
+numbers are the scheduler's own. Spare air time goes to delivery: when a cycle's round is over,
+the robots whose exchange in it was lost while their newest command had not been acknowledged
+(the table counts each slot's writes) get a second, short round, once, with their newest
+commands, unless a newer frame came in the meantime (`config.retry_unacked`). What happened is told to a listener (the statistics on the PC,
 or the uplink to it) through four calls:
 
     on_sent(robot_id, seq, t)              a command went on air (t in ticks)
@@ -53,6 +56,7 @@ class SchedulerConfig:
         self.team_key = DEFAULT_TEAM_KEY  # the address plan's key; the team's robots have the same
         self.offline_after = OFFLINE_AFTER_MISSES
         self.probe_every = PROBE_EVERY_CYCLES
+        self.retry_unacked = True  # a second, short round a cycle for the robots just lost
         self.reply_window_us = None  # one-by-one: from the send call to giving up on the reply
         self.ack_window_us = None  # fast: a safety deadline from the send call
         self.period_us = 0  # broadcast: a cycle starts no sooner than this after the previous one
@@ -70,14 +74,18 @@ class SchedulerConfig:
 
 
 class CommandTable:
-    """The newest command for each robot the board serves; the PC side overwrites slots."""
+    """The newest command for each robot the board serves; the PC side overwrites slots. Each
+    slot counts its writes (`versions`), so a scheduler can tell whether the newest command of a
+    robot has been acknowledged yet."""
 
     def __init__(self, robot_ids):
         self.robot_ids = list(robot_ids)
         self.commands = {}
+        self.versions = {}
         for robot_id in self.robot_ids:
             pp.check_id(robot_id)
             self.commands[robot_id] = Command(robot_id=robot_id)
+            self.versions[robot_id] = 0
 
     def set(self, cmd):
         """Replace robot `cmd.robot_id`'s command (its seq is ignored); False if not served."""
@@ -85,6 +93,7 @@ class CommandTable:
         if slot is None:
             return False
         slot.copy_from(cmd)
+        self.versions[cmd.robot_id] = (self.versions[cmd.robot_id] + 1) & 0x3FFFFFFF  # a small int
         return True
 
 
@@ -149,12 +158,20 @@ class _Scheduler:
             self.robot_addresses[robot_id] = robot_address(robot_id, config.team_key)
         self.plan = PollPlan(table.robot_ids, config.offline_after, config.probe_every)
         self.seqs = {}
+        self.stamped = {}  # the table version of the command last put on air, per robot
+        self.acked = {}  # the table version last acknowledged, per robot (-1: none yet)
         for robot_id in table.robot_ids:
             self.seqs[robot_id] = 0
+            self.stamped[robot_id] = 0
+            self.acked[robot_id] = -1
         self.tx = bytearray(pp.COMMAND_LEN)
         self.feedback = Feedback()
         self.order = []
         self.index = 0
+        self.polled = 0  # robots in the cycle's first round
+        self.unacked = []  # robots whose exchange in the first round was lost
+        self.retry = []  # the second round's robots
+        self.retrying = False
         self.state = _IDLE
         self.running = False
         self.cycle_start = 0
@@ -178,24 +195,64 @@ class _Scheduler:
     def _begin_cycle(self):
         self.cycle_start = self.clock.ticks_us()
         self.order = self.plan.next_cycle()
+        self.polled = len(self.order)
+        self.retrying = False
+        del self.unacked[:]
         self.index = 0
         self._next()
 
     def _end_cycle(self):
         self.cycles += 1
-        self.listener.on_cycle(self.clock.ticks_us(), len(self.order))
+        self.listener.on_cycle(self.clock.ticks_us(), self.polled)
         if self.running:
             self._begin_cycle()
 
     def _next(self):
         if not self.running:
             return
-        if self.index >= len(self.order):
+        if self.index >= len(self.order) and not self._retry_round():
             self._end_cycle()
             return
         robot_id = self.order[self.index]
         self.index += 1
         self._exchange(robot_id)
+
+    def _retry_round(self):
+        """The first round is over: once a cycle, the robots whose exchange in it was lost get a
+        second round (their newest commands, new seqs), unless a newer frame came meanwhile (the
+        next cycle then takes it to every robot at once). True when one begins."""
+        if self.retrying or not self.unacked or not self.config.retry_unacked:
+            return False
+        versions = self.table.versions
+        stamped = self.stamped
+        for robot_id in self.order:
+            if versions[robot_id] != stamped[robot_id]:
+                return False  # a newer frame came: the next cycle takes it to every robot
+        self.retrying = True
+        retry = self.retry
+        del retry[:]
+        for robot_id in self.unacked:
+            retry.append(robot_id)
+        self.order = retry
+        self.index = 0
+        return True
+
+    def _answered(self, robot_id, seq, latency, fb):
+        self.plan.answered(robot_id)
+        self.acked[robot_id] = self.stamped[robot_id]
+        self.listener.on_reply(robot_id, seq, latency, fb)
+
+    def _lost(self, robot_id, seq, cause, retry=True):
+        """Settle an exchange as lost. With `retry`, when the robot's newest command has not been
+        acknowledged by any exchange yet, the robot joins the second round (if this is the first
+        and the robot is still online). `retry` False: the command arrived (an ACK came)."""
+        self.plan.missed(robot_id)
+        self.listener.on_lost(robot_id, seq, cause)
+        if not retry:
+            self.acked[robot_id] = self.stamped[robot_id]
+        elif (not self.retrying and self.plan.online(robot_id)
+              and self.acked[robot_id] != self.table.versions[robot_id]):
+            self.unacked.append(robot_id)
 
     def _drain(self):
         """Empty the RX FIFO. While the scheme waits for replies, each packet goes to
@@ -217,6 +274,7 @@ class _Scheduler:
         """Encode robot_id's newest command with its next sequence number into self.tx."""
         seq = (self.seqs[robot_id] + 1) & 0xFF
         self.seqs[robot_id] = seq
+        self.stamped[robot_id] = self.table.versions[robot_id]
         cmd = self.table.commands[robot_id]
         cmd.seq = seq
         pp.encode_command_into(self.tx, cmd)
@@ -272,9 +330,7 @@ class OneByOneScheduler(_Scheduler):
             self.stale_seen = True
             return
         self.state = _IDLE  # the slot still lasts until its window ends
-        self.plan.answered(self.robot_id)
-        latency = ticks_diff(self.clock.ticks_us(), self.sent_at)
-        self.listener.on_reply(self.robot_id, self.seq, latency, fb)
+        self._answered(self.robot_id, self.seq, ticks_diff(self.clock.ticks_us(), self.sent_at), fb)
 
     def _on_window_end(self):
         if self.state == _IDLE:
@@ -282,8 +338,7 @@ class OneByOneScheduler(_Scheduler):
             return
         self.state = _IDLE
         cause = "crc" if self.crc_seen else ("gap" if self.stale_seen else "timeout")
-        self.plan.missed(self.robot_id)
-        self.listener.on_lost(self.robot_id, self.seq, cause)
+        self._lost(self.robot_id, self.seq, cause)
         self._next()
 
 
@@ -351,11 +406,10 @@ class FastScheduler(_Scheduler):
 
     def _settle(self, robot_id, seq, latency, cause):
         if cause is None:
-            self.plan.answered(robot_id)
-            self.listener.on_reply(robot_id, seq, latency, self.feedback)
+            self._answered(robot_id, seq, latency, self.feedback)
         else:
-            self.plan.missed(robot_id)
-            self.listener.on_lost(robot_id, seq, cause)
+            # an ACK (gap, crc) says the command arrived: only an unacknowledged one is sent again
+            self._lost(robot_id, seq, cause, cause == "timeout")
             if self.state == _IDLE:
                 self._next()
 
@@ -475,16 +529,11 @@ class SlottedScheduler(_Scheduler):
         self.chunk = 0
         self.slot_origin = 0
 
-    def _begin_cycle(self):
-        self.cycle_start = self.clock.ticks_us()
-        self.order = self.plan.next_cycle()
-        self.index = 0
-        self._next_group()
-
-    def _next_group(self):
+    def _next(self):
+        """The next group: the cycle's robots (up to 16: one burst), then its second round."""
         if not self.running:
             return
-        if self.index >= len(self.order):
+        if self.index >= len(self.order) and not self._retry_round():
             self._end_cycle()
             return
         group = self.group
@@ -504,8 +553,10 @@ class SlottedScheduler(_Scheduler):
         self.group_start = self.clock.ticks_us()
         self.radio.stop_listening()
         self.radio.open_tx_pipe(self.broadcast_address)
+        versions = self.table.versions
         for robot_id in group:
             self.seqs[robot_id] = self.frame_seq
+            self.stamped[robot_id] = versions[robot_id]
             self.listener.on_sent(robot_id, self.frame_seq, self.group_start)
         self.chunk = 0
         self._send_chunk()
@@ -538,9 +589,7 @@ class SlottedScheduler(_Scheduler):
         for position in range(len(self.group)):
             if self.group[position] == fb.robot_id and not self.answered[position]:
                 self.answered[position] = True
-                self.plan.answered(fb.robot_id)
-                latency = ticks_diff(self.clock.ticks_us(), self.group_start)
-                self.listener.on_reply(fb.robot_id, fb.seq, latency, fb)
+                self._answered(fb.robot_id, fb.seq, ticks_diff(self.clock.ticks_us(), self.group_start), fb)
                 return
 
     def _on_bad_frame(self, exc):
@@ -559,11 +608,8 @@ class SlottedScheduler(_Scheduler):
         self.state = _IDLE
         for position in range(len(self.group)):
             if not self.answered[position]:
-                robot_id = self.group[position]
-                self.plan.missed(robot_id)
-                cause = "crc" if self.crc_slots[position] else "timeout"
-                self.listener.on_lost(robot_id, self.frame_seq, cause)
-        self._next_group()
+                self._lost(self.group[position], self.frame_seq, "crc" if self.crc_slots[position] else "timeout")
+        self._next()
 
 
 SCHEDULERS = {

@@ -252,7 +252,7 @@ def test_a_burst_with_a_lost_chunk_is_not_applied_and_the_next_one_is():
     for chunk in burst_chunks_of(_sixteen(0.25), seq=2):
         radio.deliver(chunk)
     assert robot.link.accepted == 1 and robot.link.command.vx_m_s == 0.25
-    assert robot.link.stats.bad_type == 0  # the orphaned chunks are not bad frames
+    assert robot.link.stats.bad_type == 2  # the chunks after the gap continued nothing
 
 
 def test_a_burst_without_this_robot_arms_no_reply():

@@ -4,6 +4,7 @@ and every packet is accounted for exactly once (CPython, hypothesis)."""
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from protocol import portable as pp
 from tests.firmware.helpers import ROBOT_ID, command_frame, make_robot, outputs, tick
 
 COUNTERS = ("commands", "bad_crc", "bad_length", "bad_type", "bad_field", "other_robot")
@@ -31,7 +32,11 @@ def test_random_packets_are_counted_once_and_move_nothing_unless_valid(packet):
     tick(twin, twin_clock, 3)
     after = counts(robot.link.stats)
     changed = [after[i] - before[i] for i in range(len(COUNTERS))]
-    is_chunk_start = len(packet) == 32 and packet[0] in (0x30, 0x31)  # old or slotted broadcast
+    # a broadcast's first chunk, or a burst's whose mask says more chunks follow: kept, not counted
+    is_chunk_start = len(packet) == 32 and (
+        packet[0] in (0x30, 0x31)
+        or packet[0] == 0x40 and pp.burst_chunks(pp.burst_len(bin(packet[2] | packet[3] << 8).count("1"))) > 1
+    )
     assert sum(changed) == (0 if is_chunk_start else 1), (packet, changed)
     if changed[0] == 0:
         assert outputs(hal) == outputs(twin_hal)

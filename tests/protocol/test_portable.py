@@ -246,6 +246,7 @@ def test_burst_assembler_drops_a_frame_with_a_lost_chunk_and_takes_the_next():
     results += [assembler.feed(c) for c in chunks]
     assert results == [False] * 8 + [True]
     assert assembler.bad_frames == 0  # a gap in the indices is seen at once, never CRC-checked
+    assert assembler.dropped == 2  # chunks 3 and 4 continued nothing
 
 
 def test_burst_assembler_ignores_chunks_until_a_first_chunk():

@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sim.cli import main
-from sim.delivery import DeliveryMeter, run_delivery
+from sim.delivery import DeliveryMeter, ideal_delivery, run_delivery
 
 
 class _Forward:
@@ -112,3 +112,28 @@ def test_the_delivery_command_writes_the_table_and_the_plot(tmp_path, capsys):
 def test_a_bad_condition_is_one_line_and_exit_2(capsys):
     assert main(["delivery", "--condition", "bern:2"]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.sampled_from(["one-by-one", "fast", "slotted"]), st.integers(1, 16), st.floats(0.0, 0.5),
+       st.integers(0, 2**16))
+def test_accounting_stays_exact_with_the_second_rounds_under_frames_and_loss(scheme, robots, p, seed):
+    systems = []
+    row = run_delivery(scheme, robots, f"bern:{p}", seconds=0.15, seed=seed,
+                       setup=lambda system, start_us: systems.append(system))
+    assert row["exact"]
+    for r in systems[0].stats.snapshot()["robots"]:
+        assert r["sent"] == r["received"] + r["lost"] + r["pending"]
+        assert r["pending"] in (0, 1)
+
+
+def test_the_ideal_bound_needs_a_time_based_channel_and_falls_as_the_commands_take_longer():
+    short = ideal_delivery("ge-t:0.10,2", 400, frames=4000)
+    long = ideal_delivery("ge-t:0.10,2", 3000, frames=4000)
+    assert long["within_5ms_pct"] < short["within_5ms_pct"] <= 100.0
+    for spec in ("bern:0.1", "ge-t:0.10,2,0.01,0.9"):
+        try:
+            ideal_delivery(spec, 400)
+        except ValueError:
+            continue
+        raise AssertionError(spec)

@@ -137,7 +137,8 @@ def test_stop_abandons_the_survey():
 
 def _one_by_one(radio, clock, timer, events, robots=2):
     table = CommandTable(range(robots))
-    config = SchedulerConfig(reply_window_us=600, ack_window_us=700)
+    # no second round for the robots just lost: the cycle ends with its first (these tests step it)
+    config = SchedulerConfig(reply_window_us=600, ack_window_us=700, retry_unacked=False)
     return make_scheduler("one-by-one", radio, clock, timer, table, events, config)
 
 

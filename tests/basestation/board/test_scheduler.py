@@ -81,7 +81,7 @@ def test_one_by_one_corrupted_reply_is_a_crc_loss_and_a_stale_one_a_gap():
 
 
 def test_every_cycle_polls_each_robot_once_with_its_own_sequence():
-    scheduler, radio, clock, timer, events, _ = _setup("one-by-one", robots=3)
+    scheduler, radio, clock, timer, events, _ = _setup("one-by-one", robots=3, retry_unacked=False)
     scheduler.start()
     for _ in range(6):
         radio.fire(TX_DS)
@@ -220,9 +220,9 @@ def test_a_config_dict_is_refused():
             Events(), {"reply_window_us": 600})
 
 
-def _slotted(robots):
+def _slotted(robots, **config):
     return _setup("slotted", robots=robots, first_slot_us=80, slot_lead_us=150, reply_slot_us=95,
-                  slot_guard_us=60)
+                  slot_guard_us=60, **config)
 
 
 def _burst_sent(radio):
@@ -248,7 +248,7 @@ def test_slotted_sends_one_burst_then_listens_for_every_slot():
 
 
 def test_slotted_counts_replies_by_robot_and_the_silent_ones_as_lost():
-    scheduler, radio, clock, timer, events, _ = _slotted(3)
+    scheduler, radio, clock, timer, events, _ = _slotted(3, retry_unacked=False)
     scheduler.start()
     for _ in range(4):
         radio.fire(TX_DS)
@@ -282,7 +282,7 @@ def test_slotted_charges_a_corrupted_reply_to_the_slot_it_arrived_in():
 
 
 def test_slotted_serves_sixteen_robots_with_one_burst_of_five_chunks():
-    scheduler, radio, clock, timer, events, _ = _slotted(16)
+    scheduler, radio, clock, timer, events, _ = _slotted(16, retry_unacked=False)
     scheduler.start()
     for _ in range(4):
         radio.fire(TX_DS)
@@ -322,3 +322,124 @@ def test_a_bad_team_key_is_refused_when_the_scheduler_is_built():
         except ValueError:
             continue
         raise AssertionError("team_key=" + repr(bad) + " accepted")
+
+
+def _settled(events):
+    """Every on_sent answered by exactly one on_reply or on_lost, in order (no call pending)."""
+    sent = [(c[1], c[2]) for c in events.calls if c[0] == "sent"]
+    settled = [(c[1], c[2]) for c in events.calls if c[0] in ("reply", "lost")]
+    return sorted(sent) == sorted(settled)
+
+
+def test_one_by_one_gives_the_robots_lost_in_the_round_a_second_round_then_ends_the_cycle():
+    scheduler, radio, clock, timer, events, table = _setup("one-by-one", robots=3)
+    scheduler.start()
+    for robot_id in range(3):
+        radio.fire(TX_DS)
+        if robot_id != 1:
+            radio.rx.append(_feedback(robot_id, 1))
+            radio.fire(RX_DR)
+        timer.fire(clock)
+    retried = _sent_command(radio)
+    assert (retried.robot_id, retried.seq) == (1, 2)
+    assert events.kinds().count("cycle") == 0
+    radio.fire(TX_DS)
+    radio.rx.append(_feedback(1, 2))
+    radio.fire(RX_DR)
+    timer.fire(clock)
+    assert events.kinds().count("cycle") == 1
+    assert _sent_command(radio).robot_id == 0 and _sent_command(radio).seq == 2  # the next cycle
+    assert ("reply", 1, 2) in [c[:3] for c in events.calls]
+
+
+def test_the_second_round_runs_once_a_cycle():
+    scheduler, radio, clock, timer, events, _ = _setup("one-by-one", robots=2)
+    scheduler.start()
+    for _ in range(4):  # nobody answers: two in the round, two in the second round
+        radio.fire(TX_DS)
+        timer.fire(clock)
+    assert events.kinds().count("cycle") == 1
+    assert [_sent_command(radio, i).robot_id for i in range(5)] == [0, 1, 0, 1, 0]
+    events.calls.pop()  # the next cycle's first send is still pending
+    assert _settled(events)
+
+
+def test_an_offline_robot_is_not_sent_a_second_round():
+    scheduler, radio, clock, timer, events, _ = _setup("one-by-one", robots=1, offline_after=1)
+    scheduler.start()
+    radio.fire(TX_DS)
+    timer.fire(clock)  # its one miss takes it offline: the cycle ends, the next is a probe
+    assert events.kinds().count("cycle") == 1
+
+
+def test_fast_sends_again_only_what_no_ack_acknowledged():
+    scheduler, radio, clock, timer, events, _ = _setup("fast", robots=2)
+    scheduler.start()
+    radio.fire(MAX_RT)  # robot 0: no ACK
+    radio.fire(TX_DS)  # robot 1: an ACK without a payload (a gap): its command arrived
+    assert _sent_command(radio).robot_id == 0 and _sent_command(radio).seq == 2
+    radio.rx.append(_feedback(0, 2))
+    radio.fire(TX_DS)
+    assert events.kinds().count("cycle") == 1
+    assert ("lost", 0, 1, "timeout") in events.calls and ("lost", 1, 1, "gap") in events.calls
+
+
+def test_slotted_sends_the_unanswered_robots_a_second_burst_of_their_own():
+    scheduler, radio, clock, timer, events, _ = _slotted(5)
+    scheduler.start()
+    radio.fire(TX_DS)
+    radio.fire(TX_DS)  # 5 robots: two chunks
+    seq = scheduler.frame_seq
+    for robot_id in (0, 2, 4):
+        radio.rx.append(_feedback(robot_id, seq))
+    radio.fire(RX_DR)
+    del radio.sent[:]
+    timer.fire(clock)
+    second = _burst_sent(radio)  # one chunk: two robots
+    assert [r.robot_id for r in second.commands()] == [1, 3] and second.seq == (seq + 1) & 0xFF
+    radio.fire(TX_DS)
+    assert radio.listening
+    timer.fire(clock)
+    assert events.kinds().count("cycle") == 1
+    assert [c[1] for c in events.calls if c[0] == "lost"] == [1, 3, 1, 3]
+
+
+def test_a_robot_whose_newest_command_was_acknowledged_is_not_sent_it_again():
+    scheduler, radio, clock, timer, events, table = _setup("one-by-one", robots=2)
+    scheduler.start()
+    for robot_id in (0, 1):  # cycle 1: both answer
+        radio.fire(TX_DS)
+        radio.rx.append(_feedback(robot_id, 1))
+        radio.fire(RX_DR)
+        timer.fire(clock)
+    for _ in (0, 1):  # cycle 2: nobody answers, but both already have their newest command
+        radio.fire(TX_DS)
+        timer.fire(clock)
+    assert events.kinds().count("cycle") == 2
+    table.set(Command(robot_id=1, vy_m_s=0.5))  # robot 1's newest is now unacknowledged
+    for _ in (0, 1):  # cycle 3: nobody answers; only robot 1 gets a second round
+        radio.fire(TX_DS)
+        timer.fire(clock)
+    assert events.kinds().count("cycle") == 2
+    assert _sent_command(radio).robot_id == 1 and _sent_command(radio).vy_m_s == 0.5
+
+
+def test_the_table_counts_each_slots_writes():
+    table = CommandTable([3, 4])
+    table.set(Command(robot_id=3))
+    table.set(Command(robot_id=3))
+    assert not table.set(Command(robot_id=5))
+    assert table.versions == {3: 2, 4: 0}
+
+
+def test_no_second_round_when_a_newer_frame_came_during_the_first():
+    scheduler, radio, clock, timer, events, table = _setup("one-by-one", robots=2)
+    scheduler.start()
+    radio.fire(TX_DS)
+    timer.fire(clock)  # robot 0 lost
+    table.set(Command(robot_id=0, vx_m_s=1.0))
+    table.set(Command(robot_id=1, vx_m_s=1.0))  # a new frame: the next cycle takes it to both
+    radio.fire(TX_DS)
+    timer.fire(clock)
+    assert events.kinds().count("cycle") == 1
+    assert _sent_command(radio).robot_id == 0 and _sent_command(radio).vx_m_s == 1.0

@@ -1,0 +1,40 @@
+"""Delivery of 60 Hz AI frames (issue 16): per scheme, robot count and channel, the % of
+robot-frames applied by the robot within 5 ms and 10 ms of entering the board's table, the worst
+delay and the frames never delivered; beside the targets, and beside what a scheduler that knew
+the channel could reach on the Gilbert-Elliott row.
+
+The same code as `mrl-sim delivery` (sim.delivery), SECONDS simulated seconds per row (the docs'
+table is the CLI's 60 s run).
+"""
+
+import time
+
+from sim.delivery import DEFAULT_CONDITIONS, delivery_markdown, delivery_rows, ideal_delivery
+
+SECONDS = 10.0
+GE_ROW = "ge-t:0.10,2"
+
+
+def main() -> None:
+    started = time.perf_counter()
+    rows = delivery_rows(conditions=DEFAULT_CONDITIONS, seconds=SECONDS)
+    print(f"\nnrf24-2mbps, 60 Hz AI frames, {SECONDS:g} simulated s per row "
+          f"({time.perf_counter() - started:.1f} s wall):\n")
+    print(delivery_markdown(rows))
+    by = {(r["loss"], r["scheme"], r["robots"]): r for r in rows}
+    print("\n| target | measured | met |")
+    print("|---|---|---|")
+    for scheme in ("slotted", "fast"):
+        r = by[(GE_ROW, scheme, 11)]
+        met = r["within_5ms_pct"] >= 99.0 and r["within_10ms_pct"] >= 99.9
+        print(f"| {scheme}, 11 robots, {GE_ROW}: >= 99 % within 5 ms, >= 99.9 % within 10 ms | "
+              f"{r['within_5ms_pct']:.2f} % / {r['within_10ms_pct']:.2f} % | {'yes' if met else 'no'} |")
+    r = by[("none", "slotted", 16)]
+    print(f"| slotted, 16 robots, clean: >= 280 Hz, exact accounting | {r['cycle_hz']:.1f} Hz, "
+          f"{'exact' if r['exact'] else 'NOT exact'} | {'yes' if r['cycle_hz'] >= 280 and r['exact'] else 'no'} |")
+    print(f"\nThe bound on {GE_ROW} for a scheduler that knew the channel (sim.delivery.ideal_delivery):\n")
+    print("| commands' air time | within 5 ms % | within 10 ms % |")
+    print("|---|---:|---:|")
+    for need_us, what in ((400, "one 12-byte command (0.4 ms)"), (1200, "the 11-robot burst (1.2 ms)")):
+        bound = ideal_delivery(GE_ROW, need_us)
+        print(f"| {what} | {bound['within_5ms_pct']:.2f} | {bound['within_10ms_pct']:.2f} |")
