@@ -4,20 +4,22 @@ delay and the frames never delivered; beside the targets, and beside what a sche
 the channel could reach on the Gilbert-Elliott row.
 
 The same code as `mrl-sim delivery` (sim.delivery), SECONDS simulated seconds per row (the docs'
-table is the CLI's 60 s run).
+table is the CLI's 60 s run, whose Wi-Fi station comes on at 20 s; here at WIFI_ON_S).
 """
 
 import time
 
-from sim.delivery import DEFAULT_CONDITIONS, delivery_markdown, delivery_rows, ideal_delivery
+from sim.delivery import OTHER_BASE_ROW, delivery_markdown, delivery_rows, ideal_delivery, wifi_row
 
-SECONDS = 10.0
+SECONDS = 8.0
+WIFI_ON_S = 4.0
 GE_ROW = "ge-t:0.10,2"
+CONDITIONS = ("none", "bern:0.1", GE_ROW, wifi_row(WIFI_ON_S), OTHER_BASE_ROW)
 
 
 def main() -> None:
     started = time.perf_counter()
-    rows = delivery_rows(conditions=DEFAULT_CONDITIONS, seconds=SECONDS)
+    rows = delivery_rows(conditions=CONDITIONS, seconds=SECONDS)
     print(f"\nnrf24-2mbps, 60 Hz AI frames, {SECONDS:g} simulated s per row "
           f"({time.perf_counter() - started:.1f} s wall):\n")
     print(delivery_markdown(rows))

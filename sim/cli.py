@@ -52,6 +52,7 @@ from sim.delivery import (
     delivery_markdown,
     delivery_plot,
     delivery_rows,
+    parse_condition,
 )
 from sim_radio.interference import GRAMMAR, parse_interferers
 from sim_radio.loss import parse_loss_spec
@@ -143,9 +144,9 @@ def build_parser() -> OneLineParser:
     delivery.add_argument("--robots", type=robot_counts, default=list(DEFAULT_ROBOTS))
     delivery.add_argument("--schemes", type=scheme_list, default=list(DEFAULT_SCHEMES))
     delivery.add_argument("--profile", type=profile_name, default="nrf24-2mbps", help=f"one of {', '.join(PROFILES)}")
-    delivery.add_argument("--condition", type=loss_spec, action="append", dest="conditions",
-                          help="a row's channel, passed to the simulator (repeat for more rows; default: "
-                               f"{', '.join(DEFAULT_CONDITIONS)})")
+    delivery.add_argument("--condition", type=checked_by(parse_condition), action="append", dest="conditions",
+                          help="a row's channel: a loss spec, optionally +interferer specs joined by ';', "
+                               f"passed to the simulator (repeat for more rows; default: {' '.join(DEFAULT_CONDITIONS)})")
     delivery.add_argument("--seconds", type=positive_float, default=60.0, help="simulated seconds per row")
     delivery.add_argument("--seed", type=int, default=0)
     delivery.add_argument("--json", type=output_path)

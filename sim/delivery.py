@@ -27,10 +27,13 @@ from collections.abc import Iterable
 from typing import Any
 
 from basestation.board.pc_link import BoardLink
+from basestation.profiles import CHANNEL_BASE_MHZ
+from protocol.addresses import DEFAULT_CHANNEL
 from protocol.link import Framer
 from protocol.messages import Command
 from protocol.portable import COMMAND_LEN, encode_command_into
 from sim.board import SimSystem
+from sim_radio.interference import parse_interferers
 from sim_radio.loss import GilbertElliottInTime, parse_loss_spec
 
 AI_FRAME_HZ = 60
@@ -174,17 +177,31 @@ class AiFrames:
         self.system.sim.schedule_at(self.start_us + round(self.sent * self.period_us), self._send)
 
 
+def parse_condition(text: str) -> tuple[str, list[Any]]:
+    """A row's channel: a loss spec (sim_radio.loss), optionally "+" interferer specs joined by
+    ";" (sim_radio.interference), e.g. "none+wifi:mhz=2500,duty=0.5,on=20"; ValueError if bad."""
+    loss, plus, interferers = text.partition("+")
+    parse_loss_spec(loss)
+    found = parse_interferers(interferers) if plus else []
+    if plus and not found:
+        raise ValueError(f"no interferer after '+' in {text!r}")
+    return loss, found
+
+
 def run_delivery(
     scheme: str, robots: int, loss: str = "none", seconds: float = 60.0, seed: int = 0,
     profile: str = "nrf24-2mbps", setup: Any = None, bin_s: float = BIN_S, **config: Any,
 ) -> dict[str, Any]:
     """One row: `seconds` of 60 Hz AI frames into a simulated board running `scheme` for `robots`
-    robots under `loss`, plus TAIL_S more; the delivery figures, the board's accounting and the
+    robots under `loss` (a condition: parse_condition), plus TAIL_S more; the delivery figures, the board's accounting and the
     timeline. `setup(system, start_us)`, if given, is called before the run (to add interferers);
     `config` overrides scheduler settings (SchedulerConfig, e.g. retry_unacked=False)."""
     robot_ids = list(range(robots))
     meter = DeliveryMeter(robot_ids)
-    system = SimSystem(scheme, robot_ids, profile, loss, seed, listener=meter, **config)
+    channel_loss, interferers = parse_condition(loss)
+    system = SimSystem(scheme, robot_ids, profile, channel_loss, seed, listener=meter, **config)
+    for interferer in interferers:
+        system.sim.add_interferer(interferer)
     meter.forward = system.stats
     for robot in system.robots.values():
         robot.observers.append(meter.applied)
@@ -210,7 +227,17 @@ def run_delivery(
 
 DEFAULT_SCHEMES = ("one-by-one", "fast", "slotted")
 DEFAULT_ROBOTS = (11, 16)
-DEFAULT_CONDITIONS = ("none", "bern:0.1", "ge-t:0.10,2")
+
+
+def wifi_row(on_s: float) -> str:
+    """A Wi-Fi station at 50 % duty over our channel (DEFAULT_CHANNEL, 2500 MHz) from `on_s`."""
+    return f"none+wifi:mhz={CHANNEL_BASE_MHZ + DEFAULT_CHANNEL},duty=0.5,on={on_s:g}"
+
+
+OTHER_BASE_ROW = f"none+base:ch={DEFAULT_CHANNEL}"  # another team's base on our channel
+# clean; Bernoulli 10 %; Gilbert-Elliott in time, 10 % mean, 2 ms bad periods; Wi-Fi from 20 s;
+# another team's base
+DEFAULT_CONDITIONS = ("none", "bern:0.1", "ge-t:0.10,2", wifi_row(20.0), OTHER_BASE_ROW)
 
 
 def delivery_rows(
