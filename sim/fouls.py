@@ -19,9 +19,9 @@ the truth). Per state it keeps the worst figure of each rule and counts the viol
 | card | robots of ours on the field beyond max_allowed_bots CARD_LEAVE_S after the card | any |
 
 Distances to the ball are hull to the ball's surface, the strictest reading. The judging of a
-state starts a grace period after its command (STOP_SPEED_GRACE_S for the speed,
-DISTANCE_GRACE_S for distances: the time a robot at full speed needs to brake and step out of
-the circle); the time each state took to comply is reported beside it.
+state starts a grace period after its command (STOP_SPEED_GRACE_S for the speed and for
+touches, DISTANCE_GRACE_S for distances: the time a robot at full speed needs to brake and step
+out of the circle, or out of the way of a ball that was rolling at it when STOP came).
 
 It changes nothing on the field.
 """
@@ -62,6 +62,23 @@ from host_ai.geometry import point_segment_distance
 from host_ai.ssl.referee import RefereeState
 from host_ai.world.state import BallState, RobotState, WorldState
 
+# Each figure the meter reports: the rule's bound on it, and whether the figure must stay above
+# it ("min", the worst is the lowest) or below it ("max").
+FIGURE_RULES = {
+    "at_rest_after_s": (HALT_STOP_S, "max"),
+    "top_speed_m_s": (STOP_SPEED_MAX_M_S, "max"),
+    "closest_to_ball_m": (STOP_BALL_DISTANCE_M, "min"),
+    "closest_to_their_defense_area_m": (DEFENSE_AREA_DISTANCE_M, "min"),
+    "furthest_into_their_half_m": (0.0, "max"),
+    "closest_to_centre_circle_m": (0.0, "min"),
+    "time_to_kick_s": (FREE_KICK_TIMEOUT_S["A"], "max"),
+    "closest_behind_ball_m": (PENALTY_BEHIND_M, "min"),
+    "keeper_off_goal_line_m": (0.0, "max"),
+    "time_s": (PLACEMENT_TIME_S, "max"),
+    "error_m": (PLACEMENT_TOLERANCE_M, "max"),
+    "closest_to_line_m": (STOP_BALL_DISTANCE_M, "min"),
+    "left_after_s": (CARD_LEAVE_S, "max"),
+}
 REST_M_S = 0.05
 STOP_SPEED_GRACE_S = 1.0
 DISTANCE_GRACE_S = 2.0
@@ -92,6 +109,7 @@ class StateFigures:
 
     def worst(self, name: str, lowest: bool) -> _Worst:
         if name not in self.figures:
+            assert (FIGURE_RULES[name][1] == "min") == lowest, name
             self.figures[name] = _Worst(lowest=lowest)
         return self.figures[name]
 
@@ -193,7 +211,7 @@ class FoulMeter:
             return
         for robot in truth.ours.values():
             gap = self._gap(robot, ball)
-            if gap < TOUCH_GAP_M:
+            if gap < TOUCH_GAP_M and now >= STOP_SPEED_GRACE_S:  # a ball rolling in as STOP comes is not judged
                 figures.violate("touched the ball", truth.t_s)
             if now < DISTANCE_GRACE_S:
                 continue
@@ -341,7 +359,7 @@ class FoulMeter:
             }
         done = [p for p in self.placements if p["done"]]
         times = sorted(p["time_s"] for p in done)
-        out["placements"] = {"count": len(self.placements), "done": len(done),
+        out["placements"] = {"count": len(self.placements), "done": len(done), "times_s": times,
                              "median_time_s": None if not times else times[len(times) // 2]}
         out["violations"] = sum(sum(f.violations.values()) for f in self.states.values())
         return out

@@ -50,7 +50,9 @@ SPOT_SEPARATION_M = 0.35  # two spots closer than this are moved apart (robot 0.
 KICK_KINDS = ("shoot", "pass")
 DEADLINE_SHOT_S = 1.5  # this close to the free-kick deadline the kicker takes any shot
 OFF_FIELD_M = 0.35  # robots sent off wait this far outside the touch line
-PARK_STEP_M = 0.45
+PARK_STEP_M = 0.5
+LINE_BACK_M = 0.4  # the penalty line's spots this far behind the forbidden zone's edge
+LINE_SPACING_M = 0.55
 
 # The kickoff formation (ours and theirs), best spots first: in our half, clear of the centre
 # circle, two robots wide near the halfway line, the rest covering our goal.
@@ -181,8 +183,10 @@ class SetPlays:
         rect = game.zones.rects[-1] if game.zones.rects else None
         if rect is None:
             return {}
-        x = rect[0] - 0.15 if game.ours else rect[2] + 0.15
-        ys = _spread(len(robot_ids), field.half_width_m - 0.5)
+        # a step behind the zone's edge (the other team lines up behind the ball too), spots
+        # LINE_SPACING_M apart: closer than two obstacle clearances leaves a robot no way through
+        x = rect[0] - LINE_BACK_M if game.ours else rect[2] + LINE_BACK_M
+        ys = _spread(len(robot_ids), field.half_width_m - 0.5, LINE_SPACING_M)
         spots = [vec(x, y) for y in ys]
         return _assign_spots(world, robot_ids, spots)
 
@@ -251,11 +255,11 @@ def _assign_spots(world: WorldState, robot_ids: list[int], spots: list[Vec]) -> 
     return {robot_ids[row]: spots[col] for row, col in min_cost_assignment(cost)}
 
 
-def _spread(count: int, half_span_m: float) -> list[float]:
-    """count y values centred on 0, 0.4 m apart (closer if the span is too small)."""
+def _spread(count: int, half_span_m: float, step_m: float) -> list[float]:
+    """count y values centred on 0, step_m apart (closer if the span is too small)."""
     if count <= 0:
         return []
-    step = min(0.4, 2.0 * half_span_m / max(1, count - 1))
+    step = min(step_m, 2.0 * half_span_m / max(1, count - 1))
     return [(k - (count - 1) / 2.0) * step for k in range(count)]
 
 

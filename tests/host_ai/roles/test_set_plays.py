@@ -126,3 +126,15 @@ def test_a_card_sends_off_the_robot_nearest_a_touch_line_never_the_keeper():
     assert commands[11].target_pos_m is None or commands[11].target_pos_m[1] > 4.3
     out = WorldState(1.0, world.ball, {**world.ours, 11: RobotState(11, vec(-3.0, 4.6), 0.0)}, world.theirs, FIELD)
     assert _play(["STOP"], out)[1][11].vel_m_s[1] > 0.0  # past the line: straight out
+
+
+def test_in_stop_before_our_free_kick_the_nearest_robot_waits_behind_the_ball():
+    world = _world(ball=(1.0, 0.5))
+    game, commands, _ = _play(["STOP"], world, next_command="DIRECT_FREE_YELLOW")
+    targets = _targets(commands)
+    nearest = min((i for i in targets if i != 0), key=lambda i: norm(world.ours[i].pos_m - world.ball.pos_m))
+    spot = targets[nearest]
+    assert norm(spot - world.ball.pos_m) - R >= STOP_BALL_DISTANCE_M
+    assert spot[0] < world.ball.pos_m[0]  # on our side of it, facing their goal
+    _, plain, _ = _play(["STOP"], world)
+    assert norm(_targets(plain)[nearest] - spot) > 0.1  # without the announcement it stands elsewhere
