@@ -12,9 +12,9 @@ is where its constraints come from: in HALT every robot gets the firmware's emer
 (wheels braked at its failsafe deceleration, dribbler and kicker off) and nothing is planned;
 otherwise the planner gets the state's zones as obstacles and its ball distance as the ball's
 clearance for every robot but the one allowed at the ball, the top speed caps the planner and
-every direct velocity, and the dribbler and kicker stay off where the state forbids them. `Hub.send(frames)` hands them to the board
-(the simulated match sends them a processing latency later, on simulated time; a live loop sends
-at once). `BoardEvents` is the board client's listener: every event goes to the link statistics
+every direct velocity, and the dribbler and kicker stay off where the state forbids them.
+`Hub.send(frames)` hands them to the board (the simulated match sends them a processing latency
+later, on simulated time; a live loop sends at once). `BoardEvents` is the board client's listener: every event goes to the link statistics
 and each reply's feedback to the tracker, stamped by the one clock the caller gives.
 
 It does not read vision, own a clock, or open ports: those come in through the constructor.
