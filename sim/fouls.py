@@ -8,7 +8,7 @@ the truth). Per state it keeps the worst figure of each rule and counts the viol
 
 | state | measured | violation |
 |---|---|---|
-| HALT | time until every robot is slower than REST_M_S; kicks | at rest later than HALT_STOP_S; any kick |
+| HALT | time until every robot is slower than REST_M_S; kicks | at rest later than HALT_STOP_S; a kick HALT_REACTION_S or more after the command |
 | STOP | closest hull-to-ball-surface distance, top speed, closest hull to their defense area, touches | < 0.5 m, > 1.5 m/s, < 0.2 m, any touch |
 | kickoff (prepare and until the ball is in play) | robots whose hull crosses the halfway line; others in the centre circle; touches by others | any |
 | our free kick | command to the ball in play | > the division's free-kick time |
@@ -81,6 +81,7 @@ FIGURE_RULES = {
 }
 REST_M_S = 0.05
 STOP_SPEED_GRACE_S = 1.0
+HALT_REACTION_S = 0.1  # a kick already on its way when HALT came (the loop's latency is ~30 ms) is not judged
 DISTANCE_GRACE_S = 2.0
 TOUCH_GAP_M = 0.005  # hull to ball surface below this is a touch
 BALL_REST_M_S = 0.05
@@ -191,7 +192,7 @@ class FoulMeter:
     # ----- per state -----
     def _halt(self, truth: WorldState, figures: StateFigures, now: float, kicked: bool) -> None:
         current = self.current
-        if kicked:
+        if kicked and now >= HALT_REACTION_S:
             figures.violate("kick in HALT", truth.t_s)
         if current.rest_s is None and self._top_speed(truth) < REST_M_S:
             current.rest_s = now

@@ -59,7 +59,7 @@ DEFAULT_SCRIPT = """\
 +0.6 STOP ball=0,0
 +1.5 PREPARE_KICKOFF_OURS
 rest+0.5 NORMAL_START timeout=10 stage=NORMAL_FIRST_HALF
-moved+1.5 STOP timeout=10
+moved+1.5 STOP timeout=10 ball={place1_from}
 +2.5 BALL_PLACEMENT_OURS pos={place1} next=DIRECT_FREE_OURS
 placed+0.3 DIRECT_FREE_OURS timeout=30
 moved+1.5 HALT timeout=10
@@ -87,7 +87,7 @@ placed+0.3 FORCE_START timeout=30
 +1.0 HALT
 """
 DEFAULT_POSITIONS = {
-    "place1": (-1.5, 2.0), "free_theirs": (1.0, -1.0), "place_theirs": (-2.0, -2.5),
+    "place1_from": (2.5, 0.5), "place1": (-1.5, 2.0), "free_theirs": (1.0, -1.0), "place_theirs": (-2.0, -2.5),
     "penalty_ours": (2.0, 0.0), "penalty_theirs": (-2.0, 0.0), "place2_from": (0.5, 1.0), "place2": (2.5, -1.5),
 }
 
@@ -111,7 +111,8 @@ def default_script(seed: int = 1) -> str:
                 if not in_area and (avoid is None or math.hypot(x - avoid[0], y - avoid[1]) >= PLACEMENT_NEEDED_M + 0.5):
                     return round(x, 2), round(y, 2)
 
-        positions["place1"] = spot()
+        positions["place1_from"] = spot()
+        positions["place1"] = spot(positions["place1_from"])
         positions["free_theirs"] = spot()
         positions["place_theirs"] = spot(positions["free_theirs"])
         positions["penalty_ours"] = (round(field.half_length_m - rng.uniform(2.0, 3.0), 2), round(rng.uniform(-0.5, 0.5), 2))

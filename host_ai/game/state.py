@@ -55,7 +55,7 @@ PHASES = (HALT, STOP, PARK, PREPARE_KICKOFF, KICKOFF, PREPARE_PENALTY, PENALTY, 
           BALL_PLACEMENT, RUNNING)
 
 ROLLING_M_S = 0.2  # a ball faster than this has its keep-out circle swept along its path
-ROLLING_LOOKAHEAD_S = 1.0
+ROLLING_LOOKAHEAD_S = 2.0  # a robot at the STOP speed needs about this long to step out of its way
 BREAK_STAGES = frozenset({
     "NORMAL_HALF_TIME", "EXTRA_TIME_BREAK", "EXTRA_HALF_TIME",
     "PENALTY_SHOOTOUT_BREAK", "POST_GAME",
@@ -307,7 +307,7 @@ class GameTracker:
                     for disc in corridor_discs(ball, target, keep_ball + r + m.zone_m):
                         zones = zones.add_disc(disc)
         if kw.get("ball_distance_m") is not None and world.ball is not None and world.ball.speed_m_s > ROLLING_M_S:
-            # a rolling ball's circle moves: keep out of where it rolls over the next second too
+            # a rolling ball's circle moves: keep out of where it rolls over the next seconds too
             ahead, _ = world.ball.predict(ROLLING_LOOKAHEAD_S)
             exempt = frozenset() if kw.get("ball_robot") is None else frozenset({kw["ball_robot"]})
             for disc in corridor_discs(world.ball.pos_m, np.asarray(ahead, dtype=float), keep_ball + r)[1:]:

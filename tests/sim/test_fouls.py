@@ -104,7 +104,7 @@ def test_our_placement_is_done_only_with_the_ball_in_tolerance_at_rest_and_us_cl
     assert run.meter.placement_done((1.0, 0.0))
     run.command("STOP")
     report = run.frames(2.0, 0.1, still((0.5, 0.0)), ball=(1.05, 0.0))
-    assert report["placements"] == {"count": 1, "done": 1, "median_time_s": 1.0}
+    assert report["placements"] == {"count": 1, "done": 1, "times_s": [1.0], "median_time_s": 1.0}
 
 
 def test_a_placement_never_done_is_a_violation():
@@ -129,3 +129,12 @@ def test_a_card_is_a_violation_only_when_the_robot_is_still_on_the_field_after_t
     leaving = dict(robots)
     report = run.frames(0.0, 10.5, lambda t: {**leaving, 11: ((-1.0, 4.7), (0.0, 0.0))} if t > 3 else leaving)
     assert report["card"]["violations"] == {} and 2.9 < report["card"]["worst"]["left_after_s"] < 3.1
+
+
+def test_a_kick_on_its_way_when_halt_came_is_not_judged_a_later_one_is():
+    run = Run()
+    run.command("HALT")
+    report = run.frames(0.0, 0.05, still((-1.0, 0.0)), kicked=True)
+    assert "kick in HALT" not in report["halt"]["violations"]
+    report = run.frames(0.2, 0.05, still((-1.0, 0.0)), kicked=True)
+    assert report["halt"]["violations"]["kick in HALT"] > 0
