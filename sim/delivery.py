@@ -292,7 +292,7 @@ def delivery_plot(rows: list[dict[str, Any]], path: Any) -> None:
         ax.legend(fontsize=7, ncol=3, loc="lower left")
     axes[-1, 0].set_xlabel(f"frame entry time (s), {BIN_S:g} s bins")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=80)
     plt.close(fig)
 
 
