@@ -71,6 +71,7 @@ class Opponents:
         ids = sorted(self.spots)
         kicker = None if game.ball_robot is None else game.ball_robot
         ring = self._ring(ball, ids) if self.adversarial and self._ball_is_ours_or_stopped(game) else {}
+        keep = STOP_BALL_DISTANCE_M + self.field.robot_radius_m + self.field.ball_radius_m
         for robot_id in ids:
             body = physics.robots[(self.key, robot_id)]
             if game.phase == HALT:
@@ -78,6 +79,10 @@ class Opponents:
             elif robot_id == kicker and game.ours:
                 command = self._kicker(body.pos_m, body.heading_rad, ball, go=game.kick_allowed
                                        and game.phase in (KICKOFF, FREE_KICK, PENALTY))
+            elif game.phase not in (RUNNING, HALT) and norm(body.pos_m - ball) < keep and robot_id != kicker:
+                # inside the ball's circle when play stops: out radially first, never through the ball
+                out = ball + unit(body.pos_m - ball if norm(body.pos_m - ball) > 1e-6 else np.array([1.0, 0.0])) * (keep + 0.05)
+                command = RobotCommand(target_pos_m=out, target_heading_rad=angle_of(ball - out))
             elif robot_id in ring:
                 command = RobotCommand(target_pos_m=ring[robot_id], target_heading_rad=angle_of(ball - ring[robot_id]))
             else:

@@ -142,7 +142,15 @@ class SetPlays:
         if kicker in roles:
             taken.append(world.ours[kicker].pos_m)
         for robot_id in sorted(spots, key=lambda i: (i != game.goalie_id, i)):
-            spot = self.legal_spot(world, game, robot_id, spots[robot_id], taken)
+            spot = spots[robot_id]
+            here = world.ours[robot_id].pos_m
+            if game.ball_distance_m is not None and world.ball is not None:
+                keep = game.ball_distance_m + field.robot_radius_m
+                if norm(here - ball) < keep:
+                    # inside the ball's circle: out the nearest way first (a spot beyond the ball
+                    # means a path round it, through whoever crowds it)
+                    spot = ball + (unit(here - ball) if norm(here - ball) > 1e-6 else unit(field.our_goal_m - ball)) * (keep + 0.1)
+            spot = self.legal_spot(world, game, robot_id, spot, taken)
             kept = self._spots.get(robot_id)
             if kept is not None and norm(spot - kept) < SPOT_KEEP_M:
                 # a role's spot wanders from frame to frame; a robot on its way keeps the spot it
