@@ -31,17 +31,16 @@ from firmware.config import REPLY_AUTO, REPLY_BROADCAST, REPLY_FAST, REPLY_ONE_B
 from protocol.addresses import base_address, broadcast_address, robot_address
 from protocol.compat import const, ticks_add, ticks_diff
 from protocol.errors import CrcError, LengthError, ProtocolError, UnknownTypeError
-from protocol.messages import Broadcast, Burst, Command, Feedback
+from protocol.messages import Broadcast, Command, Feedback
 from protocol.portable import (
     BROADCAST_CHUNK_LEN,
     BROADCAST_SLOTS,
     COMMAND_LEN,
     FEEDBACK_LEN,
-    ROBOT_COUNT_MAX,
     BroadcastAssembler,
     BurstAssembler,
     decode_broadcast_into,
-    decode_burst_into,
+    decode_burst_record_into,
     decode_command_into,
     encode_feedback_into,
     is_broadcast_start,
@@ -100,10 +99,9 @@ class RadioLink:
         self._fb_buf = bytearray(FEEDBACK_LEN)
         self._assembler = BroadcastAssembler()
         self._burst_assembler = BurstAssembler()
-        self._pool = [Command() for _ in range(ROBOT_COUNT_MAX)]  # a burst's records, or a broadcast's
+        self._pool = [Command() for _ in range(BROADCAST_SLOTS)]
         self._pool_next = 0
         self._broadcast = Broadcast(records=[None] * BROADCAST_SLOTS)
-        self._burst = Burst()
         self._sending = False
         self._ack_seen = False  # an ACK payload left since the previous unicast Command
         self.last_valid_us = None
@@ -218,26 +216,33 @@ class RadioLink:
 
     def _feed_burst_chunk(self, chunk):
         assembler = self._burst_assembler
-        failed = assembler.bad_frames
         dropped = assembler.dropped
         if assembler.feed(chunk):
             self._take_burst()
-        elif assembler.bad_frames != failed:
-            self.stats.bad_crc += 1  # a whole burst whose CRC-16 failed
         elif assembler.dropped != dropped:
             self.stats.bad_type += 1  # a chunk that continues no burst (one before it was lost)
 
     def _take_burst(self):
-        self._pool_next = 0
+        """Only this robot's record is decoded (into the scratch Command: the frame is checked
+        whole first), then applied, and the reply armed for its place."""
+        cmd = self._scratch
         try:
-            decode_burst_into(self._burst, self._burst_assembler.frame, self._next_command)
+            position = decode_burst_record_into(cmd, self._burst_assembler.frame, self.robot_id)
+        except CrcError:
+            self.stats.bad_crc += 1  # a whole burst whose CRC-16 failed
+            return
         except ProtocolError:
             self.stats.bad_field += 1
             return
         self.stats.broadcasts += 1
         if self.reply_mode == REPLY_AUTO:
             self.mode = REPLY_BROADCAST
-        self._take_own_record(True)
+        if position < 0:
+            self.stats.not_in_broadcast += 1
+            return
+        self._accept(cmd)
+        self._scratch, self.command = self.command, cmd
+        self._arm_slot_reply(position)
 
     def _take_broadcast(self):
         self._pool_next = 0
@@ -249,18 +254,13 @@ class RadioLink:
         self.stats.broadcasts += 1
         if self.reply_mode == REPLY_AUTO:
             self.mode = REPLY_BROADCAST
-        self._take_own_record(self._broadcast.reply_slots)
-
-    def _take_own_record(self, reply_slots):
-        """Apply this robot's record among the frame's (the pool's first _pool_next, in frame
-        order); answer in the slot of its place when the frame asks for replies."""
         pool = self._pool
         for i in range(self._pool_next):
             record = pool[i]
             if record.robot_id == self.robot_id:
                 self._accept(record)
                 pool[i], self.command = self.command, record
-                if reply_slots:
+                if self._broadcast.reply_slots:
                     self._arm_slot_reply(i)
                 return
         self.stats.not_in_broadcast += 1

@@ -14,9 +14,10 @@ from protocol.errors import (
     ProtocolError,
     UnknownTypeError,
 )
-from protocol.messages import Broadcast, Burst, Command, Feedback
+from protocol.messages import Broadcast, Command, Feedback
 
 if sys.implementation.name != "micropython":
+    from protocol.burst import Burst  # the board's (the robot's image has no protocol.burst)
     from protocol.codec import decode, encode
 
 __all__ = [

@@ -10,8 +10,9 @@ from construct import ConstructError
 
 from protocol import frames
 from protocol import portable as p
+from protocol.burst import Burst
 from protocol.errors import CrcError, FieldRangeError, LengthError, ProtocolError, UnknownTypeError
-from protocol.messages import Broadcast, Burst, Command, Feedback
+from protocol.messages import Broadcast, Command, Feedback
 
 Message = Command | Feedback | Broadcast | Burst
 
@@ -56,9 +57,11 @@ class FrameCodec:
                 if _crc16(data[:-2]) != int.from_bytes(data[-2:], "little"):
                     raise CrcError("CRC-16 mismatch")
                 return self.broadcast.parse(data)
-            if n >= p.burst_len(1) and data[0] >> 4 == p.TYPE_BURST:
+            if n >= p.burst_len(1):  # any other length can only be a burst
                 if _crc16(data[:-2]) != int.from_bytes(data[-2:], "little"):
                     raise CrcError("CRC-16 mismatch")
+                if data[0] >> 4 != p.TYPE_BURST:
+                    raise UnknownTypeError(f"no {n}-byte frame has type {data[0] >> 4}")
                 return self.burst.parse(data[:-2])
         except ConstructError as exc:
             raise FieldRangeError(str(exc)) from None

@@ -25,8 +25,9 @@ from construct import (
 )
 
 from protocol import portable as p
+from protocol.burst import Burst
 from protocol.errors import BadIdError, FieldRangeError, UnknownTypeError
-from protocol.messages import Broadcast, Burst, Command, Feedback
+from protocol.messages import Broadcast, Command, Feedback
 
 # A scaled field: (message attribute, raw field, raw units per SI unit, raw min, raw max).
 Scale = tuple[str, str, int, int, int]

@@ -4,7 +4,8 @@
 docs/protocol.md lists the same hex strings (a test keeps the two in step).
 """
 
-from protocol.messages import Broadcast, Burst, Command, Feedback
+from protocol.burst import Burst
+from protocol.messages import Broadcast, Command, Feedback
 
 COMMANDS = [
     ("command_zero", Command(robot_id=0, seq=0), "1000000000000000000000f7"),

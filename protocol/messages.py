@@ -1,13 +1,13 @@
 # portable: the message classes are the same objects on the PC and on the robot
-"""The messages the frames carry, in SI units: Command, Feedback, the old Broadcast and the
-slotted scheme's Burst.
+"""The messages the frames carry, in SI units: Command, Feedback and the old Broadcast (the
+slotted scheme's Burst is protocol.burst's).
 
 Plain classes (no dataclasses) so that the firmware can fill one preallocated instance in place.
 They hold values only; ranges and resolutions are the codec's business (docs/protocol.md).
 """
 
 from protocol.errors import FieldRangeError
-from protocol.portable import BROADCAST_SLOTS, ROBOT_COUNT_MAX
+from protocol.portable import BROADCAST_SLOTS
 
 _COMMAND_FIELDS = (
     "robot_id", "seq", "vx_m_s", "vy_m_s", "omega_rad_s", "kick_m_s", "chip", "dribbler",
@@ -142,36 +142,3 @@ class Broadcast:
             f"frame_count={self.frame_count!r}, records={self.records!r}, "
             f"reply_slots={self.reply_slots!r})"
         )
-
-
-class Burst:
-    """The slotted scheme's burst: the commands of up to 16 robots in increasing robot id, each
-    robot answering in the reply slot of its record's place. `records` is a fixed list of 16
-    (so the firmware fills one in place): `records[0:count]` hold the Commands, the rest None.
-    The records' own `seq` is not on the air: every record carries the burst's `seq`."""
-
-    def __init__(self, seq=0, records=None):
-        self.seq = seq
-        slots = [None] * ROBOT_COUNT_MAX
-        count = 0
-        if records is not None:
-            if len(records) > ROBOT_COUNT_MAX:
-                raise FieldRangeError("a burst holds at most " + str(ROBOT_COUNT_MAX) + " records")
-            for record in records:
-                slots[count] = record
-                count += 1
-        self.records = slots
-        self.count = count
-
-    def commands(self):
-        """The records, in order."""
-        return self.records[: self.count]
-
-    def __eq__(self, other):
-        return (
-            type(other) is Burst and self.seq == other.seq and self.count == other.count
-            and self.records == other.records
-        )
-
-    def __repr__(self):
-        return "Burst(seq=" + repr(self.seq) + ", records=" + repr(self.commands()) + ")"

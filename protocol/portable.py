@@ -438,41 +438,11 @@ def _popcount(mask):
     return count
 
 
-def encode_burst_into(buf, burst):
-    """Pack a Burst into `buf` (BURST_BUFFER_LEN long), zero padding to its last chunk's end;
-    returns the frame's length. Its records must be in increasing robot id."""
-    seq = check_int(burst.seq, 0, 255, "seq")
-    count = burst.count
-    if count < 1 or count > ROBOT_COUNT_MAX:
-        raise FieldRangeError("a burst holds 1.." + str(ROBOT_COUNT_MAX) + " records, got " + str(count))
-    records = burst.records
-    mask = 0
-    last = -1
-    offset = BURST_HEADER_LEN
-    for i in range(count):
-        record = records[i]
-        robot_id = record.robot_id
-        if type(robot_id) is not int or robot_id < 0 or robot_id > ROBOT_ID_MAX:
-            check_id(robot_id)
-        if robot_id <= last:
-            raise FieldRangeError("burst records must be in increasing robot id")
-        last = robot_id
-        mask |= 1 << robot_id
-        _pack_motion_into(buf, offset, record)
-        offset += BURST_RECORD_LEN
-    buf[0] = TYPE_BURST << 4
-    pack_into("<BH", buf, 1, seq, mask)
-    pack_into("<H", buf, offset, crc16(buf, offset))
-    length = offset + 2
-    for i in range(length, 1 + burst_chunks(length) * BURST_CHUNK_BODY):
-        buf[i] = 0
-    return length
-
-
-def decode_burst_into(burst, buf, make_command):
-    """Check and parse the burst frame at the start of `buf` into `burst`; bytes after the frame
-    (its last chunk's padding) are not read. `make_command()` supplies a Command per record (the
-    firmware hands out preallocated ones). On any error `burst` is left as it was."""
+def decode_burst_record_into(cmd, buf, robot_id):
+    """Check the burst frame at the start of `buf` whole (CRC-16, header, every record's fields)
+    and fill `cmd` with robot `robot_id`'s record; returns the record's place (its reply slot),
+    or -1 when the burst has none for that robot (`cmd` untouched). Bytes after the frame (its
+    last chunk's padding) are not read. On any error it raises and `cmd` is left as it was."""
     if len(buf) < BURST_HEADER_LEN + 2:
         raise LengthError("burst of " + str(len(buf)) + " bytes")
     # The mask says how long the frame is, so it is read first; every other field only after
@@ -492,46 +462,25 @@ def decode_burst_into(burst, buf, make_command):
         raise FieldRangeError("a burst names no robot")
     for offset in range(BURST_HEADER_LEN, length - 2, BURST_RECORD_LEN):
         _check_motion(buf, offset)
-    records = burst.records
-    offset = BURST_HEADER_LEN
-    i = 0
-    for robot_id in range(ROBOT_COUNT_MAX):
-        if mask >> robot_id & 1:
-            cmd = make_command()
-            cmd.robot_id = robot_id
-            cmd.seq = seq
-            _unpack_motion_into(cmd, buf, offset)
-            records[i] = cmd
-            offset += BURST_RECORD_LEN
-            i += 1
-    for j in range(count, ROBOT_COUNT_MAX):
-        records[j] = None
-    burst.seq = seq
-    burst.count = count
-    return burst
-
-
-def burst_chunk_into(out, frame, index):
-    """Chunk `index` of the burst frame in `frame` into the 32-byte `out`: 0x40 | index, then the
-    frame's bytes 1 + 31 index .. 31 (index + 1) (the padding after the frame is zero)."""
-    out[0] = TYPE_BURST << 4 | index
-    start = index * BURST_CHUNK_BODY
-    for i in range(1, BROADCAST_CHUNK_LEN):
-        out[i] = frame[start + i]
-    return out
+    if not 0 <= robot_id <= ROBOT_ID_MAX or not mask >> robot_id & 1:
+        return -1
+    position = _popcount(mask & ((1 << robot_id) - 1))
+    _unpack_motion_into(cmd, buf, BURST_HEADER_LEN + position * BURST_RECORD_LEN)
+    cmd.robot_id = robot_id
+    cmd.seq = seq
+    return position
 
 
 class BurstAssembler:
     """Rebuilds a burst frame from its chunks: chunk 0 (byte 0x40) starts a frame and its robot
     mask says how many chunks follow; each next chunk must carry the next index, so a lost chunk
     is seen at once (the frame is dropped, the next chunk 0 starts afresh). `feed` is True when
-    `self.frame` holds a whole frame with a good CRC-16 (decode it with decode_burst_into)."""
+    `self.frame` holds all of a frame's chunks (decode_burst_record_into checks its CRC-16)."""
 
     def __init__(self):
         self.frame = bytearray(BURST_BUFFER_LEN)
         self.next_index = 0  # the chunk expected next; 0: waiting for a frame's first chunk
         self.chunks = 0  # chunks in the frame being assembled
-        self.bad_frames = 0
         self.dropped = 0  # chunks that continued no frame (a gap, or none in progress)
 
     def feed(self, chunk):
@@ -555,10 +504,6 @@ class BurstAssembler:
         if self.next_index < self.chunks:
             return False
         self.next_index = 0
-        length = burst_len(_popcount(self.frame[2] | self.frame[3] << 8))
-        if crc16(self.frame, length - 2) != unpack_from("<H", self.frame, length - 2)[0]:
-            self.bad_frames += 1
-            return False
         return True
 
 

@@ -18,6 +18,7 @@ package(
     files=[
         "__init__.py",
         "addresses.py",
+        "burst.py",
         "compat.py",
         "errors.py",
         "link.py",

@@ -33,9 +33,10 @@ from protocol.addresses import (
     broadcast_address,
     robot_address,
 )
+from protocol.burst import Burst, burst_chunk_into, encode_burst_into
 from protocol.compat import const, ticks_add, ticks_diff
 from protocol.errors import CrcError, ProtocolError
-from protocol.messages import Broadcast, Burst, Command, Feedback
+from protocol.messages import Broadcast, Command, Feedback
 from protocol.radio import MAX_RT, RX_DR, TX_DS
 
 OFFLINE_AFTER_MISSES = const(5)  # K: misses in a row that move a robot to the probe slot
@@ -547,7 +548,7 @@ class SlottedScheduler(_Scheduler):
         for slot in range(len(group)):
             msg.records[slot] = self.table.commands[group[slot]]
         msg.count = len(group)
-        self.chunks = pp.burst_chunks(pp.encode_burst_into(self.frame, msg))
+        self.chunks = pp.burst_chunks(encode_burst_into(self.frame, msg))
         self.answered = [False] * len(group)
         self.crc_slots = [False] * len(group)
         self.group_start = self.clock.ticks_us()
@@ -562,7 +563,7 @@ class SlottedScheduler(_Scheduler):
         self._send_chunk()
 
     def _send_chunk(self):
-        pp.burst_chunk_into(self.chunk_buf, self.frame, self.chunk)
+        burst_chunk_into(self.chunk_buf, self.frame, self.chunk)
         self.chunk += 1
         self.state = _SENDING
         self.radio.send_start(self.chunk_buf, True)

@@ -7,17 +7,16 @@ from protocol.addresses import (
     broadcast_address,
     robot_address,
 )
-from protocol.messages import Broadcast, Burst, Command, Feedback
+from protocol.burst import Burst, burst_chunk_into, encode_burst_into
+from protocol.messages import Broadcast, Command, Feedback
 from protocol.portable import (
     BROADCAST_CHUNK_LEN,
     BROADCAST_LEN,
     BURST_BUFFER_LEN,
-    burst_chunk_into,
     burst_chunks,
     crc8_short,
     decode_feedback_into,
     encode_broadcast_into,
-    encode_burst_into,
 )
 from tests.firmware.helpers import ROBOT_ID, command_frame, make_robot, outputs, tick
 

@@ -7,8 +7,10 @@ from hypothesis import strategies as st
 import protocol
 from protocol import codec
 from protocol import portable as pp
+from protocol.burst import Burst, encode_burst_into
 from protocol.golden import ALL
-from protocol.messages import BROADCAST_SLOTS, ROBOT_COUNT_MAX, Broadcast, Burst, Command, Feedback
+from protocol.messages import BROADCAST_SLOTS, Broadcast, Command, Feedback
+from protocol.portable import ROBOT_COUNT_MAX
 
 
 def grid(per_unit: int, lo: int, hi: int) -> st.SearchStrategy[float]:
@@ -87,13 +89,20 @@ def portable_encode(message: Command | Feedback | Broadcast | Burst) -> bytes:
         return bytes(pp.encode_feedback_into(bytearray(pp.FEEDBACK_LEN), message))
     if isinstance(message, Burst):
         buf = bytearray(pp.BURST_BUFFER_LEN)
-        return bytes(buf[: pp.encode_burst_into(buf, message)])
+        return bytes(buf[: encode_burst_into(buf, message)])
     return bytes(pp.encode_broadcast_into(bytearray(pp.BROADCAST_LEN), message))
 
 
 def portable_decode(data: bytes) -> Command | Feedback | Broadcast | Burst:
-    if len(data) not in (pp.COMMAND_LEN, pp.BROADCAST_LEN) and pp.frame_type(data) == pp.TYPE_BURST:
-        return pp.decode_burst_into(Burst(), data, Command)
+    if len(data) not in (pp.COMMAND_LEN, pp.BROADCAST_LEN):  # any other length can only be a burst
+        records = []
+        for robot_id in range(ROBOT_COUNT_MAX):  # the robot's decoder reads its own record
+            cmd = Command()
+            if pp.decode_burst_record_into(cmd, data, robot_id) >= 0:
+                records.append(cmd)
+        if len(data) != pp.burst_len(len(records)):
+            raise protocol.LengthError(f"burst of {len(data)} bytes")
+        return Burst(data[1], records)
     if len(data) == pp.BROADCAST_LEN:
         return pp.decode_broadcast_into(Broadcast(), data, Command)
     if pp.frame_type(data) == pp.TYPE_FEEDBACK:

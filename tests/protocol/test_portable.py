@@ -5,6 +5,7 @@ from struct import unpack_from
 
 from protocol import portable as pp
 from protocol.addresses import robot_address
+from protocol.burst import Burst, burst_chunk_into, encode_burst_into
 from protocol.errors import (
     BadIdError,
     CrcError,
@@ -14,7 +15,7 @@ from protocol.errors import (
     UnknownTypeError,
 )
 from protocol.golden import BROADCASTS, BURSTS, COMMANDS, FEEDBACKS
-from protocol.messages import Broadcast, Burst, Command, Feedback
+from protocol.messages import Broadcast, Command, Feedback
 
 
 def _hex(buf):
@@ -205,16 +206,35 @@ def _burst_chunks(hex_text):
     frame = bytearray(pp.BURST_BUFFER_LEN)
     data = bytes.fromhex(hex_text)
     frame[: len(data)] = data
-    return [bytes(pp.burst_chunk_into(bytearray(pp.BROADCAST_CHUNK_LEN), frame, i))
+    return [bytes(burst_chunk_into(bytearray(pp.BROADCAST_CHUNK_LEN), frame, i))
             for i in range(pp.burst_chunks(len(data)))]
+
+
+def _records(buf):
+    """Every robot's record of the burst in buf, decoded one robot at a time, with its place."""
+    found = []
+    for robot_id in range(pp.ROBOT_COUNT_MAX):
+        cmd = Command()
+        position = pp.decode_burst_record_into(cmd, buf, robot_id)
+        if position >= 0:
+            found.append((position, cmd))
+    return found
 
 
 def test_burst_round_trips_golden_bytes():
     buf = bytearray(pp.BURST_BUFFER_LEN)
     for name, burst, hex_text in BURSTS:
-        n = pp.encode_burst_into(buf, burst)
+        n = encode_burst_into(buf, burst)
         assert _hex(buf[:n]) == hex_text, name
-        assert pp.decode_burst_into(Burst(), _frame(hex_text), Command) == burst, name
+        found = _records(_frame(hex_text))
+        assert [p for p, _ in found] == list(range(burst.count)), name  # each robot's place
+        assert [c for _, c in found] == burst.commands(), name
+
+
+def test_a_robot_without_a_record_gets_minus_one_and_its_command_untouched():
+    cmd = Command(robot_id=9, seq=3, vx_m_s=0.5)
+    assert pp.decode_burst_record_into(cmd, _frame(BURSTS[0][2]), 9) == -1
+    assert cmd == Command(robot_id=9, seq=3, vx_m_s=0.5)
 
 
 def test_sixteen_robots_fit_one_burst_of_five_chunks():
@@ -229,7 +249,7 @@ def test_burst_assembler_rebuilds_the_frame_from_its_chunks():
         chunks = _burst_chunks(hex_text)
         results = [assembler.feed(chunk) for chunk in chunks]
         assert results == [False] * (len(chunks) - 1) + [True], name
-        assert pp.decode_burst_into(Burst(), assembler.frame, Command) == burst, name
+        assert [c for _, c in _records(assembler.frame)] == burst.commands(), name
 
 
 def test_burst_chunks_carry_their_index_and_pad_with_zeros():
@@ -245,8 +265,7 @@ def test_burst_assembler_drops_a_frame_with_a_lost_chunk_and_takes_the_next():
     results = [assembler.feed(c) for c in (chunks[0], chunks[1], chunks[3], chunks[4])]
     results += [assembler.feed(c) for c in chunks]
     assert results == [False] * 8 + [True]
-    assert assembler.bad_frames == 0  # a gap in the indices is seen at once, never CRC-checked
-    assert assembler.dropped == 2  # chunks 3 and 4 continued nothing
+    assert assembler.dropped == 2  # a gap in the indices is seen at once: chunks 3 and 4 continued nothing
 
 
 def test_burst_assembler_ignores_chunks_until_a_first_chunk():
@@ -256,35 +275,34 @@ def test_burst_assembler_ignores_chunks_until_a_first_chunk():
     assert assembler.next_index == 0
 
 
-def test_a_flipped_bit_in_a_burst_fails_its_crc_and_leaves_the_burst_untouched():
+def test_a_flipped_bit_in_a_burst_fails_its_crc_and_leaves_the_command_untouched():
     frame = _frame(BURSTS[0][2])
-    before = Burst(seq=1, records=[Command(robot_id=2, seq=1)])
     for bit in range(4 * 8, len(frame) * 8):  # past the header (a changed mask changes the length)
         flipped = bytearray(frame)
         flipped[bit // 8] ^= 1 << (bit % 8)
-        target = Burst(seq=1, records=[Command(robot_id=2, seq=1)])
-        _raises(CrcError, pp.decode_burst_into, target, flipped, Command)
-        assert target == before
+        target = Command(robot_id=4, seq=1)
+        _raises(CrcError, pp.decode_burst_record_into, target, flipped, 4)
+        assert target == Command(robot_id=4, seq=1)
 
 
 def test_burst_records_out_of_id_order_or_too_many_are_refused():
     buf = bytearray(pp.BURST_BUFFER_LEN)
-    _raises(FieldRangeError, pp.encode_burst_into, buf, Burst(records=[Command(robot_id=5), Command(robot_id=4)]))
-    _raises(FieldRangeError, pp.encode_burst_into, buf, Burst(records=[Command(robot_id=5), Command(robot_id=5)]))
-    _raises(FieldRangeError, pp.encode_burst_into, buf, Burst(records=[]))
+    _raises(FieldRangeError, encode_burst_into, buf, Burst(records=[Command(robot_id=5), Command(robot_id=4)]))
+    _raises(FieldRangeError, encode_burst_into, buf, Burst(records=[Command(robot_id=5), Command(robot_id=5)]))
+    _raises(FieldRangeError, encode_burst_into, buf, Burst(records=[]))
     _raises(FieldRangeError, Burst, 0, [Command(robot_id=i % 16) for i in range(17)])
 
 
 def test_a_burst_without_robots_or_with_a_short_buffer_is_refused():
     frame = _frame(BURSTS[0][2])
-    _raises(LengthError, pp.decode_burst_into, Burst(), frame[:-1], Command)
+    _raises(LengthError, pp.decode_burst_record_into, Command(), frame[:-1], 4)
     empty = bytearray(b"\x40\x01\x00\x00")
     empty += bytes(((pp.crc16(empty, 4) & 0xFF), pp.crc16(empty, 4) >> 8))
-    _raises(FieldRangeError, pp.decode_burst_into, Burst(), empty, Command)
+    _raises(FieldRangeError, pp.decode_burst_record_into, Command(), empty, 4)
     other = bytearray(frame)
     other[0] = 0x41
     crc = pp.crc16(other, len(other) - 2)
     other[-2] = crc & 0xFF
     other[-1] = crc >> 8
-    _raises(FieldRangeError, pp.decode_burst_into, Burst(), other, Command)
-    _raises(CrcError, pp.decode_burst_into, Burst(), frame[:-2] + b"\x00\x00", Command)
+    _raises(FieldRangeError, pp.decode_burst_record_into, Command(), other, 4)
+    _raises(CrcError, pp.decode_burst_record_into, Command(), frame[:-2] + b"\x00\x00", 4)

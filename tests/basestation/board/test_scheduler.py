@@ -227,12 +227,17 @@ def _slotted(robots, **config):
 
 def _burst_sent(radio):
     """The burst the radio's chunks carry (they must assemble into one)."""
-    from protocol.messages import Burst
+    from protocol.burst import Burst
 
     assembler = pp.BurstAssembler()
     done = [assembler.feed(payload) for _, payload, _ in radio.sent]
     assert done[-1] and not any(done[:-1])
-    return pp.decode_burst_into(Burst(), assembler.frame, Command)
+    records = []
+    for robot_id in range(pp.ROBOT_COUNT_MAX):
+        cmd = Command()
+        if pp.decode_burst_record_into(cmd, assembler.frame, robot_id) >= 0:
+            records.append(cmd)
+    return Burst(assembler.frame[1], records)
 
 
 def test_slotted_sends_one_burst_then_listens_for_every_slot():
