@@ -35,7 +35,7 @@ from host_ai.game.state import (
     GameState,
     GameTracker,
 )
-from host_ai.geometry import angle_of, norm, unit
+from host_ai.geometry import angle_of, norm, perp, point_segment_distance, unit
 from host_ai.skills.command import RobotCommand
 from host_ai.ssl.referee import RefereeInput
 from host_ai.world.state import BallState, RobotState, WorldState
@@ -87,6 +87,10 @@ class Opponents:
                 command = RobotCommand(target_pos_m=ring[robot_id], target_heading_rad=angle_of(ball - ring[robot_id]))
             else:
                 command = RobotCommand(target_pos_m=self._spot(robot_id, ball, game), target_heading_rad=math.pi)
+            if game.phase != RUNNING and command.target_pos_m is not None and robot_id != kicker:
+                # their go-to-point knows no obstacles: round the ball, never through it
+                detour = _around(body.pos_m, command.target_pos_m, ball, keep + 0.05)
+                command = RobotCommand(target_pos_m=detour, target_heading_rad=command.target_heading_rad)
             physics.command(robot_id, command, ours=self.key)
         if game.phase == BALL_PLACEMENT and game.ours and game.placement_target_m is not None:
             self._carry_ball(-np.asarray(game.placement_target_m, dtype=float), dt_s)
@@ -156,3 +160,15 @@ class Opponents:
                 bodies[robot_id] = RobotState(robot_id, -body.pos_m, body.heading_rad + math.pi, -body.vel_m_s)
         ball = BallState(-physics.ball.pos_m, -physics.ball.vel_m_s)
         return WorldState(physics.t_s, ball, bodies, {}, self.field)
+
+
+def _around(pos: np.ndarray, target: np.ndarray, ball: np.ndarray, clearance_m: float) -> np.ndarray:
+    """target, or a waypoint beside the ball on pos's side when the straight way passes the ball
+    closer than clearance_m."""
+    if norm(target - pos) < 1e-6 or point_segment_distance(ball, pos, target) >= clearance_m:
+        return target
+    direction = unit(target - pos)
+    side = perp(direction)
+    if float((pos - ball) @ side) < 0.0:
+        side = -side
+    return ball + side * (clearance_m + 0.15)

@@ -144,6 +144,8 @@ class SetPlays:
         for robot_id in sorted(spots, key=lambda i: (i != game.goalie_id, i)):
             spot = spots[robot_id]
             here = world.ours[robot_id].pos_m
+            if game.phase == BALL_PLACEMENT and game.ours is False and game.placement_target_m is not None:
+                spot = _same_side(spot, here, ball, game.placement_target_m)
             if game.ball_distance_m is not None and world.ball is not None:
                 keep = game.ball_distance_m + field.robot_radius_m
                 if norm(here - ball) < keep:
@@ -253,6 +255,24 @@ def _legalize(field: Field, game: GameState, robot_id: int, p: Vec, ball: Vec | 
             ball is None or game.ball_distance_m is None or norm(p - ball) >= game.ball_distance_m + r):
             break
     return p
+
+
+def _same_side(spot: Vec, here: Vec, a: Vec, b: Vec) -> Vec:
+    """spot, or its mirror image across the line a-b when it lies on the other side of the line
+    from `here` and beside the segment: a robot does not cross their placement's path (the ball
+    moves along it, and a path round its end met the ball on its way)."""
+    along = b - a
+    length2 = float(along @ along)
+    if length2 < 1e-12:
+        return spot
+
+    def side(p: Vec) -> float:
+        return float(along[0] * (p[1] - a[1]) - along[1] * (p[0] - a[0]))
+    t = float((spot - a) @ along) / length2
+    if side(spot) * side(here) >= 0.0 or not 0.0 <= t <= 1.0:
+        return spot
+    foot = a + t * along
+    return 2.0 * foot - spot
 
 
 def _assign_spots(world: WorldState, robot_ids: list[int], spots: list[Vec]) -> dict[int, Vec]:

@@ -10,6 +10,7 @@ from host_ai.field import Field
 from host_ai.game.rules import PENALTY_BEHIND_M, STOP_BALL_DISTANCE_M
 from host_ai.game.state import GameTracker
 from host_ai.geometry import norm, vec
+from host_ai.roles.set_plays import _same_side
 from host_ai.roles.team import TeamAI
 from host_ai.ssl.referee import RefereeInput
 from host_ai.world.state import BallState, RobotState, WorldState
@@ -138,3 +139,12 @@ def test_in_stop_before_our_free_kick_the_nearest_robot_waits_behind_the_ball():
     assert spot[0] < world.ball.pos_m[0]  # on our side of it, facing their goal
     _, plain, _ = _play(["STOP"], world)
     assert norm(_targets(plain)[nearest] - spot) > 0.1  # without the announcement it stands elsewhere
+
+
+def test_at_their_placement_a_spot_across_the_balls_path_is_mirrored_to_the_robots_side():
+    a, b = vec(3.0, 2.0), vec(-3.0, -2.0)
+    here, across = vec(1.0, -1.0), vec(-1.0, 1.0)  # either side of the line, beside the segment
+    mirrored = _same_side(across, here, a, b)
+    assert mirrored == pytest.approx(vec(7.0 / 13.0, -17.0 / 13.0))  # across y = 2x/3
+    assert _same_side(vec(1.5, -1.0), here, a, b) == pytest.approx(vec(1.5, -1.0))  # same side: kept
+    assert _same_side(vec(-6.0, -3.0), here, a, b) == pytest.approx(vec(-6.0, -3.0))  # beyond the end: kept
