@@ -447,13 +447,16 @@ def decode_burst_record_into(cmd, buf, robot_id):
         raise LengthError("burst of " + str(len(buf)) + " bytes")
     # The mask says how long the frame is, so it is read first; every other field only after
     # the CRC-16 over that length.
-    header, seq, mask = unpack_from("<BBH", buf, 0)
+    # (bytes read by index: no tuple is allocated, as the radio IRQ calls this)
+    header = buf[0]
+    mask = buf[2] | buf[3] << 8
     count = _popcount(mask)
     length = burst_len(count)
     if len(buf) < length:
         raise LengthError("burst of " + str(len(buf)) + " bytes, its mask needs " + str(length))
-    if crc16(buf, length - 2) != unpack_from("<H", buf, length - 2)[0]:
+    if crc16(buf, length - 2) != buf[length - 2] | buf[length - 1] << 8:
         raise CrcError("CRC-16 mismatch")
+    seq = buf[1]
     if header >> 4 != TYPE_BURST:
         raise UnknownTypeError("frame type " + str(header >> 4) + ", expected 4")
     if header & 0x0F:

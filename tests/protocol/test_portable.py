@@ -306,3 +306,26 @@ def test_a_burst_without_robots_or_with_a_short_buffer_is_refused():
     other[-1] = crc >> 8
     _raises(FieldRangeError, pp.decode_burst_record_into, Command(), other, 4)
     _raises(CrcError, pp.decode_burst_record_into, Command(), frame[:-2] + b"\x00\x00", 4)
+
+
+def test_the_burst_assembler_allocates_nothing_per_chunk_under_micropython():
+    import sys
+
+    if sys.implementation.name != "micropython":
+        return  # gc.mem_alloc is MicroPython's
+    import gc
+
+    chunks = _burst_chunks(BURSTS[1][2])
+    assembler = pp.BurstAssembler()
+    for chunk in chunks:
+        assembler.feed(chunk)
+    gc.collect()
+    gc.disable()
+    try:
+        before = gc.mem_alloc()
+        for _ in range(20):
+            for chunk in chunks:
+                assembler.feed(chunk)
+        assert gc.mem_alloc() == before
+    finally:
+        gc.enable()
