@@ -49,6 +49,7 @@ from sim.delivery import (
     DEFAULT_CONDITIONS,
     DEFAULT_ROBOTS,
     DEFAULT_SCHEMES,
+    MAX_SECONDS,
     delivery_markdown,
     delivery_plot,
     delivery_rows,
@@ -105,6 +106,13 @@ def start_seconds(text: str) -> float:
 
 
 loss_spec = checked_by(parse_loss_spec)
+
+
+def delivery_seconds(text: str) -> float:
+    value = positive_float(text)
+    if value > MAX_SECONDS:
+        raise argparse.ArgumentTypeError(f"at most {MAX_SECONDS:g} simulated seconds, got {text}")
+    return value
 interferer_specs = checked_by(parse_interferers)
 profile_name = checked_by(get_profile)
 
@@ -147,7 +155,8 @@ def build_parser() -> OneLineParser:
     delivery.add_argument("--condition", type=checked_by(parse_condition), action="append", dest="conditions",
                           help="a row's channel: a loss spec, optionally +interferer specs joined by ';', "
                                f"passed to the simulator (repeat for more rows; default: {' '.join(DEFAULT_CONDITIONS)})")
-    delivery.add_argument("--seconds", type=positive_float, default=60.0, help="simulated seconds per row")
+    delivery.add_argument("--seconds", type=delivery_seconds, default=60.0,
+                          help=f"simulated seconds per row (at most {MAX_SECONDS:g})")
     delivery.add_argument("--seed", type=int, default=0)
     delivery.add_argument("--json", type=output_path)
     delivery.add_argument("--plot", type=image_path, help="delivery within 5 ms against time (.png, ...)")

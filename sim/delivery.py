@@ -40,6 +40,7 @@ AI_FRAME_HZ = 60
 WITHIN_US = (5_000, 10_000)  # the table's columns: delivered within 5 ms and within 10 ms
 TAIL_S = 0.25  # the run goes on this long after the last measured frame (frames keep coming)
 BIN_S = 0.1  # the timeline's bins (by the frame's entry time)
+MAX_SECONDS = 1000.0  # the robots' ticks_us wrap at 2**30 us (1073 s): a run stays inside one period
 SEQ_COUNT = 256
 
 
@@ -196,6 +197,8 @@ def run_delivery(
     robots under `loss` (a condition: parse_condition), plus TAIL_S more; the delivery figures, the board's accounting and the
     timeline. `setup(system, start_us)`, if given, is called before the run (to add interferers);
     `config` overrides scheduler settings (SchedulerConfig, e.g. retry_unacked=False)."""
+    if not 0 < seconds <= MAX_SECONDS:
+        raise ValueError(f"a delivery run lasts at most {MAX_SECONDS:g} simulated s, got {seconds:g}")
     robot_ids = list(range(robots))
     meter = DeliveryMeter(robot_ids)
     channel_loss, interferers = parse_condition(loss)

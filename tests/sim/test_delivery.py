@@ -150,3 +150,8 @@ def test_a_bad_interferer_in_a_condition_is_one_line_and_exit_2(capsys):
     for condition in ("none+wifi:ch=99", "none+", "bogus+base:ch=100"):
         assert main(["delivery", "--condition", condition]) == 2
         assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_a_run_longer_than_one_ticks_period_is_refused(capsys):
+    assert main(["delivery", "--seconds", "5000"]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
