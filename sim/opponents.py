@@ -74,6 +74,9 @@ class Opponents:
         keep = STOP_BALL_DISTANCE_M + self.field.robot_radius_m + self.field.ball_radius_m
         for robot_id in ids:
             body = physics.robots[(self.key, robot_id)]
+            if game.phase != RUNNING and physics.holds_ball(robot_id, ours=self.key) and not (
+                    robot_id == kicker and game.ours):
+                physics.ball.held_by = None  # play stopped or the ball is ours: they let it go
             if game.phase == HALT:
                 command = RobotCommand(vel_m_s=np.zeros(2), omega_rad_s=0.0)
             elif robot_id == kicker and game.ours:

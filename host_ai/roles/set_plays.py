@@ -146,12 +146,12 @@ class SetPlays:
             here = world.ours[robot_id].pos_m
             if game.phase == BALL_PLACEMENT and game.ours is False and game.placement_target_m is not None:
                 spot = _same_side(spot, here, ball, game.placement_target_m)
-            if game.ball_distance_m is not None and world.ball is not None:
-                keep = game.ball_distance_m + field.robot_radius_m
-                if norm(here - ball) < keep:
-                    # inside the ball's circle: out the nearest way first (a spot beyond the ball
-                    # means a path round it, through whoever crowds it)
-                    spot = ball + (unit(here - ball) if norm(here - ball) > 1e-6 else unit(field.our_goal_m - ball)) * (keep + 0.1)
+            inside_ball = (game.ball_distance_m is not None and world.ball is not None
+                           and norm(here - ball) < game.ball_distance_m + field.robot_radius_m)
+            if inside_ball or game.zones.contains(here, robot_id):
+                # inside the ball's circle or a zone: out the nearest way first (a spot beyond it
+                # means a path round or along it, through whoever crowds the ball)
+                spot = here
             spot = self.legal_spot(world, game, robot_id, spot, taken)
             kept = self._spots.get(robot_id)
             if kept is not None and norm(spot - kept) < SPOT_KEEP_M:
