@@ -78,6 +78,7 @@ class HubConfig:
         return GetBallConfig(limits=limits, intercept_margin_s=default.intercept_margin_s + self.loop_latency_s)
 
 
+WAITING_GAP_M = 0.04  # a waiting kicker's hull keeps this from the ball on its way (it waits 0.08 m off)
 PLAN_LATENCIES_KEPT = 216_000  # one hour of frames at 60 Hz
 RECONNECT_EVERY_FRAMES = 30  # about half a second at 60 Hz between attempts on a lost planner
 
@@ -182,12 +183,20 @@ class Hub:
             at_ball = {i for i, role in self.team.roles.items() if role.name == ACTIVE}
         else:
             at_ball = {game.ball_robot} if game.ball_robot is not None else set()
+        waiting = (world.ball is not None and game.ball_robot is not None and not game.kick_allowed
+                   and game.placement_target_m is None)
+        if waiting:  # a kicker waiting for the start goes round the ball to its back, not through it
+            index[("ball_near",)] = len(obstacles)
+            obstacles.append({"x": float(world.ball.pos_m[0]), "y": float(world.ball.pos_m[1]),
+                              "r": self.field.robot_radius_m + self.field.ball_radius_m + WAITING_GAP_M})
         half = np.array([self.field.half_length_m - c.field_margin_m, self.field.half_width_m - c.field_margin_m])
         request = []
         for robot_id, command in wanted.items():
             state = world.ours[robot_id]
             ball_ignored = robot_id in at_ball and ("ball",) in index
             exempt_discs = [index[("disc", k)] for k, ex in enumerate(zones.disc_exempt) if robot_id in ex]
+            if waiting and robot_id != game.ball_robot:
+                exempt_discs.append(index[("ball_near",)])
             request.append({
                 "id": robot_id,
                 "pos": [float(v) for v in np.clip(state.pos_m, -half, half)],

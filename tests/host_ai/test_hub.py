@@ -281,3 +281,16 @@ def test_a_kick_or_the_dribbler_where_the_game_state_forbids_them_is_not_sent():
     assert frame.kick_m_s == 0.0 and frame.dribbler == 0.0
     frame = Hub(Field(), team, FakePlanner(), FakeBoard()).decide(_world())[0]
     assert frame.kick_m_s == pytest.approx(5.0) and frame.dribbler > 0.0
+
+
+def test_a_kicker_waiting_for_the_start_has_the_ball_as_a_small_obstacle_the_others_do_not():
+    game = _game("PREPARE_KICKOFF_YELLOW")
+    kicker = game.ball_robot
+    planner = FakePlanner()
+    team = FakeTeam({kicker: RobotCommand(target_pos_m=np.array([-0.2, 0.0]))})
+    Hub(Field(), team, planner, FakeBoard()).decide(_world(), game)
+    obstacles, robots = planner.calls[0][1], planner.calls[0][2]
+    near = len(obstacles) - 1
+    big = next(k for k, o in enumerate(obstacles) if o["r"] == pytest.approx(game.ball_distance_m + Field().robot_radius_m))
+    assert obstacles[near]["r"] == pytest.approx(Field().robot_radius_m + Field().ball_radius_m + 0.04)
+    assert near not in robots[0]["ignore"] and big in robots[0]["ignore"]  # the small disc, not the big one
