@@ -167,8 +167,10 @@ class Opponents:
 
 def _around(pos: np.ndarray, target: np.ndarray, ball: np.ndarray, clearance_m: float) -> np.ndarray:
     """target, or a waypoint beside the ball on pos's side when the straight way passes the ball
-    closer than clearance_m."""
-    if norm(target - pos) < 1e-6 or point_segment_distance(ball, pos, target) >= clearance_m:
+    closer than clearance_m (from inside that distance, the target: the way out is straight)."""
+    if norm(target - pos) < 1e-6 or norm(pos - ball) < clearance_m:
+        return target  # nothing to go round, or already inside: straight out is the way
+    if point_segment_distance(ball, pos, target) >= clearance_m:
         return target
     direction = unit(target - pos)
     side = perp(direction)
