@@ -106,7 +106,6 @@ class StateFigures:
     figures: dict[str, _Worst] = field(default_factory=dict)
     violations: dict[str, int] = field(default_factory=dict)
     first_violation_s: dict[str, float] = field(default_factory=dict)
-    samples: dict[str, list[float]] = field(default_factory=dict)
 
     def worst(self, name: str, lowest: bool) -> _Worst:
         if name not in self.figures:
@@ -118,18 +117,13 @@ class StateFigures:
         self.violations[rule] = self.violations.get(rule, 0) + 1
         self.first_violation_s.setdefault(rule, t_s)
 
-    def sample(self, name: str, value: float) -> None:
-        self.samples.setdefault(name, []).append(value)
-
 
 @dataclass
 class _Current:
     phase: str
     ours: bool | None
     since_s: float
-    ball_robot: int | None
     rest_s: float | None = None
-    kicked: bool = False
     started_checked: bool = False
     placement_t_s: float | None = None
 
@@ -168,7 +162,7 @@ class FoulMeter:
         key = _key(game.phase, game.ours)
         if self.current is None or game.new_command or (game.phase, game.ours) != (self.current.phase, self.current.ours):
             self._leave(truth)
-            self.current = _Current(game.phase, game.ours, truth.t_s, game.ball_robot)
+            self.current = _Current(game.phase, game.ours, truth.t_s)
             self.states.setdefault(key, StateFigures()).visits += 1
         if referee is not None:
             self._cards(truth, referee, game)
@@ -197,7 +191,6 @@ class FoulMeter:
         if current.rest_s is None and self._top_speed(truth) < REST_M_S:
             current.rest_s = now
             figures.worst("at_rest_after_s", lowest=False).see(now, truth.t_s)
-            figures.sample("at_rest_after_s", now)
             if now > HALT_STOP_S:
                 figures.violate(f"at rest later than {HALT_STOP_S:g} s", truth.t_s)
 
@@ -278,7 +271,6 @@ class FoulMeter:
                 error = math.hypot(*(truth.ball.pos_m - target))
                 figures.worst("time_s", lowest=False).see(now, truth.t_s)
                 figures.worst("error_m", lowest=False).see(error, truth.t_s)
-                figures.sample("time_s", now)
             return
         if now < DISTANCE_GRACE_S:
             return

@@ -69,7 +69,7 @@ class Opponents:
         ball = physics.ball.pos_m.copy()
         self.state = game = self.game.update(self.referee.state, self._their_world())
         ids = sorted(self.spots)
-        kicker = None if game.ball_robot is None else game.ball_robot
+        kicker = game.ball_robot
         ring = self._ring(ball, ids) if self.adversarial and self._ball_is_ours_or_stopped(game) else {}
         keep = STOP_BALL_DISTANCE_M + self.field.robot_radius_m + self.field.ball_radius_m
         for robot_id in ids:

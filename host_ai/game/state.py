@@ -169,7 +169,6 @@ class GameTracker:
         self.division = division
         self._phase = _Phase(RUNNING, None, 0.0, None)
         self._counter: int | None = None
-        self._last_action: str | None = None
         self.ball_robot: int | None = None
         self.transitions: list[tuple[float, str, bool | None]] = []
         """Every phase the tracker entered, as (world time, phase, ours)."""
@@ -186,7 +185,6 @@ class GameTracker:
         if new:
             self._counter = referee.command_counter
             self._enter(self._phase_of(referee), world)
-            self._last_action = referee.action
         self._ball_in_play(world)
         return self._state(referee, world, new)
 
