@@ -78,6 +78,10 @@ class HubConfig:
         return GetBallConfig(limits=limits, intercept_margin_s=default.intercept_margin_s + self.loop_latency_s)
 
 
+# How far into a forbidden region a robot may still brake (`Hub._keep_out`): the regions carry
+# the game state's margins (0.15 m round the ball, 0.10 m round the zones), so this leaves
+# most of them between the robot and the rule's line.
+KEEP_OUT_GUARD_M = 0.05
 WAITING_GAP_M = 0.04  # a waiting kicker's hull keeps this from the ball on its way (it waits 0.08 m off)
 PLAN_LATENCIES_KEPT = 216_000  # one hour of frames at 60 Hz
 RECONNECT_EVERY_FRAMES = 30  # about half a second at 60 Hz between attempts on a lost planner
@@ -140,6 +144,7 @@ class Hub:
         if game.speed_max_m_s is not None and speed > game.speed_max_m_s:
             vel = vel * (game.speed_max_m_s / speed)
         touch = game.may_touch(robot_id)
+        vel = self._keep_out(world, robot_id, np.asarray(vel, dtype=float), game, touch)
         self.last_cmd_vel[robot_id] = np.asarray(vel, dtype=float)
         if command.omega_rad_s is not None:
             omega = command.omega_rad_s
@@ -159,6 +164,34 @@ class Hub:
             kicker_arm=True,
         )
 
+    def _keep_out(self, world: WorldState, robot_id: int, vel: np.ndarray, game: GameState, touch: bool) -> np.ndarray:
+        """vel with its speed into each forbidden region (the state's zones and, for a robot
+        that may not touch the ball, the ball's circle) cut to the speed from which the robot
+        still stops KEEP_OUT_GUARD_M inside the region's edge, counting the loop latency; its
+        speed along the edge and out of it is left alone.
+
+        The planner keeps every path out of these regions; this holds where a path does not:
+        a robot cutting the corner of a curve round the ball, a target that flips behind a
+        robot at speed, a state that changes under a moving robot (STOP comes while it chases
+        the ball into their defense area)."""
+        c = self.config
+        pos = world.ours[robot_id].pos_m
+        edges = game.zones.edges(pos, robot_id)
+        if game.ball_distance_m is not None and world.ball is not None and not touch:
+            offset = pos - world.ball.pos_m
+            distance = float(np.hypot(*offset))
+            radius = game.ball_distance_m + self.field.robot_radius_m
+            normal = offset / distance if distance > 1e-9 else np.array([1.0, 0.0])
+            edges.append((distance - radius, normal))
+        for distance, normal in edges:
+            inward = -float(vel @ normal)
+            if inward <= 0.0:
+                continue
+            cap = stop_speed(distance + KEEP_OUT_GUARD_M, c.brake_m_s2, c.loop_latency_s)
+            if inward > cap:
+                vel = vel + (inward - cap) * normal
+        return vel
+
     def _plan(self, world: WorldState, commands: dict[int, RobotCommand], game: GameState) -> dict[int, np.ndarray]:
         """World-frame velocities from the planner service for every target-point command."""
         c = self.config
@@ -176,7 +209,8 @@ class Hub:
                 clearance = max(clearance, game.ball_distance_m + self.field.robot_radius_m)
             obstacles.append({"x": float(world.ball.pos_m[0]), "y": float(world.ball.pos_m[1]), "r": clearance})
         zones = game.zones
-        for k, (x, y, r) in enumerate(zones.discs):
+        discs = zones.planner_discs()
+        for k, ((x, y, r), _) in enumerate(discs):
             index[("disc", k)] = len(obstacles)
             obstacles.append({"x": x, "y": y, "r": r})
         if game.touch_allowed:
@@ -194,7 +228,7 @@ class Hub:
         for robot_id, command in wanted.items():
             state = world.ours[robot_id]
             ball_ignored = robot_id in at_ball and ("ball",) in index
-            exempt_discs = [index[("disc", k)] for k, ex in enumerate(zones.disc_exempt) if robot_id in ex]
+            exempt_discs = [index[("disc", k)] for k, (_, ex) in enumerate(discs) if robot_id in ex]
             if waiting and robot_id != game.ball_robot:
                 exempt_discs.append(index[("ball_near",)])
             request.append({
@@ -313,11 +347,17 @@ def stoppable(vel_m_s: np.ndarray, to_go_m: float, brake_m_s2: float, latency_s:
     and the firmware's ramp it acts tens of ms later, and robots arrived at their targets at
     full speed (Get Ball ran through its meeting point, positional robots circled their spots).
     """
-    a, t = brake_m_s2, latency_s
-    # max(0, .): at to_go = 0 rounding can leave the root a hair below a t
-    cap = max(0.0, -a * t + math.sqrt((a * t) ** 2 + 2.0 * a * max(0.0, to_go_m)))
+    cap = stop_speed(to_go_m, brake_m_s2, latency_s)
     speed = float(np.hypot(*vel_m_s))
     return vel_m_s * (cap / speed) if speed > cap else vel_m_s
+
+
+def stop_speed(to_go_m: float, brake_m_s2: float, latency_s: float) -> float:
+    """The speed from which a robot braking at brake_m_s2 after latency_s stops within to_go_m
+    (v t + v^2 / 2a = d; 0 for no room)."""
+    a, t = brake_m_s2, latency_s
+    # max(0, .): at to_go = 0 rounding can leave the root a hair below a t
+    return max(0.0, -a * t + math.sqrt((a * t) ** 2 + 2.0 * a * max(0.0, to_go_m)))
 
 
 def _clamp(value: float, limit: float) -> float:

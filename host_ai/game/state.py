@@ -24,7 +24,8 @@ It reads no clock and opens nothing: time is the world's (`WorldState.t_s`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -77,31 +78,79 @@ class Margins:
 @dataclass(frozen=True)
 class Zones:
     """Where our robots' centres must not go, in the AI's frame: axis-aligned rectangles
-    [xmin, ymin, xmax, ymax] and discs (x, y, r); each with the robots allowed in it."""
+    [xmin, ymin, xmax, ymax], discs (x, y, r) and capsules (ax, ay, bx, by, r: every point
+    within r of the segment a-b, a placement's line or a rolling ball's path); each with the
+    robots allowed in it. The planner takes rectangles as zones and discs as obstacles, a
+    capsule as the discs that cover it (`planner_discs`); everything else reads the exact
+    shapes (`edges`)."""
 
     rects: tuple[tuple[float, float, float, float], ...] = ()
     discs: tuple[tuple[float, float, float], ...] = ()
     rect_exempt: tuple[frozenset[int], ...] = ()
     disc_exempt: tuple[frozenset[int], ...] = ()
+    capsules: tuple[tuple[float, float, float, float, float], ...] = ()
+    capsule_exempt: tuple[frozenset[int], ...] = ()
 
     def add_rect(self, rect: tuple[float, float, float, float], exempt: frozenset[int] = frozenset()) -> Zones:
-        return Zones(self.rects + (tuple(float(v) for v in rect),), self.discs, self.rect_exempt + (exempt,),
-                     self.disc_exempt)
+        return replace(self, rects=self.rects + (tuple(float(v) for v in rect),),
+                       rect_exempt=self.rect_exempt + (exempt,))
 
     def add_disc(self, disc: tuple[float, float, float], exempt: frozenset[int] = frozenset()) -> Zones:
-        return Zones(self.rects, self.discs + (tuple(float(v) for v in disc),), self.rect_exempt,
-                     self.disc_exempt + (exempt,))
+        return replace(self, discs=self.discs + (tuple(float(v) for v in disc),),
+                       disc_exempt=self.disc_exempt + (exempt,))
+
+    def add_capsule(self, a: Vec, b: Vec, radius_m: float, exempt: frozenset[int] = frozenset()) -> Zones:
+        capsule = (float(a[0]), float(a[1]), float(b[0]), float(b[1]), float(radius_m))
+        return replace(self, capsules=self.capsules + (capsule,), capsule_exempt=self.capsule_exempt + (exempt,))
+
+    def planner_discs(self) -> list[tuple[tuple[float, float, float], frozenset[int]]]:
+        """Every disc and the discs covering every capsule, each with its exempt robots."""
+        out = list(zip(self.discs, self.disc_exempt, strict=True))
+        for (ax, ay, bx, by, r), exempt in zip(self.capsules, self.capsule_exempt, strict=True):
+            out += [(disc, exempt) for disc in corridor_discs((ax, ay), (bx, by), r)]
+        return out
+
+    def edges(self, p: Vec, robot_id: int | None = None, rects: bool = True) -> list[tuple[float, np.ndarray]]:
+        """For each zone that applies to robot_id (every zone when None; the rectangles only if
+        `rects`): the distance from p to its edge (negative inside) and the unit normal out of
+        it at the nearest edge point."""
+        x, y = float(p[0]), float(p[1])
+        out = []
+        for (x0, y0, x1, y1), exempt in zip(self.rects, self.rect_exempt, strict=True):
+            if robot_id in exempt or not rects:
+                continue
+            if x0 < x < x1 and y0 < y < y1:  # inside: out through the nearest side
+                out.append(min((x0 - x, (-1.0, 0.0)), (x - x1, (1.0, 0.0)), (y0 - y, (0.0, -1.0)),
+                               (y - y1, (0.0, 1.0)), key=lambda e: -e[0]))
+            else:
+                out.append(_away((x, y), (min(max(x, x0), x1), min(max(y, y0), y1)), 0.0))
+        for (cx, cy, r), exempt in zip(self.discs, self.disc_exempt, strict=True):
+            if robot_id not in exempt:
+                out.append(_away((x, y), (cx, cy), r))
+        for (ax, ay, bx, by, r), exempt in zip(self.capsules, self.capsule_exempt, strict=True):
+            if robot_id not in exempt:
+                dx, dy = bx - ax, by - ay
+                length2 = dx * dx + dy * dy
+                t = 0.0 if length2 == 0.0 else min(1.0, max(0.0, ((x - ax) * dx + (y - ay) * dy) / length2))
+                side = (-dy, dx) if length2 > 0.0 else (1.0, 0.0)
+                out.append(_away((x, y), (ax + t * dx, ay + t * dy), r, side))
+        return [(d, np.asarray(n, dtype=float)) for d, n in out]
 
     def contains(self, p: Vec, robot_id: int | None = None) -> bool:
         """Whether p lies in a zone that applies to robot_id (every zone when None)."""
-        x, y = float(p[0]), float(p[1])
-        for (x0, y0, x1, y1), exempt in zip(self.rects, self.rect_exempt, strict=True):
-            if robot_id not in exempt and x0 < x < x1 and y0 < y < y1:
-                return True
-        for (cx, cy, r), exempt in zip(self.discs, self.disc_exempt, strict=True):
-            if robot_id not in exempt and (x - cx) ** 2 + (y - cy) ** 2 < r * r:
-                return True
-        return False
+        return any(d < 0.0 for d, _ in self.edges(p, robot_id))
+
+
+def _away(p: tuple[float, float], q: tuple[float, float], radius_m: float,
+          default: tuple[float, float] = (1.0, 0.0)) -> tuple[float, tuple[float, float]]:
+    """Distance from p to the circle of radius_m round q, and the unit normal from q through p
+    (`default`, normalised, when p is q)."""
+    dx, dy = p[0] - q[0], p[1] - q[1]
+    distance = math.hypot(dx, dy)
+    if distance < 1e-9:
+        norm_ = math.hypot(*default) or 1.0
+        return -radius_m, (default[0] / norm_, default[1] / norm_)
+    return distance - radius_m, (dx / distance, dy / distance)
 
 
 @dataclass(frozen=True)
@@ -264,10 +313,12 @@ class GameTracker:
             kicker = self._ball_robot(world, goalie) if ours else None
             kw = dict(touch_allowed=False, ball_robot=kicker, kick_allowed=name == KICKOFF and bool(ours),
                       ball_distance_m=keep_ball)
-            # every robot in our half: the hull behind the halfway line
-            zones = zones.add_rect((-r - m.zone_m, -f.half_width_m - f.boundary_m,
-                                    f.half_length_m + f.boundary_m, f.half_width_m + f.boundary_m))
             exempt = frozenset() if kicker is None else frozenset({kicker})
+            # every robot in our half: the hull behind the halfway line (our kicker waits there,
+            # and after NORMAL_START goes to the ball)
+            zones = zones.add_rect((-r - m.zone_m, -f.half_width_m - f.boundary_m,
+                                    f.half_length_m + f.boundary_m, f.half_width_m + f.boundary_m),
+                                   exempt if name == KICKOFF else frozenset())
             zones = zones.add_disc((0.0, 0.0, f.centre_circle_radius_m + r + m.zone_m), exempt)
         elif name in (PREPARE_PENALTY, PENALTY):
             kicker = self._ball_robot(world, goalie) if ours else None
@@ -302,14 +353,12 @@ class GameTracker:
                 kw = dict(touch_allowed=False, kick_allowed=False, ball_distance_m=keep_ball,
                           placement_target_m=target)
                 if ball is not None and target is not None:
-                    for disc in corridor_discs(ball, target, keep_ball + r + m.zone_m):
-                        zones = zones.add_disc(disc)
+                    zones = zones.add_capsule(ball, target, keep_ball + r + m.zone_m)
         if kw.get("ball_distance_m") is not None and world.ball is not None and world.ball.speed_m_s > ROLLING_M_S:
             # a rolling ball's circle moves: keep out of where it rolls over the next seconds too
             ahead, _ = world.ball.predict(ROLLING_LOOKAHEAD_S)
             exempt = frozenset() if kw.get("ball_robot") is None else frozenset({kw["ball_robot"]})
-            for disc in corridor_discs(world.ball.pos_m, np.asarray(ahead, dtype=float), keep_ball + r)[1:]:
-                zones = zones.add_disc(disc, exempt)
+            zones = zones.add_capsule(world.ball.pos_m, ahead, keep_ball + r, exempt)
         return GameState(
             phase=name, ours=ours, command=referee.command, new_command=new, since_s=phase.since_s,
             next_phase=next_phase, next_ours=next_ours, zones=zones, goalie_id=goalie,

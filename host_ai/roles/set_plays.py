@@ -47,6 +47,7 @@ from host_ai.world.state import WorldState
 
 SPOT_KEEP_M = 1.0  # a new spot this close to the one a robot has is not worth a change of course
 SPOT_SEPARATION_M = 0.35  # two spots closer than this are moved apart (robot 0.18 m across)
+OPPONENT_SEPARATION_M = 0.30  # a spot this close to an opponent's centre is taken (two radii and a gap)
 KICK_KINDS = ("shoot", "pass")
 DEADLINE_SHOT_S = 1.5  # this close to the free-kick deadline the kicker takes any shot
 OFF_FIELD_M = 0.35  # robots sent off wait this far outside the touch line
@@ -212,19 +213,24 @@ class SetPlays:
         field = world.field
         ball = world.ball.pos_m if world.ball is not None else None
         p = np.asarray(spot, dtype=float).copy()
-        for attempt in range(12):
-            p = _legalize(field, game, robot_id, p, ball)
-            crowded = [q for q in taken if norm(p - q) < SPOT_SEPARATION_M]
+        # where an opponent stands is no spot (a ring of them round the ball leaves the gaps)
+        opponents = [s.pos_m for s in world.theirs.values()]
+        first = p = _legalize(field, game, robot_id, p, ball)
+        around = ball if ball is not None and game.ball_distance_m is not None else None
+        for attempt in range(13):
+            if attempt:  # step round the ball (or along y) from the first spot, either way in turn
+                step = (1 if attempt % 2 else -1) * ((attempt + 1) // 2)
+                if around is not None and norm(first - around) > 1e-6:
+                    angle = angle_of(first - around) + 0.35 * step
+                    p = around + np.array([math.cos(angle), math.sin(angle)]) * norm(first - around)
+                else:
+                    p = first + vec(0.0, SPOT_SEPARATION_M * step)
+                p = _legalize(field, game, robot_id, p, ball)
+            crowded = [q for q in taken if norm(p - q) < SPOT_SEPARATION_M] + [
+                q for q in opponents if norm(p - q) < OPPONENT_SEPARATION_M]
             if not crowded:
                 return p
-            # step sideways round the ball (or along y) from the nearest taken spot
-            around = ball if ball is not None and game.ball_distance_m is not None else None
-            if around is not None and norm(p - around) > 1e-6:
-                angle = angle_of(p - around) + (0.35 if attempt % 2 == 0 else -0.35) * (attempt // 2 + 1)
-                p = around + np.array([math.cos(angle), math.sin(angle)]) * max(norm(p - around), 0.01)
-            else:
-                p = p + vec(0.0, SPOT_SEPARATION_M * (1 if attempt % 2 == 0 else -1) * (attempt // 2 + 1))
-        return _legalize(field, game, robot_id, p, ball)
+        return first
 
 
 def _legalize(field: Field, game: GameState, robot_id: int, p: Vec, ball: Vec | None) -> Vec:
@@ -235,11 +241,12 @@ def _legalize(field: Field, game: GameState, robot_id: int, p: Vec, ball: Vec | 
             if norm(p - ball) < keep:
                 away = unit(p - ball) if norm(p - ball) > 1e-6 else unit(field.our_goal_m - ball)
                 p = ball + away * keep
-        for (cx, cy, radius), exempt in zip(game.zones.discs, game.zones.disc_exempt, strict=True):
-            centre = vec(cx, cy)
-            if robot_id not in exempt and norm(p - centre) < radius + 0.05:
-                away = unit(p - centre) if norm(p - centre) > 1e-6 else unit(field.our_goal_m - centre)
-                p = centre + away * (radius + 0.05)
+        for _ in range(3):  # out of a disc radially, out of a capsule across its line: the deepest first
+            distance, normal = min(game.zones.edges(p, robot_id, rects=False), key=lambda e: e[0],
+                                   default=(1.0, None))
+            if distance >= 0.05:
+                break
+            p = p + normal * (0.05 - distance)
         for (x0, y0, x1, y1), exempt in zip(game.zones.rects, game.zones.rect_exempt, strict=True):
             if robot_id in exempt or not (x0 < p[0] < x1 and y0 < p[1] < y1):
                 continue

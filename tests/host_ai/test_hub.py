@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from host_ai.field import ROBOT_SPEED_MAX_M_S, Field
 from host_ai.game.rules import KICK_SPEED_MAX_M_S
 from host_ai.game.state import GameTracker
-from host_ai.hub import BoardEvents, Hub, HubConfig, distance_to_go_m, stoppable
+from host_ai.hub import KEEP_OUT_GUARD_M, BoardEvents, Hub, HubConfig, distance_to_go_m, stoppable
 from host_ai.planning.client import PlannerError
 from host_ai.roles.assignment import ACTIVE, Role
 from host_ai.skills.command import RobotCommand
@@ -241,10 +241,14 @@ def test_the_planning_times_kept_are_bounded():
     assert hub.plan_latencies_ms.maxlen is not None
 
 
-def _game(command, **kw):
+def _referee(command, **kw):
     referee = RefereeInput("yellow")
     referee.feed(referee_packet(command, 1, **kw))
-    return GameTracker(Field()).update(referee.state, _world())
+    return referee.state
+
+
+def _game(command, **kw):
+    return GameTracker(Field()).update(_referee(command, **kw), _world())
 
 
 def test_halt_sends_every_robot_the_emergency_stop_and_plans_nothing():
@@ -294,3 +298,54 @@ def test_a_kicker_waiting_for_the_start_has_the_ball_as_a_small_obstacle_the_oth
     big = next(k for k, o in enumerate(obstacles) if o["r"] == pytest.approx(game.ball_distance_m + Field().robot_radius_m))
     assert obstacles[near]["r"] == pytest.approx(Field().robot_radius_m + Field().ball_radius_m + 0.04)
     assert near not in robots[0]["ignore"] and big in robots[0]["ignore"]  # the small disc, not the big one
+
+
+def _velocity_near_ball(vel, robot_at, game):
+    """The frame's world-frame velocity for one robot at robot_at commanded vel, ball at (1, 1)."""
+    world = _world(ours={0: RobotState(0, np.array(robot_at), 0.0)})
+    team = FakeTeam({0: RobotCommand(vel_m_s=np.array(vel))})
+    frame = Hub(Field(), team, FakePlanner(), FakeBoard()).decide(world, game)[0]
+    return np.array([frame.vx_m_s, frame.vy_m_s])  # heading 0: body frame is world frame
+
+
+def test_in_stop_a_robot_at_the_balls_circle_is_not_sent_further_in():
+    game = _game("STOP")
+    edge = game.ball_distance_m + Field().robot_radius_m
+    at = (1.0 - edge + KEEP_OUT_GUARD_M + 0.01, 1.0)  # inside the circle beyond the guard, left of the ball
+    vel = _velocity_near_ball((1.0, 0.5), at, game)
+    assert vel[0] == pytest.approx(0.0, abs=1e-9)  # no speed toward the ball
+    assert vel[1] == pytest.approx(0.5)  # along the edge: untouched
+
+
+def test_in_stop_a_robot_leaving_the_balls_circle_keeps_its_speed():
+    game = _game("STOP")
+    at = (1.0 - game.ball_distance_m, 1.0)
+    assert _velocity_near_ball((-1.0, 0.3), at, game) == pytest.approx(np.array([-1.0, 0.3]))
+
+
+@given(st.floats(0.0, 2.0), st.floats(-math.pi, math.pi), st.floats(0.0, 1.25))
+@settings(max_examples=60, deadline=None)
+def test_the_speed_toward_the_ball_always_stops_the_robot_before_the_guard(gap, angle, speed):
+    game = _game("STOP")
+    edge = game.ball_distance_m + Field().robot_radius_m
+    at = np.array([1.0, 1.0]) - np.array([edge + gap, 0.0])
+    vel = _velocity_near_ball((speed * math.cos(angle), speed * math.sin(angle)), at, game)
+    inward = float(vel[0])  # the ball lies along +x from the robot
+    a, t = CONFIG.brake_m_s2, CONFIG.loop_latency_s
+    assert inward * t + max(0.0, inward) ** 2 / (2 * a) <= gap + KEEP_OUT_GUARD_M + 1e-9
+
+
+def test_the_robot_that_may_touch_the_ball_is_not_held_off_it():
+    world = _world(ours={1: RobotState(1, np.array([0.5, 1.0]), 0.0), 2: RobotState(2, np.array([3.0, 3.0]), 0.0)})
+    game = GameTracker(Field()).update(_referee("BALL_PLACEMENT_YELLOW", position_mm=(-2000.0, -2000.0)), world)
+    assert game.ball_robot == 1  # the placer, at the ball's circle's edge, driving at the ball
+    team = FakeTeam({1: RobotCommand(vel_m_s=np.array([1.0, 0.0]))})
+    frame = Hub(Field(), team, FakePlanner(), FakeBoard()).decide(world, game)[0]
+    assert frame.vx_m_s == pytest.approx(1.0)
+
+
+def test_a_robot_is_not_sent_deeper_into_their_defense_area_in_stop():
+    game = _game("STOP")
+    x0 = game.zones.rects[0][0]
+    vel = _velocity_near_ball((1.0, 0.0), (x0 + 0.1, 0.0), game)
+    assert vel[0] == pytest.approx(0.0, abs=1e-9)

@@ -26,6 +26,7 @@ from host_ai.game.state import (
     RUNNING,
     STOP,
     GameTracker,
+    Zones,
     corridor_discs,
 )
 from host_ai.geometry import point_segment_distance, vec
@@ -198,3 +199,25 @@ def test_every_phase_records_its_transition_once():
     for command in ("HALT", "STOP", "PREPARE_PENALTY_YELLOW", "NORMAL_START"):
         game.send(command, _world(ball=(2.0, 0.0)))
     assert [name for _, name, _ in game.tracker.transitions] == [HALT, STOP, PREPARE_PENALTY, PENALTY]
+
+
+def test_a_capsules_edge_is_across_its_line_and_its_discs_cover_it():
+    zones = Zones().add_capsule(vec(0.0, 0.0), vec(2.0, 0.0), 0.5)
+    (distance, normal), = zones.edges(vec(1.0, 0.2))
+    assert distance == pytest.approx(-0.3) and normal == pytest.approx(np.array([0.0, 1.0]))
+    (distance, normal), = zones.edges(vec(2.6, 0.0))  # beyond the end: round it
+    assert distance == pytest.approx(0.1) and normal == pytest.approx(np.array([1.0, 0.0]))
+    discs = zones.planner_discs()
+    for p in np.random.default_rng(4).uniform(-1.0, 3.0, size=(300, 2)):
+        if zones.contains(p):
+            assert any(math.hypot(p[0] - x, p[1] - y) < r for (x, y, r), _ in discs)
+
+
+def test_a_rectangles_edge_inside_is_its_nearest_side_and_exempt_robots_see_none():
+    zones = Zones().add_rect((0.0, 0.0, 2.0, 1.0), frozenset({7}))
+    (distance, normal), = zones.edges(vec(1.0, 0.8), 1)
+    assert distance == pytest.approx(-0.2) and normal == pytest.approx(np.array([0.0, 1.0]))
+    (distance, normal), = zones.edges(vec(3.0, 2.0), 1)
+    assert distance == pytest.approx(math.sqrt(2.0)) and normal == pytest.approx(np.array([1.0, 1.0]) / math.sqrt(2.0))
+    assert zones.edges(vec(1.0, 0.8), 7) == []
+    assert zones.contains(vec(1.0, 0.8), 1) and not zones.contains(vec(1.0, 0.8), 7)

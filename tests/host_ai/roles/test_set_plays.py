@@ -148,3 +148,25 @@ def test_at_their_placement_a_spot_across_the_balls_path_is_mirrored_to_the_robo
     assert mirrored == pytest.approx(vec(7.0 / 13.0, -17.0 / 13.0))  # across y = 2x/3
     assert _same_side(vec(1.5, -1.0), here, a, b) == pytest.approx(vec(1.5, -1.0))  # same side: kept
     assert _same_side(vec(-6.0, -3.0), here, a, b) == pytest.approx(vec(-6.0, -3.0))  # beyond the end: kept
+
+
+def test_a_robot_ahead_of_a_rolling_ball_in_stop_steps_aside_not_along_its_path():
+    world = _world(ball=(0.0, 0.0))
+    world = WorldState(1.0, BallState(vec(0.0, 0.0), vec(3.5, 0.0)), {**world.ours, 5: RobotState(5, vec(0.45, 0.05), 0.0)},
+                       world.theirs, FIELD)
+    game, commands, _ = _play(["STOP"], world)
+    spot = commands[5].target_pos_m
+    assert abs(spot[1]) > 0.5  # out of the ball's path sideways
+    assert not game.zones.contains(spot, 5)
+
+
+def test_a_robot_in_the_circle_behind_a_ring_of_opponents_gets_a_spot_in_a_gap_either_side():
+    ball = vec(0.5, 0.3)
+    ring = {i: RobotState(i, ball + 0.67 * vec(math.cos(a), math.sin(a)), 0.0)
+            for i, a in enumerate(np.radians([-160.0, -125.0, -90.0, -55.0, -20.0]))}  # below the ball
+    world = _world(ball=tuple(ball), opponents=ring)
+    world.ours[5] = RobotState(5, ball + vec(0.0, -0.3), 0.0)  # inside the circle, the ring behind it
+    game, commands, _ = _play(["STOP"], world)
+    spot = commands[5].target_pos_m
+    assert min(norm(spot - o.pos_m) for o in ring.values()) >= 0.3
+    assert norm(spot - ball) - R >= STOP_BALL_DISTANCE_M
