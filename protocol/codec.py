@@ -13,15 +13,16 @@ from protocol import portable as p
 from protocol.burst import Burst
 from protocol.errors import CrcError, FieldRangeError, LengthError, ProtocolError, UnknownTypeError
 from protocol.messages import Broadcast, Command, Feedback
+from protocol.move import Move
 
-Message = Command | Feedback | Broadcast | Burst
+Message = Command | Feedback | Broadcast | Burst | Move
 
 
 class FrameCodec:
     """The frame structs, either as declared or compiled; both produce identical bytes."""
 
     def __init__(self, compiled: bool) -> None:
-        self.command, self.feedback, self.broadcast, self.burst = frames.frame_structs(compiled)
+        self.command, self.feedback, self.broadcast, self.burst, self.move = frames.frame_structs(compiled)
 
     def encode(self, message: Message) -> bytes:
         try:
@@ -30,6 +31,9 @@ class FrameCodec:
                 return body + bytes((_crc8(body),))
             if isinstance(message, Feedback):
                 body = self.feedback.build(message)
+                return body + bytes((_crc8(body),))
+            if isinstance(message, Move):
+                body = self.move.build(message)
                 return body + bytes((_crc8(body),))
             if isinstance(message, Broadcast):
                 body = self.broadcast.build(message)
@@ -52,6 +56,8 @@ class FrameCodec:
                     return self.command.parse(data)
                 if kind == p.TYPE_FEEDBACK:
                     return self.feedback.parse(data)
+                if kind == p.TYPE_MOVE:
+                    return self.move.parse(data)
                 raise UnknownTypeError(f"no 12-byte frame has type {kind}")
             if n == p.BROADCAST_LEN:
                 if _crc16(data[:-2]) != int.from_bytes(data[-2:], "little"):
@@ -83,7 +89,7 @@ COMPILED = FrameCodec(compiled=True)
 
 
 def encode(message: Message) -> bytes:
-    """The frame for a Command, Feedback, Broadcast or Burst; FieldRangeError/BadIdError when a value does not fit."""
+    """The frame for a Command, Feedback, Broadcast, Burst or Move; FieldRangeError/BadIdError when a value does not fit."""
     return COMPILED.encode(message)
 
 

@@ -28,6 +28,8 @@ from protocol import portable as p
 from protocol.burst import Burst
 from protocol.errors import BadIdError, FieldRangeError, UnknownTypeError
 from protocol.messages import Broadcast, Command, Feedback
+from protocol.move import SWITCH_IN_MAX_US, Move
+from protocol.radio import CHANNEL_MAX
 
 # A scaled field: (message attribute, raw field, raw units per SI unit, raw min, raw max).
 Scale = tuple[str, str, int, int, int]
@@ -111,6 +113,16 @@ BURST_RAW = Struct(
 )
 """The burst frame without its last two bytes, the CRC-16 (little-endian); the records stay raw
 bytes here, 9 per set bit of the mask. On the air it goes in 32-byte chunks (docs/protocol.md)."""
+
+
+MOVE_RAW = Struct(
+    "header" / Int8ul,
+    "epoch" / Int8ul,
+    "channel" / Int8ul,
+    "switch_in_us" / Int16ul,
+    "reserved" / Bytes(6),
+)
+"""Bytes 0..10 of the move notice (protocol.move); byte 11 is the CRC-8 of bytes 0..10."""
 
 
 def _decode_scaled(raw: Container, message: Any, scales: tuple[Scale, ...], flags: tuple[Flag, ...],
@@ -274,8 +286,28 @@ class BurstAdapter(Adapter):
         return {"header": p.TYPE_BURST << 4, "seq": seq, "robot_mask": mask, "records": b"".join(datas)}
 
 
-def frame_structs(compiled: bool) -> tuple[Construct, Construct, Construct, Construct]:
-    """(command, feedback, broadcast, burst) message structs, with the raw structs compiled or not."""
+class MoveAdapter(Adapter):
+    """MOVE_RAW <-> Move."""
+
+    def _decode(self, raw: Container, context: Any, path: str) -> Move:
+        _check_type(raw.header, p.TYPE_MOVE)
+        if raw.header & 0x0F or any(raw.reserved):
+            raise FieldRangeError(f"move notice: reserved bits set (header 0x{raw.header:02x})")
+        if raw.channel > CHANNEL_MAX:
+            raise FieldRangeError(f"move notice: channel {raw.channel} is outside 0..{CHANNEL_MAX}")
+        return Move(raw.epoch, raw.channel, raw.switch_in_us)
+
+    def _encode(self, move: Move, context: Any, path: str) -> dict[str, Any]:
+        return {
+            "header": p.TYPE_MOVE << 4, "epoch": p.check_int(move.epoch, 0, 255, "epoch"),
+            "channel": p.check_int(move.channel, 0, CHANNEL_MAX, "channel"),
+            "switch_in_us": p.check_int(move.switch_in_us, 0, SWITCH_IN_MAX_US, "switch_in_us"),
+            "reserved": bytes(6),
+        }
+
+
+def frame_structs(compiled: bool) -> tuple[Construct, Construct, Construct, Construct, Construct]:
+    """(command, feedback, broadcast, burst, move) message structs, with the raw structs compiled or not."""
 
     def raw(struct: Construct) -> Construct:
         return struct.compile() if compiled else struct
@@ -285,4 +317,5 @@ def frame_structs(compiled: bool) -> tuple[Construct, Construct, Construct, Cons
         FeedbackAdapter(raw(FEEDBACK_RAW)),
         BroadcastAdapter(raw(BROADCAST_RAW), raw(RECORD_RAW)),
         BurstAdapter(raw(BURST_RAW), raw(MOTION_RAW)),
+        MoveAdapter(raw(MOVE_RAW)),
     )

@@ -6,6 +6,7 @@ docs/protocol.md lists the same hex strings (a test keeps the two in step).
 
 from protocol.burst import Burst
 from protocol.messages import Broadcast, Command, Feedback
+from protocol.move import Move
 
 COMMANDS = [
     ("command_zero", Command(robot_id=0, seq=0), "1000000000000000000000f7"),
@@ -89,4 +90,10 @@ BURSTS = [
     ),
 ]
 
-ALL = COMMANDS + FEEDBACKS + BROADCASTS + BURSTS
+MOVES = [
+    ("move_notice", Move(epoch=7, channel=21, switch_in_us=8000), "500715401f000000000000d4"),
+    ("move_beacon", Move(epoch=0, channel=100, switch_in_us=0), "5000640000000000000000d6"),
+    ("move_limits", Move(epoch=255, channel=125, switch_in_us=65535), "50ff7dffff00000000000059"),
+]
+
+ALL = COMMANDS + FEEDBACKS + BROADCASTS + BURSTS + MOVES

@@ -28,6 +28,7 @@ TYPE_COMMAND = const(1)
 TYPE_FEEDBACK = const(2)
 TYPE_BROADCAST = const(3)
 TYPE_BURST = const(4)
+TYPE_MOVE = const(5)  # the board's move notice (protocol.move)
 BROADCAST_REPLY_SLOTS = const(0x01)  # low nibble of a broadcast's byte 0: robots answer in slots
 
 # The slotted scheme's burst (docs/protocol.md): header 0x40, seq, robot mask u16, a 9-byte
@@ -418,6 +419,28 @@ def decode_broadcast_into(frame, buf, make_command):
     frame.frame_count = count
     frame.reply_slots = header & BROADCAST_REPLY_SLOTS != 0
     return frame
+
+
+MOVE_EPOCH = const(0)  # decode_move_into's fields, by index of its `out`
+MOVE_CHANNEL = const(1)
+MOVE_SWITCH_IN_US = const(2)
+_CHANNEL_MAX = const(125)  # protocol.radio.CHANNEL_MAX (not imported: the robot's codec stays one module)
+
+
+def decode_move_into(out, buf):
+    """Check length, CRC-8, type and fields of a 12-byte move notice (protocol.move), then fill
+    `out` (a list of 3 the caller owns) with its epoch, channel and switch_in_us; on any error a
+    ProtocolError is raised and `out` is left as it was."""
+    _check_short_frame(buf, TYPE_MOVE)
+    if buf[0] & 0x0F or buf[2] > _CHANNEL_MAX:
+        raise FieldRangeError("move notice: reserved header bits or channel out of range")
+    for i in range(5, 11):
+        if buf[i]:
+            raise FieldRangeError("move notice: reserved byte " + str(i) + " set")
+    out[MOVE_EPOCH] = buf[1]
+    out[MOVE_CHANNEL] = buf[2]
+    out[MOVE_SWITCH_IN_US] = buf[3] | buf[4] << 8
+    return out
 
 
 def burst_len(count):
