@@ -132,10 +132,15 @@ class LinkStats:
     shorter). A cycle counts in the window when it ended inside it, an outcome when it came
     inside it, so a steady rate reads the same in the window as over the whole run, and a lost
     board's window rates fall to 0.
+
+    Channel agility: `on_channel(t, channel, epoch)` (the board moved the team) changes the
+    current channel; the outcomes are also counted per channel they came on (`channel` is the
+    one the board starts on, None when unknown), so the loss before and after each move shows.
     """
 
     def __init__(self, robot_ids: list[int], window_s: float = 1.0, track_feedback: bool = True,
-                 clock: Callable[[], float] = time.monotonic, outage_s: float = OUTAGE_S) -> None:
+                 clock: Callable[[], float] = time.monotonic, outage_s: float = OUTAGE_S,
+                 channel: int | None = None) -> None:
         if not window_s > 0:
             raise ValueError(f"window_s must be positive, got {window_s!r}")
         if not outage_s > 0:
@@ -149,6 +154,10 @@ class LinkStats:
         self.cycles = 0
         self.unmatched = 0
         self.cycle_times_us: deque[tuple[int, int]] = deque()  # (cycle end us, robots polled)
+        self.channel = channel
+        self.epoch = 0
+        self.moves: list[tuple[float, int]] = []  # (PC time s from the first event, new channel)
+        self.per_channel: dict[int | None, list[int]] = {}  # channel -> [received, lost]
         self._first_s: float | None = None
         self._finished_s: float | None = None
 
@@ -188,6 +197,8 @@ class LinkStats:
             self.unmatched += 1
             return False
         robot.pending -= 1
+        counts = self.per_channel.setdefault(self.channel, [0, 0])
+        counts[0 if received else 1] += 1
         robot.recent.append((stamp_us, received))
         _drop_before(robot.recent, stamp_us - self._window_us)
         return True
@@ -242,6 +253,13 @@ class LinkStats:
         self.cycles += 1
         self.cycle_times_us.append((stamp_us, polled))
         _drop_until(self.cycle_times_us, stamp_us - self._window_us)
+
+    def on_channel(self, t: int, channel: int, epoch: int) -> None:
+        """The board moved the team to `channel`, starting channel epoch `epoch`."""
+        stamp_s = self._event() / 1e6
+        self.channel = channel
+        self.epoch = epoch
+        self.moves.append((stamp_s, channel))
 
     # ----- reading -----
     def snapshot(self, broadcast: bool = False) -> dict[str, Any]:
@@ -305,7 +323,23 @@ class LinkStats:
             "lost": None if broadcast else lost,
             "loss_pct": None if broadcast or not (received + lost) else 100.0 * lost / (received + lost),
             "unmatched_events": self.unmatched,
+            "channel": self._channel_snapshot(broadcast),
             "robots": rows,
+        }
+
+    def _channel_snapshot(self, broadcast: bool) -> dict[str, Any]:
+        per_channel = []
+        for channel, (received, lost) in self.per_channel.items():
+            settled = received + lost
+            per_channel.append({
+                "channel": channel, "received": received, "lost": lost,
+                "loss_pct": None if broadcast or not settled else 100.0 * lost / settled,
+            })
+        return {
+            "current": self.channel, "epoch": self.epoch, "moves": len(self.moves),
+            "last_move_s": self.moves[-1][0] if self.moves else None,
+            "moves_at_s": [{"at_s": at, "channel": channel} for at, channel in self.moves],
+            "per_channel": per_channel,
         }
 
 
@@ -356,8 +390,25 @@ def summary_line(snapshot: dict[str, Any]) -> str:
     line = (f"{snapshot['elapsed_s']:.2f} s, {snapshot['cycles']} cycles, cycle rate "
             f"{snapshot['cycle_hz']:.1f} Hz, sent {snapshot['sent']}, loss "
             f"{_fmt(snapshot['loss_pct'], '.2f')} %")
+    channel = channel_line(snapshot)
+    if channel:
+        line = f"{line}; {channel}"
     board = board_line(snapshot)
     return f"{line}; {board}" if board else line
+
+
+def channel_line(snapshot: dict[str, Any]) -> str:
+    """The team's channel, its moves and the loss on each channel it used ("" when unknown)."""
+    channel = snapshot.get("channel")
+    if not channel or channel["current"] is None:
+        return ""
+    line = f"channel {channel['current']}"
+    if channel["moves"]:
+        line += (f" ({channel['moves']} move{'s' if channel['moves'] > 1 else ''}, last at "
+                 f"{channel['last_move_s']:.2f} s; loss "
+                 + ", ".join(f"{_fmt(c['loss_pct'], '.1f')} % on {c['channel']}" for c in channel["per_channel"])
+                 + ")")
+    return line
 
 
 MAX_LISTED = 3  # outages and resets named one by one in the summary; the rest are counted

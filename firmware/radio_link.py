@@ -25,10 +25,28 @@ ONE_BY_ONE, because no ACK payload can have left before it.
 A frame is applied only after it decoded completely and names this robot: bad CRC, wrong
 length or type, out-of-range fields and another robot's id are counted by reason and change
 nothing. It does not touch motors: `on_command(cmd)` is the robot's business.
+
+Channel agility (docs/firmware.md, "Following the team's channel"): the board's move notice
+(protocol.move, on the broadcast pipe) names the team's next channel of its plan
+(protocol.addresses.channel_plan) and the time left; `poll()` (the robot's 1 kHz tick calls it)
+switches at that instant. A robot that hears no valid frame of its team's board for LOST_US
+searches the plan, SEARCH_DWELL_US a channel (longer than a cycle of the slowest scheme, 9.5 ms
+at 16 robots one by one), from the channel after its own, and stays on the first where it hears
+the board (a command, a burst, a broadcast or a beacon); `searching` is True meanwhile, and the
+robot's failsafe stops it. No stale command across a move: a switch flushes the RX FIFO (nothing
+heard on the old channel is read after it) and a command older than the last one applied
+(its seq behind, modulo 256, within SEQ_FRESH_US of that one; any seq after a switch) is counted
+and not applied.
 """
 
 from firmware.config import REPLY_AUTO, REPLY_BROADCAST, REPLY_FAST, REPLY_ONE_BY_ONE
-from protocol.addresses import base_address, broadcast_address, robot_address
+from protocol.addresses import (
+    PLAN_LENGTH,
+    base_address,
+    broadcast_address,
+    channel_plan,
+    robot_address,
+)
 from protocol.compat import const, ticks_add, ticks_diff
 from protocol.errors import CrcError, LengthError, ProtocolError, UnknownTypeError
 from protocol.messages import Broadcast, Command, Feedback
@@ -37,11 +55,16 @@ from protocol.portable import (
     BROADCAST_SLOTS,
     COMMAND_LEN,
     FEEDBACK_LEN,
+    MOVE_CHANNEL,
+    MOVE_EPOCH,
+    MOVE_SWITCH_IN_US,
+    TYPE_MOVE,
     BroadcastAssembler,
     BurstAssembler,
     decode_broadcast_into,
     decode_burst_record_into,
     decode_command_into,
+    decode_move_into,
     encode_feedback_into,
     is_broadcast_start,
     is_burst_chunk,
@@ -50,6 +73,13 @@ from protocol.radio import MAX_RT, RX_DR, TX_DS
 
 ROBOT_PIPE = const(1)
 BROADCAST_PIPE = const(2)
+LOST_US = const(50_000)  # no valid board frame this long: search the plan
+SEARCH_DWELL_US = const(12_000)  # listening on one channel of the plan while searching
+SEQ_FRESH_US = const(20_000)  # a command's seq is compared with the last applied within this
+_FROM_NONE = const(0)
+_FROM_UNICAST = const(1)
+_FROM_BURST = const(2)
+_FROM_BROADCAST = const(3)
 
 
 class RadioCounters:
@@ -70,6 +100,10 @@ class RadioCounters:
         self.other_robot = 0
         self.not_in_broadcast = 0
         self.slot_replies_missed = 0  # a slotted frame named us but no timer was given
+        self.moves = 0  # channel switches at a board's move notice
+        self.searches = 0  # searches of the plan begun (the board was lost)
+        self.rejoins = 0  # searches ended on a channel where the board was heard
+        self.stale = 0  # commands older than the last applied one, not applied
 
     @property
     def bad_frames(self):
@@ -110,10 +144,26 @@ class RadioLink:
         # FLUSH_TX where the driver has it: the ACK payload must be the newest feedback, not one
         # left queued from before (the radio interface itself does not promise flush_tx).
         self._flush_tx = getattr(radio, "flush_tx", None)
+        self._flush_rx = getattr(radio, "flush_rx", None)
+        # channel agility: the team's plan, the channel and epoch followed, a pending move
+        self.plan = channel_plan(config.team_key)
+        self.channel = config.channel
+        self.epoch = -1  # the channel epoch of the last move notice heard (-1: none yet)
+        self._move = [0, 0, 0]  # a notice's epoch, channel, switch_in_us (portable.decode_move_into)
+        self._move_pending = False
+        self._move_channel = 0
+        self._move_epoch = 0
+        self._move_at = 0
+        self.searching = False
+        self._search_index = 0
+        self._dwell_start = 0
+        self._board_heard_us = 0
+        self._seq_source = _FROM_NONE  # what the last applied seq came in (a reference for the next)
 
     def start(self):
         radio = self.radio
-        radio.set_channel(self.config.channel)
+        self._board_heard_us = self.clock.ticks_us()  # from power-on, LOST_US before a search
+        radio.set_channel(self.channel)
         radio.open_tx_pipe(self.base_address)
         radio.open_rx_pipe(ROBOT_PIPE, self.address)
         radio.open_rx_pipe(BROADCAST_PIPE, self.broadcast_address)
@@ -175,6 +225,9 @@ class RadioLink:
                 return False
             if n != COMMAND_LEN:
                 raise LengthError("packet of " + str(n) + " bytes")
+            if frame[0] >> 4 == TYPE_MOVE:
+                self._take_move(decode_move_into(self._move, frame))
+                return False
             cmd = decode_command_into(self._scratch, frame)
         except CrcError:
             stats.bad_crc += 1
@@ -192,10 +245,12 @@ class RadioLink:
             stats.other_robot += 1
             return False
         stats.commands += 1
+        self._heard_board()
         if self.reply_mode == REPLY_AUTO:
             self.mode = REPLY_FAST if self._ack_seen else REPLY_ONE_BY_ONE
             self._ack_seen = False
-        self._accept(cmd)
+        if not self._accept(cmd, _FROM_UNICAST):
+            return False
         self._scratch, self.command = self.command, cmd
         return True
 
@@ -235,12 +290,14 @@ class RadioLink:
             self.stats.bad_field += 1
             return
         self.stats.broadcasts += 1
+        self._heard_board()
         if self.reply_mode == REPLY_AUTO:
             self.mode = REPLY_BROADCAST
         if position < 0:
             self.stats.not_in_broadcast += 1
             return
-        self._accept(cmd)
+        if not self._accept(cmd, _FROM_BURST):
+            return
         self._scratch, self.command = self.command, cmd
         self._arm_slot_reply(position)
 
@@ -252,13 +309,15 @@ class RadioLink:
             self.stats.bad_field += 1
             return
         self.stats.broadcasts += 1
+        self._heard_board()
         if self.reply_mode == REPLY_AUTO:
             self.mode = REPLY_BROADCAST
         pool = self._pool
         for i in range(self._pool_next):
             record = pool[i]
             if record.robot_id == self.robot_id:
-                self._accept(record)
+                if not self._accept(record, _FROM_BROADCAST):
+                    return
                 pool[i], self.command = self.command, record
                 if self._broadcast.reply_slots:
                     self._arm_slot_reply(i)
@@ -287,10 +346,72 @@ class RadioLink:
         self._pool_next += 1
         return cmd
 
-    def _accept(self, cmd):
-        self.last_valid_us = self.clock.ticks_us()
+    def _accept(self, cmd, source):
+        """Apply `cmd` unless it is older than the last command applied (the same kind of frame:
+        unicast, burst and broadcast seqs are counted apart); True when applied."""
+        now = self.clock.ticks_us()
+        if self._seq_source == source and ticks_diff(now, self.last_valid_us) < SEQ_FRESH_US \
+                and (self.command.seq - cmd.seq) & 0xFF < 0x80 and cmd.seq != self.command.seq:
+            self.stats.stale += 1
+            return False
+        self._seq_source = source
+        self.last_valid_us = now
         self.accepted += 1
         self.on_command(cmd)
+        return True
+
+    # -- channel agility -------------------------------------------------------------------
+    def _heard_board(self):
+        self._board_heard_us = self.clock.ticks_us()
+        if self.searching:
+            self.searching = False
+            self.stats.rejoins += 1
+
+    def _take_move(self, move):
+        self._heard_board()
+        if move[MOVE_SWITCH_IN_US] == 0:  # a beacon: the team is on this channel, in this epoch
+            self.epoch = move[MOVE_EPOCH]
+            return
+        if move[MOVE_CHANNEL] == self.channel:
+            return
+        self._move_pending = True
+        self._move_channel = move[MOVE_CHANNEL]
+        self._move_epoch = move[MOVE_EPOCH]
+        self._move_at = ticks_add(self._rx_irq_us, move[MOVE_SWITCH_IN_US])
+
+    def poll(self):
+        """The robot's tick: a move falling due, the board lost, a search's next channel."""
+        now = self.clock.ticks_us()
+        if self._move_pending:
+            if ticks_diff(now, self._move_at) >= 0:
+                self._move_pending = False
+                self.epoch = self._move_epoch
+                self.stats.moves += 1
+                self._switch(self._move_channel, now)
+                self._board_heard_us = now
+            return
+        if self.searching:
+            if ticks_diff(now, self._dwell_start) >= SEARCH_DWELL_US:
+                self._search_index = (self._search_index + 1) % PLAN_LENGTH
+                self._switch(self.plan[self._search_index], now)
+        elif ticks_diff(now, self._board_heard_us) >= LOST_US:
+            self.searching = True
+            self.stats.searches += 1
+            plan = self.plan
+            index = plan.index(self.channel) if self.channel in plan else -1
+            self._search_index = (index + 1) % PLAN_LENGTH
+            self._switch(plan[self._search_index], now)
+
+    def _switch(self, channel, now):
+        """Set the channel through the driver (RF_CH; the chip settles into RX again) and drop
+        whatever was heard on the old one."""
+        radio = self.radio
+        radio.set_channel(channel)
+        if self._flush_rx is not None:
+            self._flush_rx()
+        self.channel = channel
+        self._dwell_start = now
+        self._seq_source = _FROM_NONE
 
     # -- replies ---------------------------------------------------------------------------
     def _build_feedback(self):

@@ -220,6 +220,7 @@ class Robot:
 
     def _failsafe_check(self):
         link = self.link
+        link.poll()  # channel agility: a move falling due, a lost board, the search
         since = link.us_since_valid()
         # Latched until a command arrives after the trip: ticks_diff wraps after half a tick
         # period (about 9 minutes on the MCU), so an old command would look fresh again.

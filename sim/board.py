@@ -24,6 +24,7 @@ from protocol.messages import Command, Feedback
 from protocol.portable import ROBOT_COUNT_MAX
 from sim_radio import Simulator
 
+ROBOT_TICK_US = 1_000  # the robot's control tick (firmware.robot: 1 kHz), which polls the radio link
 LOG_EVERY_COMMANDS = 50  # each robot logs a record (time, battery) every this many commands
 
 
@@ -61,6 +62,10 @@ class SimRobotRadio:
             observer(self.robot_id, cmd.seq, self.node.clock.ticks_us())
         if self.obeyed % LOG_EVERY_COMMANDS == 0:
             self.log.append(self.node.clock.ticks_us() // 1000, round(self.battery_v * 10), 0, 0, 0)
+
+    def tick(self) -> None:
+        if self.node.powered:
+            self.link.poll()
 
     def fill_feedback(self, fb: Feedback) -> None:
         last = self.link.command
@@ -121,7 +126,7 @@ class SimSystem:
             self.sim = sim
         self.board = self.sim.add_node(f"{name}base")
         self.table = CommandTable(robot_ids)
-        self.stats = LinkStats(robot_ids, window_s=window_s, clock=lambda: self.sim.now_us / 1e6)
+        self.stats = LinkStats(robot_ids, window_s=window_s, clock=lambda: self.sim.now_us / 1e6, channel=channel)
         self.listener = self.stats if listener is None else listener
         self.robots: dict[int, SimRobotRadio] = {}
         for robot_id in robot_ids:
@@ -136,6 +141,8 @@ class SimSystem:
         node = self.sim.add_node(f"{self.name}robot{robot_id}")
         robot = SimRobotRadio(robot_id, node)
         self._boot(robot)
+        # the robot's 1 kHz tick, as far as the radio is concerned (firmware.robot calls poll there)
+        self.sim.every(ROBOT_TICK_US, robot.tick, self.sim.now_us + ROBOT_TICK_US)
         return robot
 
     def _boot(self, robot: SimRobotRadio) -> None:

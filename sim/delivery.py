@@ -11,6 +11,12 @@ tells the meter the seq of every command its firmware applies (`SimRobotRadio.ob
 seq is 8 bits and wraps, but a command is applied within a millisecond or so of its stamp, long
 before its seq comes round again, so the newest (robot, seq) stamp names the frame.
 
+Channel agility (docs/basestation.md, "Channel agility") is watched here too: the meter hears
+the scheduler's `on_channel` (each move, its time and the new epoch) and notes the board's epoch
+at each stamp, so it counts the stale commands the robots apply: one whose frame is older than a
+frame that robot already applied, or one stamped in an earlier channel epoch than the board's at
+the moment it is applied. Production never asserts on them; the table reports them.
+
 A frame counts as delivered to a robot the first time the robot applies that frame's command or
 a newer frame's (newest command wins: a newer command delivers the older frame, at that time);
 "superseded" counts frames whose own command was never applied; "never delivered" counts frames
@@ -72,6 +78,11 @@ class DeliveryMeter:
         self.applied_upto = {r: -1 for r in self.robot_ids}
         self.delay_us: dict[int, list[int | None]] = {r: [] for r in self.robot_ids}
         self.own_applied: dict[int, list[bool]] = {r: [] for r in self.robot_ids}
+        self.epoch = 0  # the board's channel epoch (agility: one more at each move)
+        self.stamped_epoch = {r: [0] * SEQ_COUNT for r in self.robot_ids}
+        self.moves: list[tuple[int, int, int]] = []  # (t_us, channel, epoch) of each move
+        self.stale_older = 0  # applied commands of a frame older than one already applied
+        self.stale_epoch = 0  # applied commands stamped in an earlier channel epoch
 
     # -- the PC's side
     def enter(self, frame: int, t_us: int) -> None:
@@ -86,6 +97,7 @@ class DeliveryMeter:
     # -- the scheduler's listener
     def on_sent(self, robot_id: int, seq: int, t: int) -> None:
         self.stamped[robot_id][seq] = self.newest
+        self.stamped_epoch[robot_id][seq] = self.epoch
         self.forward.on_sent(robot_id, seq, t)
 
     def on_reply(self, robot_id: int, seq: int, latency_us: int, fb: Any) -> None:
@@ -97,13 +109,22 @@ class DeliveryMeter:
     def on_cycle(self, t: int, polled: int) -> None:
         self.forward.on_cycle(t, polled)
 
+    def on_channel(self, t: int, channel: int, epoch: int) -> None:
+        self.moves.append((t, channel, epoch))
+        self.epoch = epoch
+        self.forward.on_channel(t, channel, epoch)
+
     # -- the robots
     def applied(self, robot_id: int, seq: int, t_us: int) -> None:
         frame = self.stamped[robot_id][seq]
         if frame < 0:
             return
+        if self.stamped_epoch[robot_id][seq] != self.epoch:
+            self.stale_epoch += 1
         self.own_applied[robot_id][frame] = True
         upto = self.applied_upto[robot_id]
+        if frame < upto:
+            self.stale_older += 1
         if frame <= upto:
             return
         delays = self.delay_us[robot_id]
@@ -127,6 +148,7 @@ class DeliveryMeter:
             within = sum(1 for d in delays if d <= limit)
             out[f"within_{limit // 1000}ms_pct"] = 100.0 * within / total if total else None
         out["worst_ms"] = max(delays) / 1000.0 if delays else None
+        out["stale_applied"] = self.stale_older + self.stale_epoch
         ordered = sorted(delays)
         out["p99_ms"] = ordered[min(len(ordered) - 1, int(0.99 * len(ordered)))] / 1000.0 if ordered else None
         return out
@@ -217,8 +239,16 @@ def run_delivery(
     system.sim.run_until(frames.start_us + round((seconds + TAIL_S) * 1e6))
     snap = system.snapshot()
     pending = sum(r["pending"] for r in snap["robots"])
-    row = {"scheme": scheme, "robots": robots, "loss": loss, "seconds": seconds, "frames": measured}
+    agility = system.scheduler.agility is not None
+    row = {"scheme": scheme, "robots": robots, "loss": loss, "seconds": seconds, "frames": measured,
+           "agility": agility}
     row.update(meter.summary(measured))
+    links = [robot.link.stats for robot in system.robots.values()]
+    row.update({
+        "moves": [{"at_s": (t - frames.start_us) / 1e6, "channel": channel} for t, channel, _ in meter.moves],
+        "stale_refused": sum(s.stale for s in links),  # the robots' own guard
+        "searches": sum(s.searches for s in links),
+    })
     row.update({
         "cycle_hz": snap["cycle_hz"], "sent": snap["sent"], "received": snap["received"],
         "lost": snap["lost"], "pending": pending,
@@ -257,19 +287,37 @@ def delivery_rows(
 
 def delivery_markdown(rows: list[dict[str, Any]]) -> str:
     lines = [
-        "| condition | scheme | robots | within 5 ms % | within 10 ms % | worst ms | never delivered "
-        "| superseded | cycle Hz | sent = received + lost + pending |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|---|",
+        "| condition | scheme | robots | agility | within 5 ms % | within 10 ms % | worst ms | never delivered "
+        "| superseded | stale applied | moves (first at s) | cycle Hz | sent = received + lost + pending |",
+        "|---|---|---:|---|---:|---:|---:|---:|---:|---:|---|---:|---|",
     ]
     for r in rows:
         worst = "-" if r["worst_ms"] is None else f"{r['worst_ms']:.1f}"
+        moves = f"{len(r['moves'])}" + (f" ({r['moves'][0]['at_s']:.3f})" if r["moves"] else "")
         lines.append(
-            f"| {r['loss']} | {r['scheme']} | {r['robots']} | {r['within_5ms_pct']:.2f} | "
-            f"{r['within_10ms_pct']:.2f} | {worst} | {r['never_delivered']} | {r['superseded']} | "
+            f"| {r['loss']} | {r['scheme']} | {r['robots']} | {'on' if r['agility'] else 'off'} | "
+            f"{r['within_5ms_pct']:.2f} | {r['within_10ms_pct']:.2f} | {worst} | {r['never_delivered']} | "
+            f"{r['superseded']} | {r['stale_applied']} | {moves} | "
             f"{r['cycle_hz']:.1f} | {r['sent']} = {r['received']} + {r['lost']} + {r['pending']}"
             f"{'' if r['exact'] else ' (NOT EXACT)'} |"
         )
     return "\n".join(lines)
+
+
+def recovery(row: dict[str, Any], on_s: float, level_pct: float = 99.0) -> dict[str, float | None]:
+    """After an interferer switched on at `on_s` (s from the first frame): when the first move
+    came, and from when on every bin of the row's timeline is at `level_pct` within 5 ms or
+    better (both in s after `on_s`; None when never)."""
+    moves = [m["at_s"] - on_s for m in row["moves"] if m["at_s"] >= on_s]
+    back = None
+    for point in row["timeline"]:
+        if point["t_s"] + 1e-9 < on_s:
+            continue
+        if point["within_5ms_pct"] < level_pct:
+            back = None
+        elif back is None:
+            back = point["t_s"] - on_s
+    return {"first_move_s": moves[0] if moves else None, "back_s": back}
 
 
 def delivery_plot(rows: list[dict[str, Any]], path: Any) -> None:

@@ -10,7 +10,7 @@ listed: it runs on the team PC.
 
 package(
     "basestation",
-    files=["__init__.py", "board/__init__.py", "board/pc_link.py", "board/scan.py", "board/scheduler.py"],
+    files=["__init__.py", "board/__init__.py", "board/agility.py", "board/pc_link.py", "board/scan.py", "board/scheduler.py"],
     base_path="../..",
 )
 package(
@@ -23,6 +23,7 @@ package(
         "errors.py",
         "link.py",
         "messages.py",
+        "move.py",
         "portable.py",
         "radio.py",
     ],

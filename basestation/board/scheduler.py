@@ -17,6 +17,8 @@ or the uplink to it) through four calls:
     on_reply(robot_id, seq, latency_us, fb) its feedback arrived (fb is reused: copy it)
     on_lost(robot_id, seq, cause)           "timeout", "crc" or "gap" (a reply to another command)
     on_cycle(t, polled)                     a cycle over all robots ended
+    on_channel(t, channel, epoch)           the team moved (channel agility; optional: a
+                                            listener without it is not told)
 
 It does not compute statistics, talk to the PC, or decide timing constants: the reply window
 and the other numbers come in a SchedulerConfig (basestation.timing.scheduler_config fills one
@@ -25,6 +27,7 @@ board listens and sends only on its own team's, and a reply counts only when it 
 names the robot (and, one by one, the command) it answers.
 """
 
+from basestation.board.agility import ChannelAgility
 from protocol import portable as pp
 from protocol.addresses import (
     DEFAULT_CHANNEL,
@@ -45,6 +48,8 @@ PROBE_EVERY_CYCLES = const(4)  # M: an offline robot is polled once every M cycl
 _IDLE = const(0)
 _SENDING = const(1)
 _WAITING = const(2)
+_NOTICE = const(3)  # agility's move notice or beacon on air
+_PROBING = const(4)  # agility listens on a candidate channel
 
 
 class SchedulerConfig:
@@ -58,6 +63,8 @@ class SchedulerConfig:
         self.offline_after = OFFLINE_AFTER_MISSES
         self.probe_every = PROBE_EVERY_CYCLES
         self.retry_unacked = True  # a second, short round a cycle for the robots just lost
+        self.agility = True  # channel agility (basestation.board.agility): leave a jammed channel
+        self.move_loss_pct = None  # agility's loss threshold; None: the scheme's MOVE_LOSS_PCT
         self.reply_window_us = None  # one-by-one: from the send call to giving up on the reply
         self.ack_window_us = None  # fast: a safety deadline from the send call
         self.period_us = 0  # broadcast: a cycle starts no sooner than this after the previous one
@@ -140,6 +147,7 @@ class _Scheduler:
     """What the schemes share: the injected hardware, sequence numbers, the cycle loop."""
 
     NEEDS = ()  # the SchedulerConfig settings a scheme has no default for
+    MOVE_LOSS_PCT = None  # agility's threshold (% of exchanges lost); None: the scheme has none
 
     def __init__(self, radio, clock, timer, table, listener, config):
         for name in self.NEEDS:
@@ -177,11 +185,19 @@ class _Scheduler:
         self.running = False
         self.cycle_start = 0
         self.cycles = 0
+        loss_pct = config.move_loss_pct if config.move_loss_pct is not None else self.MOVE_LOSS_PCT
+        self.agility = ChannelAgility(self, loss_pct) if config.agility and loss_pct is not None else None
+
+    @property
+    def channel(self):
+        """The channel the team is on (config.channel until agility moves it)."""
+        return self.config.channel if self.agility is None else self.agility.channel
 
     def start(self):
-        self.radio.irq(self._irq)
-        self.radio.set_channel(self.config.channel)
+        self.radio.irq(self._on_irq)
+        self.radio.set_channel(self.channel)
         self._configure()
+        self.state = _IDLE
         self.running = True
         self._begin_cycle()
 
@@ -192,6 +208,36 @@ class _Scheduler:
 
     def _configure(self):
         pass
+
+    def _on_irq(self, flags):
+        state = self.state
+        if state == _NOTICE:
+            if flags & (TX_DS | MAX_RT):
+                self.state = _IDLE
+                self._next()
+        elif state != _PROBING:
+            self._irq(flags)
+
+    # ----- what channel agility asks of its scheduler -----
+
+    def send_notice(self, buf):
+        """Put agility's notice on air (its TX pipe is set); the next exchange follows its IRQ."""
+        self.state = _NOTICE
+        self.radio.send_start(buf, True)
+
+    def hold(self):
+        """The radio is agility's (a probe) until release()."""
+        self.state = _PROBING
+
+    def release(self):
+        self.state = _IDLE
+        self._next()
+
+    def plan_reset(self):
+        """After a move every robot is polled again at once (none is offline yet)."""
+        misses = self.plan.misses
+        for robot_id in misses:
+            misses[robot_id] = 0
 
     def _begin_cycle(self):
         self.cycle_start = self.clock.ticks_us()
@@ -213,6 +259,8 @@ class _Scheduler:
             return
         if self.index >= len(self.order) and not self._retry_round():
             self._end_cycle()
+            return
+        if self.agility is not None and self.agility.turn():
             return
         robot_id = self.order[self.index]
         self.index += 1
@@ -241,6 +289,8 @@ class _Scheduler:
     def _answered(self, robot_id, seq, latency, fb):
         self.plan.answered(robot_id)
         self.acked[robot_id] = self.stamped[robot_id]
+        if self.agility is not None:
+            self.agility.settled(robot_id, False)
         self.listener.on_reply(robot_id, seq, latency, fb)
 
     def _lost(self, robot_id, seq, cause, retry=True):
@@ -248,6 +298,8 @@ class _Scheduler:
         acknowledged by any exchange yet, the robot joins the second round (if this is the first
         and the robot is still online). `retry` False: the command arrived (an ACK came)."""
         self.plan.missed(robot_id)
+        if self.agility is not None:
+            self.agility.settled(robot_id, True)
         self.listener.on_lost(robot_id, seq, cause)
         if not retry:
             self.acked[robot_id] = self.stamped[robot_id]
@@ -289,6 +341,7 @@ class OneByOneScheduler(_Scheduler):
     so a cycle's length does not depend on loss. config: reply_window_us (from the send call)."""
 
     NEEDS = ("reply_window_us",)
+    MOVE_LOSS_PCT = 50  # a jammed channel loses 60-70 % of exchanges; Bernoulli 10 %, 19 %
 
     def _configure(self):
         self.radio.open_rx_pipe(1, self.base_address)
@@ -354,6 +407,7 @@ class FastScheduler(_Scheduler):
     the send call, for an IRQ that never comes)."""
 
     NEEDS = ("ack_window_us",)
+    MOVE_LOSS_PCT = 50
 
     def _configure(self):
         radio = self.radio
@@ -506,6 +560,7 @@ class SlottedScheduler(_Scheduler):
     reply_slot_us, slot_lead_us (a robot's send call to its reply on air), slot_guard_us."""
 
     NEEDS = ("first_slot_us", "reply_slot_us", "slot_lead_us", "slot_guard_us")
+    MOVE_LOSS_PCT = 75  # a lost chunk loses a robot's burst: Bernoulli 10 % already loses 40 %
 
     def _configure(self):
         radio = self.radio
@@ -536,6 +591,8 @@ class SlottedScheduler(_Scheduler):
             return
         if self.index >= len(self.order) and not self._retry_round():
             self._end_cycle()
+            return
+        if self.agility is not None and self.agility.turn():
             return
         group = self.group
         del group[:]

@@ -140,7 +140,7 @@ def test_the_ideal_bound_needs_a_time_based_channel_and_falls_as_the_commands_ta
 
 
 def test_a_wifi_station_switched_on_over_our_channel_shows_in_the_timeline():
-    row = run_delivery("slotted", 6, "none+wifi:mhz=2500,duty=0.5,on=0.2", seconds=0.4, bin_s=0.2)
+    row = run_delivery("slotted", 6, "none+wifi:mhz=2500,duty=0.5,on=0.2", seconds=0.4, bin_s=0.2, agility=False)
     before, after = row["timeline"][0]["within_5ms_pct"], row["timeline"][1]["within_5ms_pct"]
     assert before == 100.0 and after < 90.0
     assert row["exact"]

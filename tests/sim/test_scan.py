@@ -66,7 +66,8 @@ def test_bad_scan_arguments_are_one_line_and_exit_2(argv, capsys):
 def test_the_rate_bench_takes_interferers_on_its_air():
     clean, jammed = (bench_rows(["fast"], [3], "nrf24-2mbps", "none", 0.3, 0, spec)[0]
                      for spec in ("none", "base:ch=100,period=400"))
-    assert clean["loss"] == 0.0 and jammed["loss"] > 0.2
+    # the base jams channel 100 until channel agility moves the team (about 30 ms in): loss shows
+    assert clean["loss"] == 0.0 and jammed["loss"] > 0.02
 
 
 @pytest.mark.parametrize("scheme", ["broadcast", "one-by-one", "fast", "slotted"])
