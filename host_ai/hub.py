@@ -176,7 +176,11 @@ class Hub:
         the ball into their defense area)."""
         c = self.config
         pos = world.ours[robot_id].pos_m
-        edges = game.zones.edges(pos, robot_id)
+        # a rectangle's nearest side is no way out of it from deep inside (the far goal line of
+        # their half): there the planner leads the robot out and only its edge is guarded
+        edges = game.zones.edges(pos, robot_id, rects=False) + [
+            (distance, normal) for distance, normal in game.zones.edges(pos, robot_id, rounds=False)
+            if distance > -KEEP_OUT_GUARD_M]
         if game.ball_distance_m is not None and world.ball is not None and not touch:
             offset = pos - world.ball.pos_m
             distance = float(np.hypot(*offset))

@@ -110,25 +110,26 @@ class Zones:
             out += [(disc, exempt) for disc in corridor_discs((ax, ay), (bx, by), r)]
         return out
 
-    def edges(self, p: Vec, robot_id: int | None = None, rects: bool = True) -> list[tuple[float, np.ndarray]]:
+    def edges(self, p: Vec, robot_id: int | None = None, rects: bool = True,
+              rounds: bool = True) -> list[tuple[float, np.ndarray]]:
         """For each zone that applies to robot_id (every zone when None; the rectangles only if
-        `rects`): the distance from p to its edge (negative inside) and the unit normal out of
-        it at the nearest edge point."""
+        `rects`, the discs and capsules only if `rounds`): the distance from p to its edge
+        (negative inside) and the unit normal out of it at the nearest edge point."""
         x, y = float(p[0]), float(p[1])
         out = []
         for (x0, y0, x1, y1), exempt in zip(self.rects, self.rect_exempt, strict=True):
             if robot_id in exempt or not rects:
                 continue
-            if x0 < x < x1 and y0 < y < y1:  # inside: out through the nearest side
+            if x0 <= x <= x1 and y0 <= y <= y1:  # inside or on it: out through the nearest side
                 out.append(min((x0 - x, (-1.0, 0.0)), (x - x1, (1.0, 0.0)), (y0 - y, (0.0, -1.0)),
                                (y - y1, (0.0, 1.0)), key=lambda e: -e[0]))
             else:
                 out.append(_away((x, y), (min(max(x, x0), x1), min(max(y, y0), y1)), 0.0))
         for (cx, cy, r), exempt in zip(self.discs, self.disc_exempt, strict=True):
-            if robot_id not in exempt:
+            if robot_id not in exempt and rounds:
                 out.append(_away((x, y), (cx, cy), r))
         for (ax, ay, bx, by, r), exempt in zip(self.capsules, self.capsule_exempt, strict=True):
-            if robot_id not in exempt:
+            if robot_id not in exempt and rounds:
                 dx, dy = bx - ax, by - ay
                 length2 = dx * dx + dy * dy
                 t = 0.0 if length2 == 0.0 else min(1.0, max(0.0, ((x - ax) * dx + (y - ay) * dy) / length2))

@@ -215,7 +215,8 @@ class SetPlays:
         p = np.asarray(spot, dtype=float).copy()
         # where an opponent stands is no spot (a ring of them round the ball leaves the gaps)
         opponents = [s.pos_m for s in world.theirs.values()]
-        first = p = _legalize(field, game, robot_id, p, ball)
+        here = world.ours[robot_id].pos_m if robot_id in world.ours else None
+        first = p = _legalize(field, game, robot_id, p, ball, here)
         around = ball if ball is not None and game.ball_distance_m is not None else None
         for attempt in range(13):
             if attempt:  # step round the ball (or along y) from the first spot, either way in turn
@@ -225,7 +226,7 @@ class SetPlays:
                     p = around + np.array([math.cos(angle), math.sin(angle)]) * norm(first - around)
                 else:
                     p = first + vec(0.0, SPOT_SEPARATION_M * step)
-                p = _legalize(field, game, robot_id, p, ball)
+                p = _legalize(field, game, robot_id, p, ball, here)
             crowded = [q for q in taken if norm(p - q) < SPOT_SEPARATION_M] + [
                 q for q in opponents if norm(p - q) < OPPONENT_SEPARATION_M]
             if not crowded:
@@ -233,7 +234,10 @@ class SetPlays:
         return first
 
 
-def _legalize(field: Field, game: GameState, robot_id: int, p: Vec, ball: Vec | None) -> Vec:
+def _legalize(field: Field, game: GameState, robot_id: int, p: Vec, ball: Vec | None, here: Vec | None) -> Vec:
+    """p moved out of what forbids it to robot_id (at `here`, if known): out of a rectangle by
+    the side that is nearest counting the robot's way there too, so that a spot that wanders
+    inside a zone (the ball rolling along their goal line) does not flip from side to side."""
     r = field.robot_radius_m
     for _ in range(4):
         if ball is not None and game.ball_distance_m is not None:
@@ -252,7 +256,7 @@ def _legalize(field: Field, game: GameState, robot_id: int, p: Vec, ball: Vec | 
                 continue
             exits = [(p[0] - x0, vec(x0 - 0.05, p[1])), (x1 - p[0], vec(x1 + 0.05, p[1])),
                      (p[1] - y0, vec(p[0], y0 - 0.05)), (y1 - p[1], vec(p[0], y1 + 0.05))]
-            exits = [(d, q) for d, q in exits if field.contains(q, r)]
+            exits = [(d + (0.0 if here is None else norm(q - here)), q) for d, q in exits if field.contains(q, r)]
             if exits:
                 p = min(exits, key=lambda e: e[0])[1]
         if robot_id != game.goalie_id:

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from host_ai.field import ROBOT_SPEED_MAX_M_S, Field
 from host_ai.game.rules import KICK_SPEED_MAX_M_S
 from host_ai.game.state import GameTracker
-from host_ai.hub import KEEP_OUT_GUARD_M, BoardEvents, Hub, HubConfig, distance_to_go_m, stoppable
+from host_ai.hub import KEEP_OUT_GUARD_M, BoardEvents, Hub, HubConfig, distance_to_go_m, stop_speed, stoppable
 from host_ai.planning.client import PlannerError
 from host_ai.roles.assignment import ACTIVE, Role
 from host_ai.skills.command import RobotCommand
@@ -344,8 +344,14 @@ def test_the_robot_that_may_touch_the_ball_is_not_held_off_it():
     assert frame.vx_m_s == pytest.approx(1.0)
 
 
-def test_a_robot_is_not_sent_deeper_into_their_defense_area_in_stop():
+def test_a_robot_at_their_defense_areas_margin_in_stop_is_slowed_to_stop_by_the_guard():
     game = _game("STOP")
     x0 = game.zones.rects[0][0]
-    vel = _velocity_near_ball((1.0, 0.0), (x0 + 0.1, 0.0), game)
-    assert vel[0] == pytest.approx(0.0, abs=1e-9)
+    vel = _velocity_near_ball((1.0, 0.0), (x0, 0.0), game)
+    assert vel[0] == pytest.approx(stop_speed(KEEP_OUT_GUARD_M, CONFIG.brake_m_s2, CONFIG.loop_latency_s))
+
+
+def test_a_robot_deep_in_their_half_at_a_kickoff_is_free_to_go_home_by_any_way():
+    game = _game("PREPARE_KICKOFF_BLUE")
+    # the nearest side of the forbidden half is their goal line, 2.8 m on: no way home
+    assert _velocity_near_ball((-1.0, 0.0), (3.5, -1.0), game) == pytest.approx(np.array([-1.0, 0.0]))

@@ -170,3 +170,12 @@ def test_a_robot_in_the_circle_behind_a_ring_of_opponents_gets_a_spot_in_a_gap_e
     spot = commands[5].target_pos_m
     assert min(norm(spot - o.pos_m) for o in ring.values()) >= 0.3
     assert norm(spot - ball) - R >= STOP_BALL_DISTANCE_M
+
+
+def test_a_spot_inside_their_defense_area_leaves_it_by_the_side_the_robot_is_on():
+    world = _world(ball=(5.7, -1.6))
+    world.ours[3] = RobotState(3, vec(3.5, -0.6), 0.0)  # in front of their area
+    game, _, team = _play(["STOP"], world)
+    spot = team.set_plays.legal_spot(world, game, 3, vec(4.75, -1.45), [])
+    assert not game.zones.contains(spot, 3)
+    assert spot[0] < game.zones.rects[0][0] and spot[1] == pytest.approx(-1.45)  # the front, not the side
