@@ -51,7 +51,13 @@ from basestation.link import BoardClient, LinkError
 from basestation.scan import RECOMMEND, as_json, plot, recommend, render_bars, survey
 from basestation.stats import LinkStats, LiveTable, board_line, render_markdown
 from basestation.timing import SCHEMES
-from protocol.addresses import DEFAULT_TEAM_KEY, PLAN_LENGTH, channel_plan, parse_team_key
+from protocol.addresses import (
+    DEFAULT_CHANNEL,
+    DEFAULT_TEAM_KEY,
+    PLAN_LENGTH,
+    channel_plan,
+    parse_team_key,
+)
 from protocol.messages import Command
 
 REFRESH_S = 0.25
@@ -127,7 +133,10 @@ def run(url: str, robots: int, scheme: str, duration_s: float, view: LiveTable, 
     """Command every robot at COMMAND_RATE_HZ for duration_s (or until SIGINT / SIGTERM: the
     snapshot's "interrupted" names the signal); the final statistics with the link's counters."""
     broadcast = scheme == "broadcast"
-    stats = LinkStats(list(range(robots)))
+    # a simulated board starts on the default channel; a real one's is in its image (unknown here
+    # until it moves its team: the statistics then name the channels it moved to)
+    start_channel = DEFAULT_CHANNEL if urllib.parse.urlsplit(url).scheme == "sim" else None
+    stats = LinkStats(list(range(robots)), channel=start_channel)
     client = BoardClient(url, stats)
     interrupted = None
     try:

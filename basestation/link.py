@@ -41,6 +41,7 @@ from protocol.errors import ProtocolError
 from protocol.link import (
     CAUSES,
     MSG_BOARD,
+    MSG_CHANNEL,
     MSG_CYCLE,
     MSG_LOST,
     MSG_REPLY,
@@ -316,6 +317,10 @@ class BoardClient:
                 self._last_board = None  # the new board's counters are the baseline
                 self._board_reset()
             self.listener.on_cycle(t, body[4])
+        elif kind == MSG_CHANNEL:
+            on_channel = getattr(self.listener, "on_channel", None)
+            if on_channel is not None:
+                on_channel(int.from_bytes(body[0:4], "little"), body[4], body[5])
         elif kind == MSG_SET_ACK:
             self._acknowledged(int.from_bytes(body[0:2], "little"))
         elif kind == MSG_SCAN_RESULT:

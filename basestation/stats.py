@@ -401,12 +401,13 @@ def channel_line(snapshot: dict[str, Any]) -> str:
     """The team's channel, its moves and the loss on each channel it used ("" when unknown)."""
     channel = snapshot.get("channel")
     if not channel or channel["current"] is None:
-        return ""
+        return ""  # a board whose channel is not known and that has not moved
     line = f"channel {channel['current']}"
     if channel["moves"]:
         line += (f" ({channel['moves']} move{'s' if channel['moves'] > 1 else ''}, last at "
                  f"{channel['last_move_s']:.2f} s; loss "
-                 + ", ".join(f"{_fmt(c['loss_pct'], '.1f')} % on {c['channel']}" for c in channel["per_channel"])
+                 + ", ".join(f"{_fmt(c['loss_pct'], '.1f')} % on "
+                             f"{'the first' if c['channel'] is None else c['channel']}" for c in channel["per_channel"])
                  + ")")
     return line
 

@@ -31,8 +31,9 @@ Channel agility (docs/firmware.md, "Following the team's channel"): the board's 
 (protocol.addresses.channel_plan) and the time left; `poll()` (the robot's 1 kHz tick calls it)
 switches at that instant. A robot that hears no valid frame of its team's board for LOST_US
 searches the plan, SEARCH_DWELL_US a channel (longer than a cycle of the slowest scheme, 9.5 ms
-at 16 robots one by one), from the channel after its own, and stays on the first where it hears
-the board (a command, a burst, a broadcast or a beacon); `searching` is True meanwhile, and the
+at 16 robots one by one): the other channels in plan order from the one after its own, with its
+own channel again between any two (the board may not have moved), and stays on the first where
+it hears the board (a command, a burst, a broadcast or a beacon); `searching` is True meanwhile, and the
 robot's failsafe stops it. No stale command across a move: a switch flushes the RX FIFO (nothing
 heard on the old channel is read after it) and a command older than the last one applied
 (its seq behind, modulo 256, within SEQ_FRESH_US of that one; any seq after a switch) is counted
@@ -73,7 +74,7 @@ from protocol.radio import MAX_RT, RX_DR, TX_DS
 
 ROBOT_PIPE = const(1)
 BROADCAST_PIPE = const(2)
-LOST_US = const(50_000)  # no valid board frame this long: search the plan
+LOST_US = const(100_000)  # no valid board frame this long (the failsafe's timeout too): search the plan
 SEARCH_DWELL_US = const(12_000)  # listening on one channel of the plan while searching
 SEQ_FRESH_US = const(20_000)  # a command's seq is compared with the last applied within this
 _FROM_NONE = const(0)
@@ -155,7 +156,8 @@ class RadioLink:
         self._move_epoch = 0
         self._move_at = 0
         self.searching = False
-        self._search_index = 0
+        self._search_home = 0  # the channel a search began on
+        self._search_step = 0
         self._dwell_start = 0
         self._board_heard_us = 0
         self._seq_source = _FROM_NONE  # what the last applied seq came in (a reference for the next)
@@ -392,15 +394,30 @@ class RadioLink:
             return
         if self.searching:
             if ticks_diff(now, self._dwell_start) >= SEARCH_DWELL_US:
-                self._search_index = (self._search_index + 1) % PLAN_LENGTH
-                self._switch(self.plan[self._search_index], now)
+                self._search_next(now)
         elif ticks_diff(now, self._board_heard_us) >= LOST_US:
             self.searching = True
             self.stats.searches += 1
+            self._search_home = self.channel
+            self._search_step = 0
+            self._search_next(now)
+
+    def _search_next(self, now):
+        """Odd steps go round the plan from the channel after the one the search began on (a
+        move's likeliest target first), even steps back to that one (the board may still be
+        there: a robot out of reach for a while, not a move)."""
+        self._search_step += 1
+        step = self._search_step
+        if step & 1:
             plan = self.plan
-            index = plan.index(self.channel) if self.channel in plan else -1
-            self._search_index = (index + 1) % PLAN_LENGTH
-            self._switch(plan[self._search_index], now)
+            home = self._search_home
+            base = plan.index(home) if home in plan else -1
+            offset = (step + 1) >> 1
+            if home in plan:
+                offset = (offset - 1) % (PLAN_LENGTH - 1) + 1  # the other channels, in turn
+            self._switch(plan[(base + offset) % PLAN_LENGTH], now)
+        else:
+            self._switch(self._search_home, now)
 
     def _switch(self, channel, now):
         """Set the channel through the driver (RF_CH; the chip settles into RX again) and drop

@@ -38,6 +38,7 @@ MSG_CYCLE = const(0x85)
 MSG_BOARD = const(0x86)
 MSG_SCAN = const(0x02)
 MSG_SCAN_RESULT = const(0x87)
+MSG_CHANNEL = const(0x88)  # the board moved its team (channel agility)
 
 SCAN_OK = const(0)
 SCAN_BUSY = const(1)  # a survey is running already
@@ -57,6 +58,7 @@ _LENGTHS = {
     MSG_CYCLE: 5,
     MSG_BOARD: 8,
     MSG_SCAN: 4,
+    MSG_CHANNEL: 6,
 }
 
 
@@ -210,6 +212,12 @@ class Framer:
         pack_into("<IB", self.msg, 1, t_us & 0xFFFFFFFF, polled)
         return self.frame(6)
 
+    def channel(self, t_us, channel, epoch):
+        """CHANNEL: the team moved to `channel` at board ticks `t_us`, starting channel epoch `epoch`."""
+        self.msg[0] = MSG_CHANNEL
+        pack_into("<IBB", self.msg, 1, t_us & 0xFFFFFFFF, channel, epoch & 0xFF)
+        return self.frame(7)
+
     def board(self, bad_frames, commands):
         self.msg[0] = MSG_BOARD
         pack_into("<II", self.msg, 1, bad_frames & 0xFFFFFFFF, commands & 0xFFFFFFFF)
@@ -249,8 +257,11 @@ def read_scan_result(buf, n):
 
 
 def check_message(buf, n):
-    """The type of the message in buf[0:n]; raises unless its length fits the type."""
+    """The type of the message in buf[0:n]; raises unless its length fits the type (and, for
+    CHANNEL, its channel is one)."""
     kind = buf[0]
+    if kind == MSG_CHANNEL and n == _LENGTHS[MSG_CHANNEL] + 1 and buf[5] > CHANNEL_MAX:
+        raise ProtocolError("CHANNEL to channel " + str(buf[5]))
     if kind == MSG_COMMANDS:
         if n < 4 or n != 4 + buf[3] * COMMAND_LEN:
             raise LengthError("COMMANDS of " + str(n) + " bytes")

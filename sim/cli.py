@@ -4,7 +4,8 @@
     mrl-sim bench   [--robots 8,11,14,16] [--schemes ...] [--profile P] [--loss SPEC]
                     [--seconds S] [--json FILE] [--plot FILE.png]             update rate vs the paper
     mrl-sim delivery [--schemes ...] [--robots 11,16] [--condition SPEC ...] [--seconds S]
-                     [--json FILE] [--plot FILE.png]          delivery of 60 Hz AI frames (sim.delivery)
+                     [--agility on|off|both] [--bin S] [--json FILE] [--plot FILE.png]
+                     [--plot-window START,END]                delivery of 60 Hz AI frames (sim.delivery)
     mrl-sim emulate [--path PATH] [--robots N] [--scheme S] [--team-key K] ...  a simulated board on a pty
     mrl-sim scan    [--interferers SPECS] [--sweeps N] [--dwell US] [--start S] [--team-key K]
                     [--recommend N] [--json FILE] [--plot FILE.png]   the channel survey (sim.scan)
@@ -46,6 +47,8 @@ from basestation.timing import SCHEMES
 from protocol.addresses import DEFAULT_TEAM_KEY, PLAN_LENGTH, channel_plan
 from sim.board import SimSystem
 from sim.delivery import (
+    AGILITY_MODES,
+    BIN_S,
     DEFAULT_CONDITIONS,
     DEFAULT_ROBOTS,
     DEFAULT_SCHEMES,
@@ -113,6 +116,19 @@ def delivery_seconds(text: str) -> float:
     if value > MAX_SECONDS:
         raise argparse.ArgumentTypeError(f"at most {MAX_SECONDS:g} simulated seconds, got {text}")
     return value
+
+
+def time_window(text: str) -> tuple[float, float]:
+    """START,END in seconds, START < END."""
+    start, comma, end = text.partition(",")
+    if not comma:
+        raise argparse.ArgumentTypeError(f"must be START,END in s, got {text!r}")
+    low, high = finite_float(start), finite_float(end)
+    if not low < high:
+        raise argparse.ArgumentTypeError(f"START must be below END, got {text!r}")
+    return low, high
+
+
 interferer_specs = checked_by(parse_interferers)
 profile_name = checked_by(get_profile)
 
@@ -158,6 +174,11 @@ def build_parser() -> OneLineParser:
     delivery.add_argument("--seconds", type=delivery_seconds, default=60.0,
                           help=f"simulated seconds per row (at most {MAX_SECONDS:g})")
     delivery.add_argument("--seed", type=int, default=0)
+    delivery.add_argument("--agility", choices=sorted(AGILITY_MODES), default="on",
+                          help="channel agility on the board (basestation.board.agility): on, off, or a row each")
+    delivery.add_argument("--bin", type=positive_float, default=BIN_S, dest="bin_s",
+                          help=f"the timeline's bins in s (default {BIN_S:g})")
+    delivery.add_argument("--plot-window", type=time_window, help="START,END: the plot's time axis in s")
     delivery.add_argument("--json", type=output_path)
     delivery.add_argument("--plot", type=image_path, help="delivery within 5 ms against time (.png, ...)")
 
@@ -253,13 +274,14 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def cmd_delivery(args: argparse.Namespace) -> int:
     conditions = args.conditions or list(DEFAULT_CONDITIONS)
-    rows = delivery_rows(args.schemes, args.robots, conditions, args.seconds, args.seed, args.profile)
+    rows = delivery_rows(args.schemes, args.robots, conditions, args.seconds, args.seed, args.profile,
+                         AGILITY_MODES[args.agility], args.bin_s)
     print(delivery_markdown(rows))
     if args.json:
         args.json.write_text(json.dumps({"profile": args.profile, "seconds": args.seconds, "seed": args.seed,
                                          "rows": rows}, indent=2) + "\n")
     if args.plot:
-        delivery_plot(rows, args.plot)
+        delivery_plot(rows, args.plot, args.plot_window)
     return 0
 
 

@@ -253,7 +253,7 @@ def run_delivery(
         "cycle_hz": snap["cycle_hz"], "sent": snap["sent"], "received": snap["received"],
         "lost": snap["lost"], "pending": pending,
         "exact": snap["sent"] == snap["received"] + snap["lost"] + pending,
-        "timeline": meter.timeline(measured, frames.start_us, bin_s),
+        "timeline": meter.timeline(measured, frames.start_us, bin_s), "bin_s": bin_s,
     })
     return row
 
@@ -273,15 +273,18 @@ OTHER_BASE_ROW = f"none+base:ch={DEFAULT_CHANNEL}"  # another team's base on our
 DEFAULT_CONDITIONS = ("none", "bern:0.1", "ge-t:0.10,2", wifi_row(20.0), OTHER_BASE_ROW)
 
 
+AGILITY_MODES = {"on": (True,), "off": (False,), "both": (True, False)}
+
+
 def delivery_rows(
     schemes: Iterable[str] = DEFAULT_SCHEMES, robots: Iterable[int] = DEFAULT_ROBOTS,
     conditions: Iterable[str] = DEFAULT_CONDITIONS, seconds: float = 60.0, seed: int = 0,
-    profile: str = "nrf24-2mbps",
+    profile: str = "nrf24-2mbps", agility: Iterable[bool] = (True,), bin_s: float = BIN_S,
 ) -> list[dict[str, Any]]:
-    """The delivery table: one run per (condition, scheme, robot count)."""
+    """The delivery table: one run per (condition, scheme, robot count, agility on or off)."""
     return [
-        run_delivery(scheme, n, condition, seconds, seed, profile)
-        for condition in conditions for scheme in schemes for n in robots
+        run_delivery(scheme, n, condition, seconds, seed, profile, bin_s=bin_s, agility=on)
+        for condition in conditions for scheme in schemes for n in robots for on in agility
     ]
 
 
@@ -320,8 +323,9 @@ def recovery(row: dict[str, Any], on_s: float, level_pct: float = 99.0) -> dict[
     return {"first_move_s": moves[0] if moves else None, "back_s": back}
 
 
-def delivery_plot(rows: list[dict[str, Any]], path: Any) -> None:
-    """Delivery within 5 ms against time, one panel per condition, one line per scheme and count."""
+def delivery_plot(rows: list[dict[str, Any]], path: Any, window_s: tuple[float, float] | None = None) -> None:
+    """Delivery within 5 ms against time, one panel per condition, one line per scheme, count
+    and agility; `window_s` (start, end) limits the time axis (a close look at a move)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -333,15 +337,21 @@ def delivery_plot(rows: list[dict[str, Any]], path: Any) -> None:
     for ax, condition in zip(axes[:, 0], conditions, strict=True):
         for r in rows:
             if r["loss"] == condition:
-                points = r["timeline"]
+                points = [p for p in r["timeline"]
+                          if window_s is None or window_s[0] <= p["t_s"] <= window_s[1]]
                 ax.plot([p["t_s"] for p in points], [p["within_5ms_pct"] for p in points], linewidth=0.9,
-                        label=f"{r['scheme']} {r['robots']}")
+                        marker="." if window_s else None,
+                        label=f"{r['scheme']} {r['robots']}{'' if r['agility'] else ' (no agility)'}")
+                for move in r["moves"]:
+                    if window_s is not None and window_s[0] <= move["at_s"] <= window_s[1]:
+                        ax.axvline(move["at_s"], color=ax.lines[-1].get_color(), linestyle=":", linewidth=0.8)
         ax.set_title(f"{condition}", fontsize=9)
         ax.set_ylabel("within 5 ms (%)")
         ax.set_ylim(0, 101)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, ncol=3, loc="lower left")
-    axes[-1, 0].set_xlabel(f"frame entry time (s), {BIN_S:g} s bins")
+    bin_s = rows[0]["bin_s"] if rows else BIN_S
+    axes[-1, 0].set_xlabel(f"frame entry time (s), {bin_s:g} s bins" + (", dotted: a move" if window_s else ""))
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)

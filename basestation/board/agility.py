@@ -4,9 +4,10 @@ its team to the next clean channel of the team's plan (protocol.addresses.channe
 the robots first.
 
 A scheduler (basestation.board.scheduler) that has agility tells it every settled exchange
-(`settled(lost)`) and asks it, before each exchange, whether the radio is its for a while
-(`turn()`). The loss detector sums the last WINDOWS windows of WINDOW_US; when they hold at least
-MIN_EXCHANGES exchanges and the lost fraction is at least the scheme's threshold, a move begins:
+(`settled(robot_id, lost)`) and asks it, before each exchange, whether the radio is its for a
+while (`turn()`). The loss detector keeps the exchanges and losses of windows of WINDOW_US; at
+the end of each it looks back: when the last SEVERE_WINDOWS hold at least MIN_EXCHANGES exchanges
+of which SEVERE_PCT are lost, or the last WINDOWS at least the scheme's threshold, a move begins:
 the next channels of the plan are probed in turn (RPD, as basestation.board.scan listens: settle,
 then PROBE_DWELL_US) and the first without a carrier is the target; then for NOTICE_US the board
 sends a move notice (protocol.move: the new epoch, the target, the time left) to the broadcast
@@ -14,7 +15,12 @@ address before an exchange at most every NOTICE_SPACING_US, and at the first exc
 or after the announced instant it sets the channel through the same `radio.set_channel` the
 scheduler starts with. After a move, until every robot has answered on the new channel (or for
 BEACON_US), the notice goes on as a beacon (time left 0) for the robots that missed the move and
-search the plan (firmware.radio_link). Each move starts a new channel epoch.
+search the plan (firmware.radio_link); and while any robot is offline (polled only in probe
+slots, basestation.board.scheduler.PollPlan) a beacon goes out every KEEPALIVE_US, so such a
+robot, which hears its own commands only every few cycles, does not take the board for lost
+(its LOST_US) and search the plan while the board is there. Meanwhile a robot not back yet is no loss of the new
+channel's (else a team that all missed the notice would drive the board round the plan faster
+than a robot can search it). Each move starts a new channel epoch.
 
 It does not measure anything the listener does not also see: the loss it counts is the
 scheduler's on_lost against its on_reply; the move is told to the listener as
@@ -27,11 +33,14 @@ from protocol.move import Move, encode_move_into
 from protocol.portable import COMMAND_LEN, ROBOT_COUNT_MAX
 
 WINDOW_US = const(10_000)  # a loss window
-WINDOWS = const(3)  # the detector sums this many windows (30 ms)
+WINDOWS = const(5)  # sustained loss: the last 5 windows (50 ms) at or over the scheme's threshold
+SEVERE_WINDOWS = const(3)  # severe loss: the last 3 windows (30 ms) at or over SEVERE_PCT
+SEVERE_PCT = const(80)
 MIN_EXCHANGES = const(8)  # fewer settled exchanges in the windows say nothing
 NOTICE_US = const(12_000)  # from the decision to the switch: the robots are told meanwhile
 NOTICE_SPACING_US = const(1_000)  # a notice (or beacon) at most this often
-BEACON_US = const(100_000)  # after a move: beacons until every robot answered, at most this long
+BEACON_US = const(200_000)  # after a move: beacons until every robot answered, at most this long
+KEEPALIVE_US = const(40_000)  # while a robot is offline (polled only in probe slots): a beacon this often
 SETTLE_US = const(130)  # Tstby2a (nRF24L01+ datasheet): the chip settles this long into RX
 PROBE_DWELL_US = const(1_000)  # listening on a candidate for a carrier (RPD) after settling
 
@@ -74,26 +83,35 @@ class ChannelAgility:
             self.sent[self.window] = 0
             self.lost[self.window] = 0
             self.window_start = now
-        self.sent[self.window] += 1
-        if lost:
-            self.lost[self.window] += 1
-        elif self.beaconing and not self.answered[robot_id]:
+        if self.beaconing and not self.answered[robot_id]:
+            if lost:
+                return  # not back yet after the move: its loss is not the new channel's
             self.answered[robot_id] = True
             self.waiting -= 1
             if self.waiting <= 0:
                 self.beaconing = False
+        self.sent[self.window] += 1
+        if lost:
+            self.lost[self.window] += 1
 
     def _judge(self):
+        """At the end of a window: severe loss over the last SEVERE_WINDOWS, or the scheme's
+        threshold over all WINDOWS, starts a move."""
         if self.wanted or self.announcing:
             return
         sent = 0
         lost = 0
-        for i in range(WINDOWS):
+        for age in range(WINDOWS):
+            i = (self.window - age) % WINDOWS
             sent += self.sent[i]
             lost += self.lost[i]
-        if sent >= MIN_EXCHANGES and lost * 100 >= self.loss_pct * sent:
-            self.wanted = True
-            self.probe_step = 0
+            if age == SEVERE_WINDOWS - 1 and sent >= MIN_EXCHANGES and lost * 100 >= SEVERE_PCT * sent:
+                break
+        else:
+            if sent < MIN_EXCHANGES or lost * 100 < self.loss_pct * sent:
+                return
+        self.wanted = True
+        self.probe_step = 0
 
     def _clear(self):
         for i in range(WINDOWS):
@@ -119,6 +137,12 @@ class ChannelAgility:
                 self.beaconing = False
             else:
                 return self._notify(now, 0)
+        if ticks_diff(now, self.last_notice) >= KEEPALIVE_US:
+            plan = self.scheduler.plan
+            for robot_id in plan.robot_ids:
+                if not plan.online(robot_id):
+                    return self._notify(now, 0)
+            self.last_notice = now
         return False
 
     def _notify(self, now, switch_in_us):

@@ -45,6 +45,9 @@ class UplinkListener:
     def on_cycle(self, t, polled):
         self.uart.write(self.framer.cycle(t, polled))
 
+    def on_channel(self, t, channel, epoch):
+        self.uart.write(self.framer.channel(t, channel, epoch))
+
 
 class BoardLink:
     """Reads command sets from `uart` into `table` and acknowledges each one; hands survey
