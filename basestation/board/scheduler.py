@@ -44,6 +44,7 @@ from protocol.radio import MAX_RT, RX_DR, TX_DS
 
 OFFLINE_AFTER_MISSES = const(5)  # K: misses in a row that move a robot to the probe slot
 PROBE_EVERY_CYCLES = const(4)  # M: an offline robot is polled once every M cycles
+NOTICE_DEADLINE_US = const(2_000)  # a move notice's TX_DS comes 130 + 85 us after send_start
 
 _IDLE = const(0)
 _SENDING = const(1)
@@ -213,6 +214,7 @@ class _Scheduler:
         state = self.state
         if state == _NOTICE:
             if flags & (TX_DS | MAX_RT):
+                self.timer.cancel()
                 self.state = _IDLE
                 self._next()
         elif state != _PROBING:
@@ -221,9 +223,17 @@ class _Scheduler:
     # ----- what channel agility asks of its scheduler -----
 
     def send_notice(self, buf):
-        """Put agility's notice on air (its TX pipe is set); the next exchange follows its IRQ."""
+        """Put agility's notice on air (its TX pipe is set); the next exchange follows its IRQ,
+        or NOTICE_DEADLINE_US, for an IRQ that never comes."""
         self.state = _NOTICE
+        self.timer.call_at(ticks_add(self.clock.ticks_us(), NOTICE_DEADLINE_US), self._notice_lost)
         self.radio.send_start(buf, True)
+
+    def _notice_lost(self):
+        if self.state == _NOTICE:
+            self.radio.flush_tx()
+            self.state = _IDLE
+            self._next()
 
     def hold(self):
         """The radio is agility's (a probe) until release()."""

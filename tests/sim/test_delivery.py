@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sim.cli import main
-from sim.delivery import DeliveryMeter, ideal_delivery, run_delivery
+from sim.delivery import DeliveryMeter, delivery_rows, ideal_delivery, recovery, run_delivery
 
 
 class _Forward:
@@ -15,6 +15,9 @@ class _Forward:
 
     def on_sent(self, *args):
         self.calls.append(("sent", *args))
+
+    def on_channel(self, *args):
+        self.calls.append(("channel", *args))
 
 
 def _meter():
@@ -155,3 +158,47 @@ def test_a_bad_interferer_in_a_condition_is_one_line_and_exit_2(capsys):
 def test_a_run_longer_than_one_ticks_period_is_refused(capsys):
     assert main(["delivery", "--seconds", "5000"]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_a_command_of_an_older_frame_than_one_applied_counts_as_stale():
+    meter = _meter()
+    meter.enter(0, 1_000)
+    meter.on_sent(0, 1, 1_100)
+    meter.enter(1, 2_000)
+    meter.on_sent(0, 2, 2_100)
+    meter.applied(0, 2, 2_500)
+    meter.applied(0, 1, 2_600)  # frame 0's command after frame 1's
+    assert meter.summary(2)["stale_applied"] == 1
+
+
+def test_a_command_stamped_before_a_move_and_applied_after_it_counts_as_stale():
+    meter = _meter()
+    meter.enter(0, 1_000)
+    meter.on_sent(0, 1, 1_100)
+    meter.on_channel(1_200, 21, 1)
+    meter.applied(0, 1, 1_300)
+    assert meter.summary(1)["stale_applied"] == 1 and meter.moves == [(1_200, 21, 1)]
+
+
+def test_the_same_command_applied_twice_is_not_stale():
+    meter = _meter()
+    meter.enter(0, 1_000)
+    meter.on_sent(0, 1, 1_100)
+    meter.applied(0, 1, 1_200)
+    meter.applied(0, 1, 1_300)  # the broadcast scheme sends a frame once per robot slot
+    assert meter.summary(1)["stale_applied"] == 0
+
+
+def test_rows_come_both_ways_and_only_the_agile_one_leaves_the_jammed_channel():
+    on, off = delivery_rows(["slotted"], [4], ["none+base:ch=100"], seconds=0.3, agility=(True, False))
+    assert (on["agility"], off["agility"]) == (True, False)
+    assert len(on["moves"]) == 1 and off["moves"] == []
+    assert on["within_5ms_pct"] > off["within_5ms_pct"] and on["stale_applied"] == 0
+
+
+def test_recovery_is_the_first_move_and_the_start_of_the_last_good_run_of_bins():
+    row = {"moves": [{"at_s": 1.04, "channel": 21}],
+           "timeline": [{"t_s": t, "within_5ms_pct": pct} for t, pct in
+                        ((0.99, 100.0), (1.0, 0.0), (1.02, 99.5), (1.03, 50.0), (1.05, 100.0), (1.07, 100.0))]}
+    rec = recovery(row, 1.0)
+    assert abs(rec["first_move_s"] - 0.04) < 1e-9 and abs(rec["back_s"] - 0.05) < 1e-9
