@@ -7,8 +7,14 @@ gyro/accelerometer, battery and capacitor voltages). It deliberately models no P
 (average voltage only), no hall commutation and no ball flight (kicks are recorded, not flown);
 collisions with the field or other robots are the caller's business.
 
-Integration: the stiff electrical part is solved exactly over each sub-step (first-order
-exponential with the speed frozen); the mechanics use semi-implicit Euler at `substep_s`.
+Integration: one step per control period (`substep_s`, 1 ms), shown against the explicit Euler
+at 0.2 ms sub-steps it replaced in tests/sim/test_plant.py (docs/sim.md, "Speed"). The windings
+are solved exactly over the step (an exponential, the shaft's speed ramping as over the last
+step), and the torque is their mean current over it; the floor forces are linearly implicit
+(trapezoidal in the slip, a 4x4 solve whose matrix is fixed for a step size, re-solved with the
+saturated wheels held at the friction limit), which removes the stiff slip mode (about 2.5 ms)
+that held explicit Euler to 0.2 ms; wheels, body and pose use semi-implicit Euler on those forces.
+The parameters are read at construction: change them by building a new plant.
 
 Time: the plant keeps no clock. It reads `clock.now_us` (sim.clock) for what it stamps (kicks);
 whoever steps it moves that clock (sim.robot: the simulator's, or a ManualClock it advances).
@@ -19,6 +25,8 @@ from __future__ import annotations
 import math
 import random
 from dataclasses import dataclass, field
+
+import numpy as np
 
 from sim.clock import SimClock
 
@@ -74,7 +82,7 @@ class PlantParams:
     gyro_noise_rad_s: float = 0.002
     accel_m_s2_per_lsb: float = 0.0023942
     accel_noise_m_s2: float = 0.02
-    substep_s: float = 0.0002
+    substep_s: float = 0.001  # the integration step (a control period: one step per tick)
     seed: int = 1
 
 
@@ -82,6 +90,7 @@ class PlantParams:
 class MotorState:
     current_a: float = 0.0
     speed_rad_s: float = 0.0  # wheel (output) shaft
+    accel_rad_s2: float = 0.0  # over the last step (the windings' next step assumes it goes on)
     counts_frac: float = 0.0
 
 
@@ -139,6 +148,17 @@ class Plant:
         self.charging = False
         self.kicks: list[Kick] = []
         self._bus_current_a = 0.0
+        # the integration's constants (the params are read once, here and in `_prepare`)
+        normal_n = p.mass_kg * G_M_S2 / len(p.wheel_angles_deg)
+        self._f_max = p.friction_mu * normal_n
+        self._stiffness = self._f_max / p.slip_speed_m_s  # N per m/s of slip below saturation
+        self._j_w = self.wheel_inertia_kg_m2
+        if len(p.wheel_angles_deg) != 4:
+            raise ValueError(f"the plant drives four wheels, got {len(p.wheel_angles_deg)} angles")
+        self._free_slip = [0.0 for _ in p.wheel_angles_deg]
+        self._mean_current_a = [0.0 for _ in p.wheel_angles_deg]
+        self._h = 0.0
+        self._friction_solve: tuple[tuple[float, ...], ...] = ()
 
     # -- helpers -----------------------------------------------------------------------------
     @property
@@ -174,11 +194,37 @@ class Plant:
 
     # -- integration -------------------------------------------------------------------------
     def step(self, dt_s: float) -> None:
-        """Integrate the state over `dt_s` with the current inputs (the clock is the caller's)."""
-        n = max(1, round(dt_s / self.params.substep_s))
+        """Integrate the state over `dt_s` with the current inputs (the clock is the caller's), in
+        steps of at most `substep_s`."""
+        n = max(1, math.ceil(dt_s / self.params.substep_s - 1e-9))
         h = dt_s / n
+        if h != self._h:
+            self._prepare(h)
         for _ in range(n):
             self._substep(h)
+
+    def _prepare(self, h: float) -> None:
+        """The constants of a step of `h`: the windings' response over it and the friction solve
+        (see `_substep`)."""
+        p = self.params
+        self._h = h
+        self._winding = _Winding(p.motor_resistance_ohm, p.motor_inductance_h, h)
+        self._dribbler_winding = _Winding(p.dribbler_resistance_ohm, p.dribbler_inductance_h, h)
+        j_w = self.wheel_inertia_kg_m2
+        k = self._stiffness
+        n = len(self._dirs)
+        # M: a floor force's effect on the slip speeds per second (its wheel's spin-down and the
+        # body's acceleration under it). Linear friction on the mean of the slip now (s0) and at
+        # the step's end (s* - h M f, s* without floor forces) solves (1 + h K M / 2) f = K (s0 + s*) / 2.
+        system = np.empty((n, n))
+        for a, (ax, ay) in enumerate(self._dirs):
+            for b, (bx, by) in enumerate(self._dirs):
+                coupling = (ax * bx + ay * by) / p.mass_kg + p.wheel_base_radius_m**2 / p.inertia_kg_m2
+                if a == b:
+                    coupling += p.wheel_radius_m**2 / j_w
+                system[a, b] = (a == b) + 0.5 * h * k * coupling
+        self._friction_system = system
+        self._friction_solve = tuple(tuple(float(v) for v in row) for row in 0.5 * k * np.linalg.inv(system))
 
     @staticmethod
     def _terminal_voltage(drive: DriveInputs, bus_v: float) -> float | None:
@@ -190,83 +236,140 @@ class Plant:
         v = drive.duty * bus_v
         return -v if drive.reverse else v
 
-    def _electrical(self, m: MotorState, v: float | None, r: float, l_h: float, ke: float, speed_motor: float, h: float) -> None:
+    @staticmethod
+    def _electrical(m: MotorState, v: float | None, r: float, ke: float, speed_motor: float, accel_motor: float,
+                    winding: _Winding) -> float:
+        """The winding's current over a step, the shaft's speed ramping at `accel_motor`:
+        `m.current_a` becomes the current at its end; returns the mean over the step (what the
+        torque and the power are over it: a PWM change's transient is a large part of 1 ms)."""
         if v is None:
             # Bridge off: the winding current freewheels through the body diodes into the
             # supply within microseconds (orders of magnitude below a sub-step).
             m.current_a = 0.0
-            return
-        i_ss = (v - ke * speed_motor) / r
-        m.current_a = i_ss + (m.current_a - i_ss) * math.exp(-r * h / l_h)
+            return 0.0
+        # the speed ramping on as over the last step: the back-EMF falls behind by ke a tau
+        ramp = ke * accel_motor / r
+        i_ss = (v - ke * speed_motor) / r + ramp * winding.tau_s
+        transient = m.current_a - i_ss
+        m.current_a = i_ss - ramp * winding.h_s + transient * winding.decay
+        return i_ss - 0.5 * ramp * winding.h_s + transient * winding.mean
 
     def _substep(self, h: float) -> None:
+        """One step of `h` (prepared by `_prepare`), as the module's docstring says; the encoder
+        counts the trapezoid of the wheel's speed."""
         p = self.params
         bus_v = self.battery_v
-        vbx, vby = self.body_velocity()
-        normal_n = p.mass_kg * G_M_S2 / len(self.motors)
-        f_max = p.friction_mu * normal_n
-        j_w = self.wheel_inertia_kg_m2
-        fx = fy = torque = 0.0
+        heading = self.heading_rad
+        c, s = math.cos(heading), math.sin(heading)
+        vx, vy, omega = self.vx_m_s, self.vy_m_s, self.omega_rad_s
+        vbx, vby = c * vx + s * vy, -s * vx + c * vy
+        gear, kt, r_w, base = p.gear_ratio, p.motor_kt_nm_a, p.wheel_radius_m, p.wheel_base_radius_m
+        viscous = p.wheel_viscous_nm_s
+        j_w = self._j_w
+        winding = self._winding
+        resistance = p.motor_resistance_ohm
         power_w = 0.0
-        for k, (m, drive) in enumerate(zip(self.motors, self.drives, strict=True)):
-            dx, dy = self._dirs[k]
-            v = self._terminal_voltage(drive, bus_v)
-            self._electrical(
-                m, v, p.motor_resistance_ohm, p.motor_inductance_h, p.motor_kt_nm_a,
-                m.speed_rad_s * p.gear_ratio, h,
-            )
-            if v is not None and not drive.brake:
-                power_w += v * m.current_a
-            ground_m_s = dx * vbx + dy * vby + p.wheel_base_radius_m * self.omega_rad_s
-            slip = m.speed_rad_s * p.wheel_radius_m - ground_m_s
-            f = f_max * max(-1.0, min(1.0, slip / p.slip_speed_m_s))
-            self.floor_force_n[k] = f
-            shaft_nm = p.gear_ratio * p.motor_kt_nm_a * m.current_a
-            m.speed_rad_s += h * (shaft_nm - p.wheel_viscous_nm_s * m.speed_rad_s - f * p.wheel_radius_m) / j_w
-            counts = m.speed_rad_s * h * p.gear_ratio * p.counts_per_motor_rev / (2 * math.pi)
-            m.counts_frac += counts
-            fx += f * dx
-            fy += f * dy
-            torque += f * p.wheel_base_radius_m
-        # Rolling resistance opposes motion (a small Coulomb term, smoothed near zero).
+        # rolling resistance opposes motion (a small Coulomb term, smoothed near zero)
         speed = math.hypot(vbx, vby)
         if speed > 1e-9:
             scale = p.rolling_resistance_n * min(1.0, speed / 0.01) / speed
-            fx -= vbx * scale
-            fy -= vby * scale
+            roll_x, roll_y = -vbx * scale, -vby * scale
+        else:
+            roll_x = roll_y = 0.0
+        # the body's velocity at the end of the step without floor forces, in the body's frame
+        # then (turned by -omega h under the robot)
+        turn = h * omega
+        free_vbx = vbx + turn * vby + h * roll_x / p.mass_kg
+        free_vby = vby - turn * vbx + h * roll_y / p.mass_kg
+        free, mean_a = self._free_slip, self._mean_current_a
+        motors = self.motors
+        for k, (m, drive) in enumerate(zip(motors, self.drives, strict=True)):
+            v = self._terminal_voltage(drive, bus_v)
+            current = mean_a[k] = self._electrical(m, v, resistance, kt, m.speed_rad_s * gear, m.accel_rad_s2 * gear, winding)
+            if v is not None and not drive.brake:
+                power_w += v * current
+            dx, dy = self._dirs[k]
+            # the wheel's speed at the end of the step without its floor force
+            w_free = m.speed_rad_s + h * (gear * kt * current - viscous * m.speed_rad_s) / j_w
+            # the slip now plus the slip at the end of the step without floor forces
+            free[k] = (m.speed_rad_s + w_free) * r_w - (dx * (vbx + free_vbx) + dy * (vby + free_vby) + 2.0 * base * omega)
+        f_max = self._f_max
+        forces = self.floor_force_n
+        fx, fy, torque = roll_x, roll_y, 0.0
+        counts_per_rad = gear * p.counts_per_motor_rev / (2 * math.pi)
+        saturated = False
+        for k, row in enumerate(self._friction_solve):
+            f = forces[k] = row[0] * free[0] + row[1] * free[1] + row[2] * free[2] + row[3] * free[3]
+            saturated = saturated or not -f_max <= f <= f_max
+        if saturated:
+            self._saturated_forces(free, forces)
+        for k in range(4):
+            f = forces[k]
+            m = motors[k]
+            before = m.speed_rad_s
+            m.speed_rad_s = before + h * (gear * kt * mean_a[k] - viscous * before - f * r_w) / j_w
+            m.counts_frac += 0.5 * (before + m.speed_rad_s) * h * counts_per_rad
+            m.accel_rad_s2 = (m.speed_rad_s - before) / h
+            dx, dy = self._dirs[k]
+            fx += f * dx
+            fy += f * dy
+            torque += f * base
         ax_b, ay_b = fx / p.mass_kg, fy / p.mass_kg
         # Body-frame acceleration as an accelerometer sees it (no gravity: the floor is level).
         self.ax_body_m_s2, self.ay_body_m_s2 = ax_b, ay_b
-        c, s = math.cos(self.heading_rad), math.sin(self.heading_rad)
-        self.vx_m_s += h * (c * ax_b - s * ay_b)
-        self.vy_m_s += h * (s * ax_b + c * ay_b)
-        self.omega_rad_s += h * torque / p.inertia_kg_m2
+        self.vx_m_s = vx + h * (c * ax_b - s * ay_b)
+        self.vy_m_s = vy + h * (s * ax_b + c * ay_b)
+        self.omega_rad_s = omega + h * torque / p.inertia_kg_m2
         self.x_m += h * self.vx_m_s
         self.y_m += h * self.vy_m_s
-        self.heading_rad = math.remainder(self.heading_rad + h * self.omega_rad_s, 2 * math.pi)
+        self.heading_rad = math.remainder(heading + h * self.omega_rad_s, 2 * math.pi)
         power_w += self._dribbler_substep(h, bus_v)
         self._kicker_substep(h)
         self._bus_current_a = max(0.0, power_w) / max(bus_v, 1.0)
         self.battery_v = p.battery_ocv_v - p.battery_resistance_ohm * self._bus_current_a
 
+    def _saturated_forces(self, slips: list[float], forces: list[float]) -> None:
+        """The floor forces when a wheel's exceeds the friction limit: that wheel's is the limit
+        and the others solve the system with it fixed (until no other one exceeds the limit)."""
+        system = self._friction_system
+        rhs = 0.5 * self._stiffness * np.array(slips)
+        f_max = self._f_max
+        fixed: dict[int, float] = {}
+        while True:
+            for k, f in enumerate(forces):
+                if k not in fixed and not -f_max <= f <= f_max:
+                    fixed[k] = math.copysign(f_max, f)
+            free = [k for k in range(len(forces)) if k not in fixed]
+            for k, f in fixed.items():
+                forces[k] = f
+            if not free:
+                return
+            known = np.array([fixed.get(k, 0.0) for k in range(len(forces))])
+            solved = np.linalg.solve(system[np.ix_(free, free)], rhs[free] - system[free] @ known)
+            for k, f in zip(free, solved, strict=True):
+                forces[k] = float(f)
+            if all(-f_max <= forces[k] <= f_max for k in free):
+                return
+
     def _dribbler_substep(self, h: float, bus_v: float) -> float:
         p = self.params
         d = self.dribbler
         v = self._terminal_voltage(self.dribbler_drive, bus_v)
-        self._electrical(d, v, p.dribbler_resistance_ohm, p.dribbler_inductance_h, p.dribbler_kt_nm_a, d.speed_rad_s, h)
+        current = self._electrical(d, v, p.dribbler_resistance_ohm, p.dribbler_kt_nm_a, d.speed_rad_s, 0.0,
+                                   self._dribbler_winding)
         load = p.dribbler_viscous_nm_s * d.speed_rad_s
         coulomb = p.dribbler_coulomb_nm
         if self.ball_in_dribbler:
             load += self.ball_load_scale * p.ball_viscous_nm_s * d.speed_rad_s
             coulomb += self.ball_load_scale * p.ball_load_nm
-        drive_nm = p.dribbler_kt_nm_a * d.current_a - load
+        drive_nm = p.dribbler_kt_nm_a * current - load
         if abs(d.speed_rad_s) < 1e-3 and abs(drive_nm) <= coulomb:
             d.speed_rad_s = 0.0  # static friction holds the roller
         else:
             sign = 1.0 if (d.speed_rad_s if abs(d.speed_rad_s) >= 1e-3 else drive_nm) > 0 else -1.0
             new = d.speed_rad_s + h * (drive_nm - sign * coulomb) / p.dribbler_inertia_kg_m2
             d.speed_rad_s = 0.0 if new * d.speed_rad_s < 0 else new
-        return (v or 0.0) * d.current_a
+        return (v or 0.0) * current
 
     def _kicker_substep(self, h: float) -> None:
         p = self.params
@@ -297,6 +400,17 @@ class Plant:
         ax = self.ax_body_m_s2 + self.rng.gauss(0.0, p.accel_noise_m_s2)
         ay = self.ay_body_m_s2 + self.rng.gauss(0.0, p.accel_noise_m_s2)
         return _clamp_s16(round(ax / p.accel_m_s2_per_lsb)), _clamp_s16(round(ay / p.accel_m_s2_per_lsb))
+
+
+class _Winding:
+    """A winding's response over a step of `h_s`: the transient's factor at the end (`decay`)
+    and on average over the step (`mean`)."""
+
+    def __init__(self, resistance_ohm: float, inductance_h: float, h_s: float) -> None:
+        self.h_s = h_s
+        self.tau_s = tau_s = inductance_h / resistance_ohm
+        self.decay = math.exp(-h_s / tau_s)
+        self.mean = (1.0 - self.decay) * tau_s / h_s
 
 
 def _clamp_u16(value: int) -> int:
