@@ -34,7 +34,7 @@ from sim_radio import Simulator
 ROBOTS = 11
 WORLD_S = 5.0
 MATCH_S = 5.0
-REALTIME_S = float(os.environ.get("BENCH_WORLD_REALTIME_S", "0"))
+REALTIME_S = float(os.environ.get("BENCH_WORLD_REALTIME_S", "60"))
 PATTERN_PERIOD_US = 16_667  # new commands at the vision rate, as the AI sends them
 TARGET_WORLD_X = 3.0
 TARGET_MATCH_X = 1.2

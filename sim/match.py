@@ -70,6 +70,7 @@ from protocol.addresses import DEFAULT_CHANNEL, DEFAULT_TEAM_KEY, check_team_key
 from sim import serial_link
 from sim.fouls import FoulMeter, render_fouls
 from sim.opponents import Opponents
+from sim.realtime import FrameDeadlines, WallPacer, render_late_frames
 from sim.referee import ScriptedReferee, ScriptError, Step, load_script
 from sim.robot import SimRobot
 from sim.vision import SyntheticVision
@@ -134,6 +135,9 @@ class MatchConfig:
     """The opponents crowd the ball's 0.5 m circle where our robots want to stand."""
     script_tail_s: float = 0.5
     """How long a scripted scene goes on after its last step."""
+    realtime: bool = False
+    """Paced to the wall clock (sim.realtime), the AI's frames kept against their deadline and its
+    commands leaving as long after the frame as it took (or ai_latency_s, whichever is longer)."""
 
 
 @dataclass
@@ -221,6 +225,8 @@ class Match:
         self._kicked_by_us = False
         self.ai_frames = 0
         self.ai_wall_s = 0.0
+        self.pacer = WallPacer(self.sim) if config.realtime else None
+        self.deadlines = FrameDeadlines(1.0 / VISION_HZ) if config.realtime else None
         # What the scene holds outside itself comes last, each released if a later one fails:
         # the record file, the planner process, the sim:// name, the board client.
         self.record: IO[str] | None = None
@@ -344,14 +350,22 @@ class Match:
 
     def _on_frame(self, frame: VisionFrame) -> None:
         started = time.perf_counter()
+        arrived_us = self.sim.now_us
         self.tracker.update(frame, self.now_s)
         world = self.tracker.state()
         frames = self.hub.decide(world, self.game.update(self.referee.state, world))
         if not frames:
             return
         self.ai_frames += 1
-        self.ai_wall_s += time.perf_counter() - started
+        done = time.perf_counter()
+        self.ai_wall_s += done - started
         due = self.sim.now_us + round(self.config.ai_latency_s * 1e6)
+        if self.pacer is not None and self.deadlines is not None:
+            # live: the frame was due at its simulated instant's wall time (a world behind the
+            # wall clock makes it late too); the commands leave as long after the frame as the AI
+            # took on the wall clock (a world behind does not delay them further)
+            self.deadlines.record(self.pacer.wall_at(arrived_us), done)
+            due = max(due, arrived_us + round((done - started) * 1e6))
         self.sim.schedule_at(due, lambda: self.hub.send(frames))
         if self.record is not None:
             self._record_frame(self.hub.last_commands)
@@ -389,6 +403,8 @@ class Match:
             self.sim.every(round(1e6 / VISION_HZ), self._referee_tick)
         assert self.client is not None
         self.sim.every(round(self.client.reconnect_s * 1e6), self._on_pc_data)
+        if self.pacer is not None:
+            self.pacer.start()
 
     def _board_report(self) -> None:
         if self.serial.board_link is not None:  # the board is on
@@ -500,6 +516,9 @@ class Match:
                 "board_bad_frames": self.board_link.bad_frames,
             },
             "ai_ms_per_frame": 1e3 * self.ai_wall_s / max(1, self.ai_frames),
+            **({} if self.pacer is None or self.deadlines is None else {
+                "realtime": {**self.deadlines.report(), **self.pacer.report()},
+            }),
             "link": snap,
             **({} if self.script is None else {
                 "fouls": self.fouls.report(),
@@ -536,6 +555,11 @@ def render_summary(summary: dict[str, Any]) -> str:
         f"dropped {k['sets_dropped']}; {k['bytes_out']} bytes down; {k['frames_in']} frames up "
         f"({k['bytes_in']} bytes), bad {k['bad_frames']} at the PC, {k['board_bad_frames']} at the board",
     ]
+    if "realtime" in summary:
+        rt = summary["realtime"]
+        lines.append(f"realtime: {render_late_frames(rt)}; frame to commands p50 {rt['response_ms_p50']:.1f} / "
+                     f"p99 {rt['response_ms_p99']:.1f} ms; the world fell behind the wall clock "
+                     f"{rt['behind_events']} times, at most {rt['behind_ms_max']:.1f} ms")
     if "fouls" in summary:
         ref = summary["referee"]
         lines.append(f"referee script: {len(ref['steps'])} steps played, "
@@ -564,6 +588,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--record", type=output_path, help="write a JSONL log for `host-ai replay`")
     parser.add_argument("--json", type=output_path, help="write the summary as JSON")
     parser.add_argument("--plain", action="store_true", help="no live table")
+    parser.add_argument("--realtime", action="store_true",
+                        help="pace the simulation to the wall clock and count the AI's late frames")
     parser.add_argument("--team", choices=COLORS, default="yellow", help="our colour")
     parser.add_argument("--team-key", type=team_key_arg, default=DEFAULT_TEAM_KEY,
                         help="our address plan's key, 0..255 (protocol.addresses)")
@@ -576,7 +602,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 INTERNAL_ONLY = ("robots", "opponents", "scheme", "profile", "loss", "seed", "record", "plain", "team_key",
-                 "referee_script", "adversarial")
+                 "referee_script", "adversarial", "realtime")
 """Settings of the embedded simulation, refused with an external one."""
 
 
@@ -668,7 +694,8 @@ def _play(args: argparse.Namespace) -> int:
     config = MatchConfig(robots=args.robots, opponents=args.opponents, scheme=args.scheme,
                          profile=args.profile, loss=args.loss, seed=args.seed,
                          duration_s=duration, record=args.record, team=args.team,
-                         team_key=args.team_key, referee_script=script, adversarial=args.adversarial)
+                         team_key=args.team_key, referee_script=script, adversarial=args.adversarial,
+                         realtime=args.realtime)
     try:
         match = Match(config)
     except ValueError as exc:
@@ -683,6 +710,8 @@ def _play(args: argparse.Namespace) -> int:
 
     def progress(scene: Match) -> None:
         title = f"{scene.config.scheme} on {scene.config.profile}, t = {scene.now_s:.1f} s simulated"
+        if scene.deadlines is not None:
+            title += f"; {render_late_frames(scene.deadlines.report())}"
         view.show(scene.stats.snapshot(), title, scene.now_s)
 
     try:
