@@ -19,7 +19,7 @@ from host_ai.geometry import Vec, angle_of, from_angle, norm, unit, wrap_angle
 from host_ai.roles.evaluation import (
     OffenseConfig,
     lane_is_free,
-    offense_intensity,
+    offense_intensities,
     offense_view,
     open_shot,
 )
@@ -114,25 +114,33 @@ class ActiveRole:
             if any_shot:  # a narrow (or closed) mouth: aim at its middle as well as a kick can
                 tolerance = max(tolerance, c.min_shot_angle_rad / 2.0)
             actions.append(Action("shoot", shot.target_m, score, c.shoot_speed_m_s, None, tolerance))
+        receivers = []
         for receiver_id in attackers if kinds_ok("pass") else ():
             receiver = world.ours[receiver_id].pos_m
             distance = norm(receiver - ball)
             in_lane = [p for i, p in zip(attackers + attackers, mates, strict=True) if i != receiver_id]
             if distance < c.pass_min_m or not lane_is_free(ball, receiver, opponents + in_lane, field):
                 continue
-            others = [i for i in world.ours if i != receiver_id]  # the passer becomes an attacker
-            score = c.pass_discount * offense_intensity(world, receiver, others, view, c.offense)
-            kick = min(KICK_SPEED_MAX_M_S, c.ball_model.kick_speed_m_s(distance, c.pass_arrival_m_s))
-            tolerance = min(c.kick_facing_tolerance_rad, math.atan2(c.pass_aim_m, distance))
-            actions.append(Action("pass", receiver.copy(), score, kick, receiver_id, tolerance))
+            receivers.append((receiver_id, receiver, distance))
+        spots = []
         for k in range(c.dribble_directions if kinds_ok("dribble") else 0):
             spot = ball + from_angle(2.0 * math.pi * k / c.dribble_directions, c.dribble_step_m)
             if not field.contains(spot, field.robot_radius_m) or field.in_defense_area(spot, ours=False):
                 continue
             if field.in_defense_area(spot, ours=True):
                 continue
-            score = c.dribble_discount * offense_intensity(world, spot, attackers, view, c.offense)
-            actions.append(Action("dribble", spot, score))
+            spots.append(spot)
+        # every intensity of the frame in one pass: after a pass the passer is an attacker too
+        intensities = offense_intensities(
+            world, [r for _, r, _ in receivers] + spots,
+            [[i for i in world.ours if i != receiver_id] for receiver_id, _, _ in receivers] + [attackers] * len(spots),
+            view, c.offense)
+        for (receiver_id, receiver, distance), intensity in zip(receivers, intensities[:len(receivers)], strict=True):
+            kick = min(KICK_SPEED_MAX_M_S, c.ball_model.kick_speed_m_s(distance, c.pass_arrival_m_s))
+            tolerance = min(c.kick_facing_tolerance_rad, math.atan2(c.pass_aim_m, distance))
+            actions.append(Action("pass", receiver.copy(), c.pass_discount * intensity, kick, receiver_id, tolerance))
+        for spot, intensity in zip(spots, intensities[len(receivers):], strict=True):
+            actions.append(Action("dribble", spot, c.dribble_discount * intensity))
         return actions
 
     def choose_action(self, world: WorldState, robot_id: int, kinds: tuple[str, ...] | None = None,

@@ -17,7 +17,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from host_ai.geometry import Vec, norm, unit
-from host_ai.roles.evaluation import OffenseConfig, open_regions, open_shot
+from host_ai.roles.evaluation import OffenseConfig, open_regions, open_shots
 from host_ai.skills.motion import MotionLimits, rest_to_rest_time
 from host_ai.world.state import WorldState
 
@@ -61,14 +61,15 @@ def opponent_threats(
     goal = field.our_goal_m
     ours = [r.pos_m for r in world.ours.values()]
     threats = []
-    for robot_id, robot in world.theirs.items():
+    points = np.array([r.pos_m for r in world.theirs.values()], dtype=float).reshape(-1, 2)
+    _, angles = open_shots(points, np.array(ours, dtype=float).reshape(-1, 2), field, ours=True)
+    for (robot_id, robot), angle in zip(world.theirs.items(), angles, strict=True):
         nearness = max(0.0, 1.0 - norm(robot.pos_m - goal) / field.length_m)
-        angle = open_shot(robot.pos_m, ours, field, ours=True).open_angle_rad
         ball_term = 0.0
         if world.ball is not None:
             ball_term = math.exp(-norm(world.ball.pos_m - robot.pos_m) / 1.0)
         bonus = keep_bonus if robot_id in marked else 0.0
-        threats.append((robot_id, 0.5 * nearness + angle / math.radians(40.0) * 0.3 + 0.4 * ball_term + bonus))
+        threats.append((robot_id, 0.5 * nearness + float(angle) / math.radians(40.0) * 0.3 + 0.4 * ball_term + bonus))
     threats.sort(key=lambda item: (-item[1], item[0]))
     return threats
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from host_ai.field import Field
-from host_ai.geometry import Vec, angle_of, norm, point_segment_distance, vec, wrap_angle
+from host_ai.geometry import Vec, norm, point_segment_distance
 from host_ai.skills.motion import MotionLimits, rest_to_rest_time
 from host_ai.world.state import WorldState
 
@@ -30,43 +30,70 @@ class OpenShot:
 def open_shot(point_m: Vec, blockers_m: Iterable[Vec], field: Field, ours: bool = False) -> OpenShot:
     """The widest free interval of a goal mouth seen from point_m, robots (radius from field)
     and the ball radius shrinking what they shadow."""
+    targets, angles = open_shots(np.asarray(point_m, dtype=float).reshape(1, 2), _rows(blockers_m), field, ours)
+    return OpenShot(targets[0], float(angles[0]))
+
+
+def open_shots(points_m: np.ndarray, blockers_m: np.ndarray, field: Field,
+               ours: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """`open_shot` for every row of points_m (N x 2) against the same blockers (M x 2) at once:
+    the targets (N x 2) and the open angles (N).
+
+    Per point, each blocker nearer than the goal shadows an interval of directions; the free
+    intervals are the goal mouth's minus their union, found in one sweep of the shadows sorted
+    by their low ends (a gap lies between the highest end so far and the next low end); the
+    widest gap wins, the lowest of equal ones, as the interval subtraction it replaces."""
+    points = np.asarray(points_m, dtype=float).reshape(-1, 2)
+    blockers = np.asarray(blockers_m, dtype=float).reshape(-1, 2)
     low_post, high_post = field.goal_posts_m(ours)
-    a_low = angle_of(low_post - point_m)
-    a_high = angle_of(high_post - point_m)
-    centre = angle_of(0.5 * (low_post + high_post) - point_m)
-    lo, hi = sorted((wrap_angle(a_low - centre), wrap_angle(a_high - centre)))
-    goal_distance = norm(0.5 * (low_post + high_post) - point_m)
-    shadows = []
-    for b in blockers_m:
-        d = norm(b - point_m)
-        if d < 1e-6 or d > goal_distance + field.robot_radius_m:
-            continue
-        half = math.asin(min(1.0, (field.robot_radius_m + field.ball_radius_m) / d))
-        mid = wrap_angle(angle_of(b - point_m) - centre)
-        shadows.append((mid - half, mid + half))
-    free = [(lo, hi)]
-    for s_lo, s_hi in shadows:
-        nxt = []
-        for f_lo, f_hi in free:
-            if s_hi <= f_lo or s_lo >= f_hi:
-                nxt.append((f_lo, f_hi))
-                continue
-            if s_lo > f_lo:
-                nxt.append((f_lo, s_lo))
-            if s_hi < f_hi:
-                nxt.append((s_hi, f_hi))
-        free = nxt
-    if not free:
-        return OpenShot(0.5 * (low_post + high_post), 0.0)
-    best_lo, best_hi = max(free, key=lambda f: f[1] - f[0])
-    direction = centre + 0.5 * (best_lo + best_hi)
-    goal_x = float(low_post[0])
-    dx = goal_x - float(point_m[0])
-    c = math.cos(direction)
-    if abs(c) < 1e-9 or dx / c <= 0.0:
-        return OpenShot(0.5 * (low_post + high_post), 0.0)
-    y = float(point_m[1]) + dx * math.tan(direction)
-    return OpenShot(vec(goal_x, y), best_hi - best_lo)
+    mid_goal = 0.5 * (low_post + high_post)
+    centre = np.arctan2(mid_goal[1] - points[:, 1], mid_goal[0] - points[:, 0])
+    a_low = _wrap(np.arctan2(low_post[1] - points[:, 1], low_post[0] - points[:, 0]) - centre)
+    a_high = _wrap(np.arctan2(high_post[1] - points[:, 1], high_post[0] - points[:, 0]) - centre)
+    lo, hi = np.minimum(a_low, a_high), np.maximum(a_low, a_high)
+    goal_distance = np.hypot(mid_goal[0] - points[:, 0], mid_goal[1] - points[:, 1])
+    n = len(points)
+    if len(blockers):
+        offset = blockers[None, :, :] - points[:, None, :]
+        d = np.hypot(offset[..., 0], offset[..., 1])
+        shading = (d >= 1e-6) & (d <= goal_distance[:, None] + field.robot_radius_m)
+        with np.errstate(divide="ignore"):
+            half = np.arcsin(np.minimum(1.0, (field.robot_radius_m + field.ball_radius_m) / np.where(shading, d, 1.0)))
+        mid = _wrap(np.arctan2(offset[..., 1], offset[..., 0]) - centre[:, None])
+        s_lo = np.where(shading, mid - half, -np.inf)
+        s_hi = np.where(shading, mid + half, -np.inf)
+        order = np.argsort(s_lo, axis=1, kind="stable")
+        s_lo = np.take_along_axis(s_lo, order, axis=1)
+        s_hi = np.take_along_axis(s_hi, order, axis=1)
+        covered = np.maximum(np.maximum.accumulate(s_hi, axis=1), lo[:, None])
+        starts = np.concatenate([lo[:, None], covered], axis=1)
+        ends = np.concatenate([np.minimum(s_lo, hi[:, None]), hi[:, None]], axis=1)
+    else:
+        starts, ends = lo[:, None], hi[:, None]
+    widths = ends - starts
+    best = np.argmax(np.where(widths > 0.0, widths, -np.inf), axis=1)
+    rows = np.arange(n)
+    width = widths[rows, best]
+    open_ = width > 0.0
+    direction = centre + 0.5 * (starts[rows, best] + ends[rows, best])
+    dx = float(low_post[0]) - points[:, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):  # a closed mouth's direction is not finite
+        c = np.cos(direction)
+        ahead = (np.abs(c) >= 1e-9) & (dx / np.where(c == 0.0, 1.0, c) > 0.0)
+        y = points[:, 1] + dx * np.tan(direction)
+    ok = open_ & ahead
+    targets = np.where(ok[:, None], np.stack([np.full(n, float(low_post[0])), y], axis=1), mid_goal[None, :])
+    return targets, np.where(ok, width, 0.0)
+
+
+def _wrap(angles: np.ndarray) -> np.ndarray:
+    """host_ai.geometry.wrap_angle over an array."""
+    return (angles + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _rows(points: Iterable[Vec]) -> np.ndarray:
+    rows = [np.asarray(p, dtype=float) for p in points]
+    return np.array(rows, dtype=float).reshape(-1, 2) if rows else np.zeros((0, 2))
 
 
 def lane_is_free(start_m: Vec, end_m: Vec, blockers_m: Iterable[Vec], field: Field, margin_m: float = 0.1) -> bool:
@@ -93,24 +120,35 @@ def open_regions(world: WorldState, config: OffenseConfig | None = None) -> list
     goal angles, at least region_separation_m apart (best first)."""
     c = config or OffenseConfig()
     field = world.field
-    opponents = [r.pos_m for r in world.theirs.values()]
-    candidates = []
-    for x in np.arange(c.region_step_m / 2.0, field.half_length_m - field.defense_depth_m, c.region_step_m):
-        for y in np.arange(-field.half_width_m + c.region_step_m / 2.0, field.half_width_m, c.region_step_m):
-            p = vec(x, y)
-            if any(norm(p - o) < c.region_opponent_clearance_m for o in opponents):
-                continue
-            candidates.append((open_shot(p, opponents, field).open_angle_rad, p))
-    candidates.sort(key=lambda item: -item[0])
+    opponents = _rows(r.pos_m for r in world.theirs.values())
+    grid = _region_grid(field, c.region_step_m)
+    if len(opponents):
+        near = np.hypot(grid[:, None, 0] - opponents[None, :, 0], grid[:, None, 1] - opponents[None, :, 1])
+        grid = grid[~(near < c.region_opponent_clearance_m).any(axis=1)]
+    _, angles = open_shots(grid, opponents, field)
     chosen: list[Vec] = []
-    for angle, p in candidates:
-        if angle <= 0.0:
+    for k in np.argsort(-angles, kind="stable"):  # widest first; equal ones in grid order
+        if angles[k] <= 0.0:
             break
+        p = grid[k].copy()
         if all(norm(p - q) >= c.region_separation_m for q in chosen):
             chosen.append(p)
         if len(chosen) == c.region_count:
             break
     return chosen
+
+
+_GRIDS: dict[tuple[Field, float], np.ndarray] = {}
+
+
+def _region_grid(field: Field, step_m: float) -> np.ndarray:
+    """The candidate spots of `open_regions`, x-major (computed once per field and step)."""
+    key = (field, step_m)
+    if key not in _GRIDS:
+        xs = np.arange(step_m / 2.0, field.half_length_m - field.defense_depth_m, step_m)
+        ys = np.arange(-field.half_width_m + step_m / 2.0, field.half_width_m, step_m)
+        _GRIDS[key] = np.array([(x, y) for x in xs for y in ys], dtype=float).reshape(-1, 2)
+    return _GRIDS[key]
 
 
 @dataclass(frozen=True)
@@ -166,8 +204,22 @@ def offense_intensity(
 ) -> float:
     """The paper's intensity score for having the ball at ball_point_m: open goal angle (scaled)
     plus attacker_weight for each attacker that can reach an open region first."""
+    return offense_intensities(world, [ball_point_m], [attacker_ids], view, config)[0]
+
+
+def offense_intensities(
+    world: WorldState,
+    ball_points_m: Sequence[Vec],
+    attacker_sets: Sequence[Sequence[int]],
+    view: OffenseView | None = None,
+    config: OffenseConfig | None = None,
+) -> list[float]:
+    """`offense_intensity` for each ball point with its attackers, the open angles in one pass."""
     c = config or OffenseConfig()
-    opponents = [r.pos_m for r in world.theirs.values()]
-    angle = open_shot(ball_point_m, opponents, world.field).open_angle_rad
+    if not ball_points_m:
+        return []
+    opponents = _rows(r.pos_m for r in world.theirs.values())
+    _, angles = open_shots(_rows(ball_points_m), opponents, world.field)
     view = offense_view(world, c) if view is None else view
-    return angle / c.angle_scale_rad + c.attacker_weight * available_attackers(view, attacker_ids)
+    return [float(angle) / c.angle_scale_rad + c.attacker_weight * available_attackers(view, attackers)
+            for angle, attackers in zip(angles, attacker_sets, strict=True)]

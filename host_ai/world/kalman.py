@@ -44,11 +44,23 @@ def _white_accel_noise(dt_s: float, sigma_a: float) -> np.ndarray:
 
 def _kalman_update(x: np.ndarray, p: np.ndarray, z: np.ndarray, h: np.ndarray, r: np.ndarray):
     y = z - h @ x
-    s = h @ p @ h.T + r
-    k = p @ h.T @ np.linalg.inv(s)
+    pht = p @ h.T
+    k = pht @ _inverse(h @ pht + r)
     x_new = x + k @ y
-    p_new = (np.eye(len(x)) - k @ h) @ p
+    p_new = p - k @ (h @ p)  # (I - K H) P
     return x_new, 0.5 * (p_new + p_new.T)
+
+
+def _inverse(s: np.ndarray) -> np.ndarray:
+    """The inverse of an innovation covariance: 1 x 1 and 2 x 2 in closed form (every update
+    here), larger through numpy (its general routine costs more than the whole update)."""
+    if s.shape == (1, 1):
+        return 1.0 / s
+    if s.shape == (2, 2):
+        a, b, c, d = float(s[0, 0]), float(s[0, 1]), float(s[1, 0]), float(s[1, 1])
+        det = a * d - b * c
+        return np.array([[d, -b], [-c, a]]) / det
+    return np.linalg.inv(s)
 
 
 def _mahalanobis_sq(x: np.ndarray, p: np.ndarray, z: np.ndarray, h: np.ndarray, r: np.ndarray):

@@ -3,6 +3,8 @@
 import itertools
 import math
 
+import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -14,6 +16,7 @@ from host_ai.roles.evaluation import (
     lane_is_free,
     offense_intensity,
     open_shot,
+    open_shots,
 )
 from host_ai.world.state import BallState, RobotState, WorldState
 
@@ -65,3 +68,39 @@ def test_an_opponent_in_the_shot_lowers_the_intensity():
     empty = WorldState(0.0, BallState(vec(2.0, 0.0), vec(0, 0)), ours, {})
     blocked = WorldState(0.0, empty.ball, ours, {7: RobotState(7, vec(3.0, 0.0), 0.0)})
     assert offense_intensity(blocked, vec(2.0, 0.0), [1]) < offense_intensity(empty, vec(2.0, 0.0), [1])
+
+
+def _brute_force_widest(point, blockers, field):
+    """The widest run of free directions into their goal mouth, sampled finely (an independent
+    reference for open_shots: which directions pass every blocker's shadow)."""
+    low, high = field.goal_posts_m(False)
+    a0, a1 = sorted((math.atan2(low[1] - point[1], low[0] - point[0]), math.atan2(high[1] - point[1], high[0] - point[0])))
+    goal_distance = float(np.hypot(*(0.5 * (low + high) - point)))
+    angles = np.linspace(a0, a1, 4001)
+    free = np.ones(len(angles), dtype=bool)
+    for b in blockers:
+        d = float(np.hypot(*(b - point)))
+        if d < 1e-6 or d > goal_distance + field.robot_radius_m:
+            continue
+        half = math.asin(min(1.0, (field.robot_radius_m + field.ball_radius_m) / d))
+        mid = math.atan2(b[1] - point[1], b[0] - point[0])
+        free &= np.abs((angles - mid + math.pi) % (2 * math.pi) - math.pi) >= half
+    best = run = 0
+    for f in free:
+        run = run + 1 if f else 0
+        best = max(best, run)
+    return max(0, best - 1) * (a1 - a0) / 4000, (a1 - a0) / 4000
+
+
+@given(st.lists(st.tuples(st.floats(-1.0, 6.0), st.floats(-3.0, 3.0)), max_size=12),
+       st.tuples(st.floats(-3.0, 5.0), st.floats(-3.0, 3.0)))
+@settings(max_examples=80, deadline=None)
+def test_open_shots_find_the_widest_free_run_of_directions(blockers, point):
+    field = Field()
+    point = np.array(point)
+    blockers = np.array(blockers, dtype=float).reshape(-1, 2)
+    targets, angles = open_shots(np.array([point, point + 0.3]), blockers, field)
+    expected, step = _brute_force_widest(point, blockers, field)
+    assert angles[0] == pytest.approx(expected, abs=2.5 * step)
+    alone = open_shot(point + 0.3, list(blockers), field)  # a batch row is the single call
+    assert angles[1] == pytest.approx(alone.open_angle_rad) and targets[1] == pytest.approx(alone.target_m)
