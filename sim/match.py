@@ -25,6 +25,7 @@ import signal
 import socket
 import sys
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -84,6 +85,7 @@ SCRIPT_DURATION_MAX_S = 600.0  # a scripted scene ends with its script, at the l
 RADIO_FIRMWARE_DELAY_S = 0.004  # command set sent -> command acting: kick 2.3 ms, wheels 6 ms (measured)
 FEEDBACK_OMEGA_SIGMA_RAD_S = 100.0
 BOARD_REPORT_EVERY_US = 500_000  # the board's own link counters go up this often
+AI_FRAMES_KEPT = 216_000  # an hour of frames at 60 Hz: the AI's per-frame times for the percentiles
 PLAIN_TABLE_EVERY_S = 3.0  # without a terminal the live table is printed this often instead
 
 # Our formation (x, y, heading) attacking +x; the goalie is robot 0. Opponents mirror a part of it.
@@ -225,6 +227,7 @@ class Match:
         self._kicked_by_us = False
         self.ai_frames = 0
         self.ai_wall_s = 0.0
+        self.ai_frame_ms: deque[float] = deque(maxlen=AI_FRAMES_KEPT)  # each frame's, for the percentiles
         self.pacer = WallPacer(self.sim) if config.realtime else None
         self.deadlines = FrameDeadlines(1.0 / VISION_HZ) if config.realtime else None
         # What the scene holds outside itself comes last, each released if a later one fails:
@@ -359,6 +362,7 @@ class Match:
         self.ai_frames += 1
         done = time.perf_counter()
         self.ai_wall_s += done - started
+        self.ai_frame_ms.append(1e3 * (done - started))
         due = self.sim.now_us + round(self.config.ai_latency_s * 1e6)
         if self.pacer is not None and self.deadlines is not None:
             # live: the frame was due at its simulated instant's wall time (a world behind the
@@ -516,6 +520,8 @@ class Match:
                 "board_bad_frames": self.board_link.bad_frames,
             },
             "ai_ms_per_frame": 1e3 * self.ai_wall_s / max(1, self.ai_frames),
+            "ai_ms_p50": percentile(sorted(self.ai_frame_ms), 0.5),
+            "ai_ms_p99": percentile(sorted(self.ai_frame_ms), 0.99),
             **({} if self.pacer is None or self.deadlines is None else {
                 "realtime": {**self.deadlines.report(), **self.pacer.report()},
             }),
@@ -550,7 +556,8 @@ def render_summary(summary: dict[str, Any]) -> str:
         f"slowest robot {r['slowest_robot_hz']:.1f} Hz, loss "
         + ("n/a" if r["loss_pct"] is None else f"{r['loss_pct']:.2f} %"),
         f"planner: {p['frames']} frames, per-frame planning p50 {p['batch_ms_p50'] or 0:.2f} ms, "
-        f"p99 {p['batch_ms_p99'] or 0:.2f} ms, {p['errors']} errors; AI {summary['ai_ms_per_frame']:.2f} ms per frame",
+        f"p99 {p['batch_ms_p99'] or 0:.2f} ms, {p['errors']} errors; AI {summary['ai_ms_per_frame']:.2f} ms per frame "
+        f"(p50 {summary['ai_ms_p50'] or 0:.2f}, p99 {summary['ai_ms_p99'] or 0:.2f})",
         f"serial link (PC <-> board): command sets sent {k['sets_sent']}, acknowledged {k['sets_delivered']}, "
         f"dropped {k['sets_dropped']}; {k['bytes_out']} bytes down; {k['frames_in']} frames up "
         f"({k['bytes_in']} bytes), bad {k['bad_frames']} at the PC, {k['board_bad_frames']} at the board",
