@@ -18,7 +18,7 @@ from host_ai.game.rules import KICK_SPEED_MAX_M_S
 from host_ai.geometry import Vec, angle_of, from_angle, norm, unit, wrap_angle
 from host_ai.roles.evaluation import (
     OffenseConfig,
-    lane_is_free,
+    lanes_free,
     offense_intensities,
     offense_view,
     open_shot,
@@ -115,13 +115,16 @@ class ActiveRole:
                 tolerance = max(tolerance, c.min_shot_angle_rad / 2.0)
             actions.append(Action("shoot", shot.target_m, score, c.shoot_speed_m_s, None, tolerance))
         receivers = []
-        for receiver_id in attackers if kinds_ok("pass") else ():
-            receiver = world.ours[receiver_id].pos_m
-            distance = norm(receiver - ball)
-            in_lane = [p for i, p in zip(attackers + attackers, mates, strict=True) if i != receiver_id]
-            if distance < c.pass_min_m or not lane_is_free(ball, receiver, opponents + in_lane, field):
-                continue
-            receivers.append((receiver_id, receiver, distance))
+        if kinds_ok("pass") and attackers:
+            # every lane at once; a receiver is no blocker of its own lane (now or where it heads)
+            owners = np.array([-1] * len(opponents) + attackers + attackers)
+            ends = np.array([world.ours[i].pos_m for i in attackers], dtype=float)
+            free = lanes_free(ball, ends, np.array(blockers, dtype=float).reshape(-1, 2), field,
+                              ignored=owners[None, :] == np.array(attackers)[:, None])
+            for receiver_id, receiver, lane_free in zip(attackers, ends, free, strict=True):
+                distance = norm(receiver - ball)
+                if distance >= c.pass_min_m and lane_free:
+                    receivers.append((receiver_id, world.ours[receiver_id].pos_m, distance))
         spots = []
         for k in range(c.dribble_directions if kinds_ok("dribble") else 0):
             spot = ball + from_angle(2.0 * math.pi * k / c.dribble_directions, c.dribble_step_m)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from host_ai.field import Field
-from host_ai.geometry import Vec, norm, point_segment_distance
+from host_ai.geometry import Vec, norm
 from host_ai.skills.motion import MotionLimits, rest_to_rest_time
 from host_ai.world.state import WorldState
 
@@ -98,8 +98,31 @@ def _rows(points: Iterable[Vec]) -> np.ndarray:
 
 def lane_is_free(start_m: Vec, end_m: Vec, blockers_m: Iterable[Vec], field: Field, margin_m: float = 0.1) -> bool:
     """No robot within its radius + the ball's + margin_m of the straight lane."""
-    clearance = field.robot_radius_m + field.ball_radius_m + margin_m
-    return all(point_segment_distance(b, start_m, end_m) > clearance for b in blockers_m)
+    return bool(lanes_free(start_m, np.asarray(end_m, dtype=float).reshape(1, 2), _rows(blockers_m), field,
+                           margin_m=margin_m)[0])
+
+
+def lanes_free(start_m: Vec, ends_m: np.ndarray, blockers_m: np.ndarray, field: Field,
+               ignored: np.ndarray | None = None, margin_m: float = 0.1) -> np.ndarray:
+    """`lane_is_free` from start_m to each row of ends_m (N x 2) past the blockers (M x 2) at
+    once; `ignored` (N x M, True: that blocker does not count for that lane) lets each lane
+    leave out its own receiver."""
+    ends = np.asarray(ends_m, dtype=float).reshape(-1, 2)
+    blockers = np.asarray(blockers_m, dtype=float).reshape(-1, 2)
+    if not len(blockers):
+        return np.ones(len(ends), dtype=bool)
+    a = np.asarray(start_m, dtype=float)
+    ab = ends - a  # N x 2
+    length_sq = np.einsum("ij,ij->i", ab, ab)
+    ap = blockers - a  # M x 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.clip((ab @ ap.T) / length_sq[:, None], 0.0, 1.0)  # N x M
+    s = np.where(length_sq[:, None] < 1e-18, 0.0, s)
+    gap = ap[None, :, :] - s[..., None] * ab[:, None, :]
+    blocked = np.hypot(gap[..., 0], gap[..., 1]) <= field.robot_radius_m + field.ball_radius_m + margin_m
+    if ignored is not None:
+        blocked &= ~ignored
+    return ~blocked.any(axis=1)
 
 
 @dataclass(frozen=True)

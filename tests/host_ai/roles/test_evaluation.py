@@ -9,11 +9,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from host_ai.field import Field
-from host_ai.geometry import vec
+from host_ai.geometry import point_segment_distance, vec
 from host_ai.roles.evaluation import (
     OffenseView,
     available_attackers,
     lane_is_free,
+    lanes_free,
     offense_intensity,
     open_shot,
     open_shots,
@@ -104,3 +105,16 @@ def test_open_shots_find_the_widest_free_run_of_directions(blockers, point):
     assert angles[0] == pytest.approx(expected, abs=2.5 * step)
     alone = open_shot(point + 0.3, list(blockers), field)  # a batch row is the single call
     assert angles[1] == pytest.approx(alone.open_angle_rad) and targets[1] == pytest.approx(alone.target_m)
+
+
+@given(st.lists(st.tuples(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0)), min_size=1, max_size=8),
+       st.lists(st.tuples(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0)), max_size=20), st.integers(0, 2**16))
+@settings(max_examples=80, deadline=None)
+def test_lanes_free_agrees_with_each_blocker_measured_against_each_lane(ends, blockers, seed):
+    start = np.array([0.2, -0.1])
+    ends, blockers = np.array(ends), np.array(blockers, dtype=float).reshape(-1, 2)
+    ignored = np.random.default_rng(seed).random((len(ends), len(blockers))) < 0.3
+    clearance = FIELD.robot_radius_m + FIELD.ball_radius_m + 0.1
+    expected = [all(point_segment_distance(blockers[j], start, ends[i]) > clearance
+                    for j in range(len(blockers)) if not ignored[i, j]) for i in range(len(ends))]
+    assert list(lanes_free(start, ends, blockers, FIELD, ignored=ignored)) == expected
