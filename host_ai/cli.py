@@ -1,7 +1,8 @@
 """`host-ai`: the AI's command line. `host-ai replay FILE --png OUT.png` draws a recorded run
 (`mrl-sim match --record FILE`) as a picture of the field: every robot's and the ball's track,
 the planned paths at a chosen moment, and the roles then (the paper's Visualizer in its
-simplest useful form). `host-ai watch --vision URL [--referee URL] [--seconds S] [--json FILE]`
+simplest useful form); `host-ai replay FILE --view [HOST:PORT]` serves it to the browser with a
+time slider to scrub and play it (host_ai.replay_view, until Ctrl-C). `host-ai watch --vision URL [--referee URL] [--seconds S] [--json FILE]`
 shows, live, what SSL-Vision and the game controller send (host_ai.watch). The simulated match
 itself is the simulation's (`mrl-sim match`).
 
@@ -20,11 +21,22 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from basestation.cli_args import OneLineParser, UsageError, finite_float, image_path, positive_float
+from basestation.cli_args import (
+    Interrupted,
+    OneLineParser,
+    UsageError,
+    finite_float,
+    image_path,
+    positive_float,
+    stop_on_signals,
+)
 from host_ai.field import Field
 from host_ai.ssl.referee import REFEREE_PORT
 from host_ai.ssl.udp import UrlError, parse_udp_url
 from host_ai.ssl.vision import VISION_GROUP, VISION_PORT
+from view.server import DEFAULT_HOST as VIEW_HOST
+from view.server import DEFAULT_PORT as VIEW_PORT
+from view.server import parse_address
 
 
 class ReplayError(Exception):
@@ -150,7 +162,9 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     replay = sub.add_parser("replay", help="draw a recorded run")
     replay.add_argument("file", type=Path)
-    replay.add_argument("--png", type=image_path, required=True, help="the picture (.png, .svg, ...)")
+    replay.add_argument("--png", type=image_path, help="the picture (.png, .svg, ...)")
+    replay.add_argument("--view", nargs="?", const=f"{VIEW_HOST}:{VIEW_PORT}", type=_view_address, metavar="HOST:PORT",
+                        help=f"serve the run to the browser until Ctrl-C (default {VIEW_HOST}:{VIEW_PORT})")
     replay.add_argument("--at", type=finite_float, help="the moment (s) whose robots and paths are drawn (default: the last)")
     watch = sub.add_parser("watch", help="show what vision and the referee send")
     watch.add_argument("--vision", default=f"udp://{VISION_GROUP}:{VISION_PORT}",
@@ -163,6 +177,8 @@ def main(argv: list[str] | None = None) -> int:
     watch.add_argument("--quiet", action="store_true", help="no live lines, only the end")
     try:
         args = parser.parse_args(argv)
+        if args.command == "replay" and args.png is None and args.view is None:
+            parser.error("replay needs --png FILE, --view [HOST:PORT] or both")
         if args.command == "watch":
             vision = parse_udp_url(args.vision, VISION_PORT)
             referee = parse_udp_url(args.referee, REFEREE_PORT) if args.referee else None
@@ -172,11 +188,44 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "watch":
         return watch_main(args, vision, referee)
     try:
-        draw(load_frames(args.file), args.png, args.at)
+        frames = load_frames(args.file)
+        if args.png is not None:
+            draw(frames, args.png, args.at)
     except (ReplayError, OSError) as exc:
         print(f"host-ai: {exc}", file=sys.stderr)
         return 2
-    print(f"wrote {args.png}")
+    if args.png is not None:
+        print(f"wrote {args.png}")
+    return 0 if args.view is None else replay_view_main(frames, args.file, args.view)
+
+
+def _view_address(text: str) -> tuple[str, int]:
+    try:
+        return parse_address(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def replay_view_main(frames: list[dict[str, Any]], path: Path, address: tuple[str, int]) -> int:
+    """Serve the replay until SIGINT or SIGTERM (the normal end: exit 0)."""
+    import time
+
+    from host_ai.replay_view import serve_replay
+
+    try:
+        server = serve_replay(frames, path, *address)
+    except OSError as exc:
+        print(f"host-ai: cannot serve the view on {address[0]}:{address[1]}: {exc}", file=sys.stderr)
+        return 1
+    print(f"view: {server.url} ({len(frames)} frames, Ctrl-C to stop)", flush=True)
+    try:
+        with stop_on_signals():
+            while True:
+                time.sleep(3600)
+    except Interrupted:
+        pass
+    finally:
+        server.close()
     return 0
 
 

@@ -74,10 +74,14 @@ from sim.opponents import Opponents
 from sim.realtime import FrameDeadlines, WallPacer, render_late_frames
 from sim.referee import ScriptedReferee, ScriptError, Step, load_script
 from sim.robot import SimRobot
+from sim.view_feed import MatchFeed, serve_match
 from sim.vision import SyntheticVision
 from sim.world import COLORS, KickEvent, SimWorld, aims_at_goal, physics_key
 from sim_radio import Simulator
 from sim_radio.loss import parse_loss_spec
+from view.server import DEFAULT_HOST as VIEW_HOST
+from view.server import DEFAULT_PORT as VIEW_PORT
+from view.server import parse_address
 
 VISION_HZ = 60
 DEFAULT_DURATION_S = 12.0
@@ -230,6 +234,7 @@ class Match:
         self.ai_frame_ms: deque[float] = deque(maxlen=AI_FRAMES_KEPT)  # each frame's, for the percentiles
         self.pacer = WallPacer(self.sim) if config.realtime else None
         self.deadlines = FrameDeadlines(1.0 / VISION_HZ) if config.realtime else None
+        self.view: MatchFeed | None = None  # --view: the live view's observer (sim.view_feed)
         # What the scene holds outside itself comes last, each released if a later one fails:
         # the record file, the planner process, the sim:// name, the board client.
         self.record: IO[str] | None = None
@@ -373,6 +378,8 @@ class Match:
         self.sim.schedule_at(due, lambda: self.hub.send(frames))
         if self.record is not None:
             self._record_frame(self.hub.last_commands)
+        if self.view is not None:
+            self.view.offer(self)
 
     def _on_pc_data(self) -> None:
         if self.client is not None:
@@ -597,6 +604,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--plain", action="store_true", help="no live table")
     parser.add_argument("--realtime", action="store_true",
                         help="pace the simulation to the wall clock and count the AI's late frames")
+    parser.add_argument("--view", nargs="?", const=f"{VIEW_HOST}:{VIEW_PORT}", type=_view_address, metavar="HOST:PORT",
+                        help=f"serve the live view in the browser (default {VIEW_HOST}:{VIEW_PORT}; port 0: any free one)")
     parser.add_argument("--team", choices=COLORS, default="yellow", help="our colour")
     parser.add_argument("--team-key", type=team_key_arg, default=DEFAULT_TEAM_KEY,
                         help="our address plan's key, 0..255 (protocol.addresses)")
@@ -609,7 +618,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 INTERNAL_ONLY = ("robots", "opponents", "scheme", "profile", "loss", "seed", "record", "plain", "team_key",
-                 "referee_script", "adversarial", "realtime")
+                 "referee_script", "adversarial", "realtime", "view")
 """Settings of the embedded simulation, refused with an external one."""
 
 
@@ -619,6 +628,13 @@ def _simulator_url(text: str) -> str:
     except UrlError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
     return text
+
+
+def _view_address(text: str) -> tuple[str, int]:
+    try:
+        return parse_address(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _udp_url(text: str) -> str:
@@ -713,6 +729,15 @@ def _play(args: argparse.Namespace) -> int:
     # the process's own choice, made here in its main, not inside the library.
     gc.collect()
     gc.freeze()
+    view_server = None
+    if args.view is not None:
+        try:
+            view_server = serve_match(match, *args.view)
+        except OSError as exc:
+            match.close()
+            print(f"mrl-sim match: cannot serve the view on {args.view[0]}:{args.view[1]}: {exc}", file=sys.stderr)
+            return 1
+        print(f"view: {view_server.url}", flush=True)
     view = LiveTable(args.plain, PLAIN_TABLE_EVERY_S)
 
     def progress(scene: Match) -> None:
@@ -725,6 +750,8 @@ def _play(args: argparse.Namespace) -> int:
         summary = match.run(on_progress=progress)
     finally:
         view.close()
+        if view_server is not None:
+            view_server.close()
     print()
     print(render_markdown(summary["link"]))
     print()

@@ -24,7 +24,7 @@ import pytest
 
 from tools.sources import MICROPYTHON_BUILTINS, TOPS, Source, imports, load_sources, parents, top
 
-PRODUCTION = ("protocol", "drivers", "firmware", "basestation", "host_ai")
+PRODUCTION = ("protocol", "drivers", "firmware", "basestation", "host_ai", "view")
 SIMULATION = ("sim", "sim_radio")
 # Layer -> the layers it may import from (its own included). The most specific prefix names a
 # module's layer, so basestation.board is a layer of its own below the PC side of basestation.
@@ -33,8 +33,9 @@ LAYERS = {
     "drivers": {"drivers", "protocol"},
     "firmware": {"firmware", "protocol"},
     "basestation.board": {"basestation.board", "protocol"},
-    "basestation": {"basestation", "basestation.board", "firmware", "protocol"},
-    "host_ai": {"host_ai", "basestation", "basestation.board", "firmware", "protocol"},
+    "view": {"view"},  # the live view imports nothing of ours: every tool above may use it
+    "basestation": {"basestation", "basestation.board", "firmware", "protocol", "view"},
+    "host_ai": {"host_ai", "basestation", "basestation.board", "firmware", "protocol", "view"},
     "sim_radio": {"sim_radio", *PRODUCTION, "basestation.board"},
     "sim": {"sim", "sim_radio", *PRODUCTION, "basestation.board"},
 }

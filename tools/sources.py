@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-TOPS = ("protocol", "drivers", "firmware", "basestation", "host_ai", "sim_radio", "sim", "tests", "benchmarks", "tools")
+TOPS = ("protocol", "drivers", "firmware", "basestation", "host_ai", "view", "sim_radio", "sim", "tests", "benchmarks", "tools")
 MARKER = "# portable"
 # What MicroPython itself provides (docs.micropython.org/en/latest/library/, "Python standard
 # libraries and micro-libraries" and "MicroPython-specific libraries"), as far as our code may use it.
