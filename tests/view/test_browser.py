@@ -1,0 +1,181 @@
+"""The view in a real browser (headless Chromium over the DevTools protocol): the page during a
+short simulated match and during a replay, checked as a person would look at it: robots drawn
+where the state says (pixels of the screenshot at positions worked out from the field and the
+canvas's box), every robot in the radio panel, the slider moving the replay. The screenshots are
+kept under build/view/ (CI's artifacts). Skipped, saying so, where Chromium is not installed."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import threading
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from host_ai.cli import load_frames
+from host_ai.replay_view import serve_replay
+from sim.match import Match, MatchConfig
+from sim.view_feed import serve_match
+from tests.view import pixels
+from tests.view.chromium import CHROMIUM, MISSING, Chromium
+
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason=MISSING)
+
+BUILD = Path(__file__).resolve().parents[2] / "build" / "view"
+BOX = ("(() => { const r = document.getElementById('field').getBoundingClientRect();"
+       " return {x: r.x, y: r.y, width: r.width, height: r.height}; })()")
+ROBOTS = 6
+
+
+@pytest.fixture(scope="module")
+def live() -> dict[str, Any]:
+    """One short match with the page open: what the page showed (held still), its box, its radio
+    panel's rows, the screenshot; then the page let go and the stream's next states."""
+    match = Match(MatchConfig(robots=ROBOTS, opponents=ROBOTS, duration_s=4.0))
+    server = serve_match(match, "127.0.0.1", 0)
+    seen: dict[str, Any] = {"field": server.source.hello["field"]}
+    runner = threading.Thread(target=lambda: seen.update(summary=match.run()))
+
+    async def scenario() -> None:
+        async with Chromium() as browser:
+            page = await browser.open(server.url)
+            await page.wait_for("window.view && view.hello !== null", 20)
+            runner.start()
+            await page.wait_for("view.shown && view.shown.t > 1.0 && view.shown.radio !== null", 120)
+            await page.evaluate("document.getElementById('hold').click()")
+            seen["shown"] = json.loads(await page.evaluate("JSON.stringify(view.shown)"))
+            seen["box"] = await page.evaluate(BOX)
+            seen["radio_rows"] = await page.evaluate(
+                "[...document.querySelectorAll('#radio-table tbody tr')].map(tr => Number(tr.dataset.robot))")
+            seen["png"] = await page.screenshot(BUILD / "live.png")
+            seen["held_t"] = await page.evaluate("view.shown.t")
+            await page.evaluate("document.getElementById('hold').click()")
+            seen["later_t"] = await page.wait_for(f"view.shown.t > {seen['held_t']} && view.shown.t", 60)
+            seen["errors"] = page.console
+
+    try:
+        asyncio.run(scenario())
+    finally:
+        if runner.ident is not None:  # started
+            runner.join(120)
+        match.close()
+        server.close()
+    return seen
+
+
+def test_the_live_page_draws_each_robot_where_the_state_says(live):
+    img = pixels.image(live["png"])
+    radius = pixels.pixels_per_m(live["field"], live["box"]) * live["field"]["robot_radius_m"]
+    lone = pixels.lone_robots(live["shown"], 0.35)
+    assert len(lone) >= ROBOTS  # most of the 12 stand apart
+    for team, robot in lone:
+        centre = pixels.to_pixel(live["field"], live["box"], robot["x"], robot["y"])
+        colour = pixels.YELLOW if team == "ours" else pixels.BLUE
+        assert pixels.disc_fraction(img, centre, 0.7 * radius, colour) > 0.6, (team, robot["id"], centre)
+
+
+def test_the_live_page_lists_every_robot_in_the_radio_panel(live):
+    assert live["radio_rows"] == list(range(ROBOTS))
+
+
+def test_the_live_page_shows_the_roles_and_the_planned_paths(live):
+    ours = live["shown"]["ours"]
+    assert {r["role"] for r in ours} >= {"goalie", "active"}
+    assert any(r["path"] for r in ours)
+
+
+def test_the_live_page_goes_on_with_the_stream_after_a_hold(live):
+    assert live["later_t"] > live["held_t"]
+    assert live["errors"] == []
+
+
+def test_the_match_with_a_page_open_plays_to_its_end(live):
+    assert live["summary"]["simulated_s"] >= 3.9 or live["summary"]["outcome"]["goal"]
+    assert live["summary"]["interrupted"] is None
+
+
+# ----- the replay -----
+
+def _record(path: Path) -> None:
+    """A record in `mrl-sim match --record`'s format whose robots move on known lines: our robot
+    k at (-4 + 2 t, 2 - 1.5 k), theirs standing at (3, +-2), the ball rolling along y = -3."""
+    lines = []
+    for step in range(241):
+        t = step / 60
+        ours = {str(k): [round(-4 + 2 * t, 4), 2 - 1.5 * k, 0.0] for k in range(3)}
+        lines.append(json.dumps({
+            "t": round(t, 4), "ball": [round(0.5 * t, 4), -3.0], "ours": ours,
+            "theirs": {"0": [3.0, 2.0], "1": [3.0, -2.0]},
+            "roles": {"0": "active", "1": "attacker", "2": "defender"},
+            "paths": {"0": [[round(-4 + 2 * t, 4), 2.0], [4.0, 2.0]]},
+        }))
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _at(t: float, k: int) -> tuple[float, float]:
+    return -4 + 2 * t, 2 - 1.5 * k
+
+
+@pytest.fixture(scope="module")
+def replay(tmp_path_factory) -> dict[str, Any]:
+    path = tmp_path_factory.mktemp("replay") / "run.jsonl"
+    _record(path)
+    server = serve_replay(load_frames(path), path, "127.0.0.1", 0)
+    seen: dict[str, Any] = {"field": server.source.hello["field"]}
+
+    async def scenario() -> None:
+        async with Chromium() as browser:
+            page = await browser.open(server.url)
+            seen["first_t"] = await page.wait_for("window.view && view.shown && String(view.shown.t)", 20)
+            await page.evaluate("(() => { const s = document.getElementById('slider'); s.value = 2.5;"
+                                " s.dispatchEvent(new Event('input')); })()")
+            await page.wait_for("Math.abs(view.shown.t - 2.5) < 0.02", 20)
+            seen["shown"] = json.loads(await page.evaluate("JSON.stringify(view.shown)"))
+            seen["box"] = await page.evaluate(BOX)
+            seen["png"] = await page.screenshot(BUILD / "replay.png")
+            await page.evaluate("document.getElementById('play').click()")
+            seen["played_to"] = await page.wait_for("view.shown.t > 2.8 && view.shown.t", 20)
+            seen["slider_when_playing"] = float(await page.evaluate("document.getElementById('slider').value"))
+            seen["shown_when_playing"] = await page.evaluate("view.shown.t")
+            await page.evaluate("document.getElementById('play').click()")
+            await page.wait_for("view.shown.replay.playing === false", 10)
+            paused_t = await page.evaluate("view.shown.t")
+            await asyncio.sleep(0.5)
+            seen["paused"] = (paused_t, await page.evaluate("view.shown.t"))
+            seen["errors"] = page.console
+
+    try:
+        asyncio.run(scenario())
+    finally:
+        server.close()
+    return seen
+
+
+def test_the_replay_starts_at_the_first_frame(replay):
+    assert float(replay["first_t"]) == 0.0
+
+
+def test_the_slider_moves_the_replay_and_the_robots_with_it(replay):
+    img = pixels.image(replay["png"])
+    field, box = replay["field"], replay["box"]
+    radius = pixels.pixels_per_m(field, box) * field["robot_radius_m"]
+    for k in range(3):
+        now = pixels.to_pixel(field, box, *_at(2.5, k))
+        before = pixels.to_pixel(field, box, *_at(0.0, k))
+        assert pixels.disc_fraction(img, now, 0.7 * radius, pixels.YELLOW) > 0.6, k
+        assert pixels.disc_fraction(img, before, 0.7 * radius, pixels.YELLOW) == 0.0, k
+    for y in (2.0, -2.0):
+        assert pixels.disc_fraction(img, pixels.to_pixel(field, box, 3.0, y), 0.7 * radius, pixels.BLUE) > 0.6
+
+
+def test_play_advances_the_replay_and_the_slider_follows(replay):
+    assert replay["played_to"] > 2.8
+    assert abs(replay["slider_when_playing"] - replay["shown_when_playing"]) < 0.05
+
+
+def test_pause_holds_the_replay_still(replay):
+    before, after = replay["paused"]
+    assert before == after
+    assert replay["errors"] == []
