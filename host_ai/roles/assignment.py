@@ -18,7 +18,7 @@ from scipy.optimize import linear_sum_assignment
 
 from host_ai.geometry import Vec, norm, unit
 from host_ai.roles.evaluation import OffenseConfig, open_regions, open_shots
-from host_ai.skills.motion import MotionLimits, rest_to_rest_time
+from host_ai.skills.motion import MotionLimits, rest_to_rest_times
 from host_ai.world.state import WorldState
 
 GOALIE = "goalie"
@@ -120,24 +120,37 @@ def min_cost_assignment(cost: np.ndarray) -> list[tuple[int, int]]:
 def role_cost(world: WorldState, robot_id: int, role: Role, previous: Mapping[int, Role] | None, config: AssignmentConfig) -> float:
     """Seconds for robot_id to reach the role's spot (for Active, the ball where it will be when
     the robot gets there), minus the bonus for keeping its role."""
-    robot = world.ours[robot_id]
-    spot = role.position_m
-    if role.name == ACTIVE and world.ball is not None:
-        for _ in range(2):
-            reach = min(3.0, rest_to_rest_time(norm(spot - robot.pos_m), config.limits))
-            spot, _ = world.ball.predict(reach)
-    cost = rest_to_rest_time(norm(spot - robot.pos_m), config.limits)
-    if previous is not None and robot_id in previous:
-        old = previous[robot_id]
-        if old.name == role.name and old.mark_id == role.mark_id:
-            cost -= config.keep_role_bonus_s
+    return float(role_costs(world, [robot_id], [role], previous, config)[0, 0])
+
+
+def role_costs(world: WorldState, robot_ids: Sequence[int], roles: Sequence[Role],
+               previous: Mapping[int, Role] | None, config: AssignmentConfig) -> np.ndarray:
+    """`role_cost` of every robot (rows) for every role (columns), in one pass per column kind."""
+    limits = config.limits
+    here = np.array([world.ours[r].pos_m for r in robot_ids], dtype=float).reshape(-1, 2)
+    spots = np.array([role.position_m for role in roles], dtype=float).reshape(-1, 2)
+    distance = np.hypot(here[:, None, 0] - spots[None, :, 0], here[:, None, 1] - spots[None, :, 1])
+    cost = rest_to_rest_times(distance, limits)
+    for j, role in enumerate(roles):
+        if role.name == ACTIVE and world.ball is not None and len(robot_ids):
+            spot = np.broadcast_to(spots[j], here.shape)
+            for _ in range(2):  # the ball where it will be when each robot gets there
+                reach = np.minimum(3.0, rest_to_rest_times(np.hypot(*(spot - here).T), limits))
+                spot, _ = world.ball.predict(reach)
+                spot = np.asarray(spot, dtype=float).reshape(here.shape)
+            cost[:, j] = rest_to_rest_times(np.hypot(*(spot - here).T), limits)
+        if previous is not None:
+            for i, robot_id in enumerate(robot_ids):
+                old = previous.get(robot_id)
+                if old is not None and old.name == role.name and old.mark_id == role.mark_id:
+                    cost[i, j] -= config.keep_role_bonus_s
     return cost
 
 
 def _assign(world, robot_ids: Sequence[int], roles: Sequence[Role], previous, config) -> dict[int, Role]:
     if not robot_ids or not roles:
         return {}
-    cost = np.array([[role_cost(world, r, role, previous, config) for role in roles] for r in robot_ids])
+    cost = role_costs(world, robot_ids, roles, previous, config)
     return {robot_ids[i]: roles[j] for i, j in min_cost_assignment(cost)}
 
 

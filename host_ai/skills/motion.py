@@ -77,6 +77,11 @@ def rest_to_rest_time(distance_m: float, limits: MotionLimits) -> float:
     return float(_rest_to_rest(distance_m, limits.v_max_m_s, limits.a_max_m_s2))
 
 
+def rest_to_rest_times(distances_m: np.ndarray, limits: MotionLimits) -> np.ndarray:
+    """`rest_to_rest_time` of every element, as an array of the same shape."""
+    return np.asarray(_rest_to_rest(distances_m, limits.v_max_m_s, limits.a_max_m_s2), dtype=float)
+
+
 def approach_speed(distance: float, v_max: float, a_max: float, gain: float) -> float:
     """Speed to have at this distance from a goal: the braking curve, softened near the goal."""
     return min(v_max, math.sqrt(2.0 * a_max * distance), gain * distance)
