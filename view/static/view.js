@@ -6,6 +6,7 @@
 
 const COLORS = { yellow: "#fdd835", blue: "#1e88e5", ball: "#ff6f00", carpet: "#2e7d32",
   line: "#ffffff", path: "#ffffff", action: "#e040fb" };
+const BAD_LOSS_PCT = 10; // a radio row turns red above this loss (or on any fault)
 const view = { hello: null, shown: null, latest: null, hold: false, ws: null, retries: 0,
   received: 0, errors: [], dragging: false };
 window.view = view;
@@ -211,11 +212,13 @@ function panels(state) {
       (state.radio.channel === null || state.radio.channel === undefined ? "" : `, channel ${state.radio.channel}`);
     rows($("radio-table").tBodies[0], state.radio.robots.map((r) => [
       [r.id, roles[r.id] || "", fmt(r.loss_pct, 1), fmt(r.rate_hz, 0), fmt(r.latency_p95_ms, 2), fmt(r.battery_v, 2), r.fault],
-      { "data-robot": r.id, class: r.fault !== "-" || (r.loss_pct || 0) > 10 ? "bad" : "" }]));
+      { "data-robot": r.id, class: (r.fault !== "ok" && r.fault !== "-") || (r.loss_pct || 0) > BAD_LOSS_PCT ? "bad" : "" }]));
   } else {
     $("radio-summary").textContent = "no radio figures here";
     rows($("radio-table").tBodies[0], []);
   }
+  $("camera-table").hidden = !state.cameras;
+  $("camera-summary").textContent = state.cameras ? `${state.cameras.length} camera(s)` : "no camera figures here";
   rows($("camera-table").tBodies[0], (state.cameras || []).map((c) => [
     [c.camera_id, fmt(c.rate_hz, 1), fmt(c.latency_ms, 1), c.balls, `${c.robots_yellow}+${c.robots_blue}`]]));
 }
