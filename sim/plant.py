@@ -9,10 +9,10 @@ collisions with the field or other robots are the caller's business.
 
 Integration: one step per control period (`substep_s`, 1 ms), shown against the explicit Euler
 at 0.2 ms sub-steps it replaced in tests/sim/test_plant.py (docs/sim.md, "Speed"). The windings
-are solved exactly over the step (an exponential, the shaft's speed ramping as over the last
-step), and the torque is their mean current over it; the floor forces are linearly implicit
-(trapezoidal in the slip, a 4x4 solve whose matrix is fixed for a step size, re-solved with the
-saturated wheels held at the friction limit), which removes the stiff slip mode (about 2.5 ms)
+are solved exactly over the step with the shaft's speed frozen (an exponential), and the
+torque is their mean current over it; the floor forces are linearly implicit
+(on the slip half way into the step, a 4x4 solve whose matrix is fixed for a step size, re-solved
+with the saturated wheels held at the friction limit), which removes the stiff slip mode (about 2.5 ms)
 that held explicit Euler to 0.2 ms; wheels, body and pose use semi-implicit Euler on those forces.
 The parameters are read at construction: change them by building a new plant.
 
@@ -23,7 +23,6 @@ whoever steps it moves that clock (sim.robot: the simulator's, or a ManualClock 
 from __future__ import annotations
 
 import math
-import random
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -31,6 +30,12 @@ import numpy as np
 from sim.clock import SimClock
 
 G_M_S2 = 9.81
+NOISE_BLOCK = 4096
+FRICTION_THETA = 0.5
+"""Where in the step the floor forces are taken (0: its start, explicit; 1: its end, implicit
+Euler): half way, the trapezoid, the most accurate (at 3/4 the trajectories' deviation in
+tests/sim/test_plant.py grew by half). The slip mode's 2.5 ms is not stiff for a 1 ms step (it decays by
+0.67 a step, as exactly), so the trapezoid's weak damping of far faster modes costs nothing."""
 
 
 @dataclass
@@ -90,7 +95,6 @@ class PlantParams:
 class MotorState:
     current_a: float = 0.0
     speed_rad_s: float = 0.0  # wheel (output) shaft
-    accel_rad_s2: float = 0.0  # over the last step (the windings' next step assumes it goes on)
     counts_frac: float = 0.0
 
 
@@ -123,7 +127,8 @@ class Plant:
 
     def __post_init__(self) -> None:
         p = self.params
-        self.rng = random.Random(p.seed)
+        self.rng = np.random.default_rng(p.seed)
+        self._normal: list[float] = []  # standard normal draws, taken from the end
         # World-frame pose and velocity.
         self.x_m = 0.0
         self.y_m = 0.0
@@ -214,17 +219,19 @@ class Plant:
         k = self._stiffness
         n = len(self._dirs)
         # M: a floor force's effect on the slip speeds per second (its wheel's spin-down and the
-        # body's acceleration under it). Linear friction on the mean of the slip now (s0) and at
-        # the step's end (s* - h M f, s* without floor forces) solves (1 + h K M / 2) f = K (s0 + s*) / 2.
+        # body's acceleration under it). Linear friction (stiffness K) on the slip a fraction
+        # theta into the step, s0 + theta (s* - h M f - s0) with s0 the slip now and s* at the
+        # step's end without floor forces, solves (1 + theta h K M) f = K (s0 + theta (s* - s0)).
+        theta = FRICTION_THETA
         system = np.empty((n, n))
         for a, (ax, ay) in enumerate(self._dirs):
             for b, (bx, by) in enumerate(self._dirs):
                 coupling = (ax * bx + ay * by) / p.mass_kg + p.wheel_base_radius_m**2 / p.inertia_kg_m2
                 if a == b:
                     coupling += p.wheel_radius_m**2 / j_w
-                system[a, b] = (a == b) + 0.5 * h * k * coupling
+                system[a, b] = (a == b) + theta * h * k * coupling
         self._friction_system = system
-        self._friction_solve = tuple(tuple(float(v) for v in row) for row in 0.5 * k * np.linalg.inv(system))
+        self._friction_solve = tuple(tuple(float(v) for v in row) for row in k * np.linalg.inv(system))
 
     @staticmethod
     def _terminal_voltage(drive: DriveInputs, bus_v: float) -> float | None:
@@ -237,9 +244,8 @@ class Plant:
         return -v if drive.reverse else v
 
     @staticmethod
-    def _electrical(m: MotorState, v: float | None, r: float, ke: float, speed_motor: float, accel_motor: float,
-                    winding: _Winding) -> float:
-        """The winding's current over a step, the shaft's speed ramping at `accel_motor`:
+    def _electrical(m: MotorState, v: float | None, r: float, ke: float, speed_motor: float, winding: _Winding) -> float:
+        """The winding's current over a step with the shaft's speed frozen:
         `m.current_a` becomes the current at its end; returns the mean over the step (what the
         torque and the power are over it: a PWM change's transient is a large part of 1 ms)."""
         if v is None:
@@ -247,12 +253,10 @@ class Plant:
             # supply within microseconds (orders of magnitude below a sub-step).
             m.current_a = 0.0
             return 0.0
-        # the speed ramping on as over the last step: the back-EMF falls behind by ke a tau
-        ramp = ke * accel_motor / r
-        i_ss = (v - ke * speed_motor) / r + ramp * winding.tau_s
+        i_ss = (v - ke * speed_motor) / r
         transient = m.current_a - i_ss
-        m.current_a = i_ss - ramp * winding.h_s + transient * winding.decay
-        return i_ss - 0.5 * ramp * winding.h_s + transient * winding.mean
+        m.current_a = i_ss + transient * winding.decay
+        return i_ss + transient * winding.mean
 
     def _substep(self, h: float) -> None:
         """One step of `h` (prepared by `_prepare`), as the module's docstring says; the encoder
@@ -283,16 +287,18 @@ class Plant:
         free_vby = vby - turn * vbx + h * roll_y / p.mass_kg
         free, mean_a = self._free_slip, self._mean_current_a
         motors = self.motors
+        theta = FRICTION_THETA
         for k, (m, drive) in enumerate(zip(motors, self.drives, strict=True)):
             v = self._terminal_voltage(drive, bus_v)
-            current = mean_a[k] = self._electrical(m, v, resistance, kt, m.speed_rad_s * gear, m.accel_rad_s2 * gear, winding)
+            current = mean_a[k] = self._electrical(m, v, resistance, kt, m.speed_rad_s * gear, winding)
             if v is not None and not drive.brake:
                 power_w += v * current
             dx, dy = self._dirs[k]
             # the wheel's speed at the end of the step without its floor force
             w_free = m.speed_rad_s + h * (gear * kt * current - viscous * m.speed_rad_s) / j_w
-            # the slip now plus the slip at the end of the step without floor forces
-            free[k] = (m.speed_rad_s + w_free) * r_w - (dx * (vbx + free_vbx) + dy * (vby + free_vby) + 2.0 * base * omega)
+            # the slip FRICTION_THETA into the step without floor forces
+            slip_now = m.speed_rad_s * r_w - (dx * vbx + dy * vby + base * omega)
+            free[k] = slip_now + theta * (w_free * r_w - (dx * free_vbx + dy * free_vby + base * omega) - slip_now)
         f_max = self._f_max
         forces = self.floor_force_n
         fx, fy, torque = roll_x, roll_y, 0.0
@@ -309,7 +315,6 @@ class Plant:
             before = m.speed_rad_s
             m.speed_rad_s = before + h * (gear * kt * mean_a[k] - viscous * before - f * r_w) / j_w
             m.counts_frac += 0.5 * (before + m.speed_rad_s) * h * counts_per_rad
-            m.accel_rad_s2 = (m.speed_rad_s - before) / h
             dx, dy = self._dirs[k]
             fx += f * dx
             fy += f * dy
@@ -332,7 +337,7 @@ class Plant:
         """The floor forces when a wheel's exceeds the friction limit: that wheel's is the limit
         and the others solve the system with it fixed (until no other one exceeds the limit)."""
         system = self._friction_system
-        rhs = 0.5 * self._stiffness * np.array(slips)
+        rhs = self._stiffness * np.array(slips)
         f_max = self._f_max
         fixed: dict[int, float] = {}
         while True:
@@ -355,7 +360,7 @@ class Plant:
         p = self.params
         d = self.dribbler
         v = self._terminal_voltage(self.dribbler_drive, bus_v)
-        current = self._electrical(d, v, p.dribbler_resistance_ohm, p.dribbler_kt_nm_a, d.speed_rad_s, 0.0,
+        current = self._electrical(d, v, p.dribbler_resistance_ohm, p.dribbler_kt_nm_a, d.speed_rad_s,
                                    self._dribbler_winding)
         load = p.dribbler_viscous_nm_s * d.speed_rad_s
         coulomb = p.dribbler_coulomb_nm
@@ -385,20 +390,28 @@ class Plant:
         m.counts_frac -= whole
         return whole
 
+    def gauss(self) -> float:
+        """One standard normal draw of the plant's noise (drawn NOISE_BLOCK at a time: a sensor
+        reading takes eight a tick, and numpy draws a block faster than Python draws one)."""
+        normal = self._normal
+        if not normal:
+            normal.extend(self.rng.standard_normal(NOISE_BLOCK).tolist())
+        return normal.pop()
+
     def current_counts(self, current_a: float) -> int:
         p = self.params
-        noisy = current_a + self.rng.gauss(0.0, p.current_noise_a)
+        noisy = current_a + p.current_noise_a * self.gauss()
         return _clamp_u16(round(p.current_zero_count + noisy / p.current_a_per_count))
 
     def gyro_lsb(self) -> int:
         p = self.params
-        rate = self.omega_rad_s + p.gyro_bias_rad_s + self.rng.gauss(0.0, p.gyro_noise_rad_s)
+        rate = self.omega_rad_s + p.gyro_bias_rad_s + p.gyro_noise_rad_s * self.gauss()
         return _clamp_s16(round(rate / p.gyro_rad_s_per_lsb))
 
     def accel_lsb(self) -> tuple[int, int]:
         p = self.params
-        ax = self.ax_body_m_s2 + self.rng.gauss(0.0, p.accel_noise_m_s2)
-        ay = self.ay_body_m_s2 + self.rng.gauss(0.0, p.accel_noise_m_s2)
+        ax = self.ax_body_m_s2 + p.accel_noise_m_s2 * self.gauss()
+        ay = self.ay_body_m_s2 + p.accel_noise_m_s2 * self.gauss()
         return _clamp_s16(round(ax / p.accel_m_s2_per_lsb)), _clamp_s16(round(ay / p.accel_m_s2_per_lsb))
 
 
@@ -407,8 +420,7 @@ class _Winding:
     and on average over the step (`mean`)."""
 
     def __init__(self, resistance_ohm: float, inductance_h: float, h_s: float) -> None:
-        self.h_s = h_s
-        self.tau_s = tau_s = inductance_h / resistance_ohm
+        tau_s = inductance_h / resistance_ohm
         self.decay = math.exp(-h_s / tau_s)
         self.mean = (1.0 - self.decay) * tau_s / h_s
 

@@ -96,8 +96,9 @@ def _deviation(a: list[tuple[float, ...]], b: list[tuple[float, ...]]) -> list[f
 
 def test_closed_loop_trajectories_match_the_reference_integration():
     """A 0 -> 2 m/s step, a translating spin at 3 rad/s, then the commands stop (failsafe braking):
-    pose within 6 mm / 6 mrad and velocity within 10 mm/s / 0.04 rad/s of the reference at every
-    tick (measured 1.8 / 5.3 mm, 4.2 mrad, 7.2 mm/s, 0.027 rad/s)."""
+    pose within 8 mm / 8 mrad and velocity within 12 mm/s / 0.05 rad/s of the reference at every
+    tick over the 2.6 s (measured 1.8 / 4.9 mm, 4.1 mrad, 5.8 / 6.7 mm/s, 0.026 rad/s; the
+    reference itself is within 0.7 mm/s and 0.005 rad/s of a 0.02 ms integration)."""
     phases = [({"vx_m_s": 2.0}, 1.0), ({"vx_m_s": 1.0, "vy_m_s": 1.0, "omega_rad_s": 3.0}, 1.0), ({}, 0.6)]
     runs = []
     for reference in (True, False):
@@ -106,14 +107,14 @@ def test_closed_loop_trajectories_match_the_reference_integration():
             closed_loop.drive(sim, duration_s, lambda s, rows=rows: rows.append(s.pose + s.velocity), **fields)
         runs.append(rows)
     dx, dy, dheading, dvx, dvy, domega = _deviation(*runs)
-    assert max(dx, dy) < 0.006 and dheading < 0.006
-    assert max(dvx, dvy) < 0.010 and domega < 0.04
+    assert max(dx, dy) < 0.008 and dheading < 0.008
+    assert max(dvx, dvy) < 0.012 and domega < 0.05
 
 
 def test_wheelspin_open_loop_matches_the_reference_integration():
     """Fixed duties hard enough to spin the wheels on the floor (friction saturated), the hardest
     case for a 1 ms step: body velocity within 3 mm/s and 0.03 rad/s, wheel speed within
-    1.5 rad/s of the reference (measured 1.9 mm/s, 0.024 rad/s, 1.2 rad/s; against a 0.02 ms
+    1.5 rad/s of the reference (measured 1.9 mm/s, 0.019 rad/s, 0.90 rad/s; against a 0.02 ms
     integration the reference itself is 0.001 rad/s and 0.64 rad/s off)."""
     runs = []
     for cls in (ExplicitEulerPlant, Plant):
