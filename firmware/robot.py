@@ -151,8 +151,11 @@ class Robot:
         )
         speeds = self.wheel_speed_mrad_s
         at_rest = stopping and limiter.vx_um_s == 0 and limiter.vy_um_s == 0 and limiter.omega_urad_s == 0
-        if at_rest:
+        if at_rest and self.wheels[0].mode != MODE_BRAKE:
             # Brake all four together once all are slow: braking one early would yaw the robot.
+            # Braked (all four are, together), they stay braked while the robot is to be at rest:
+            # a wheel settling by a count a tick (426 mrad/s) read as moving released them into
+            # the speed loop, whose kick moved them again (brake and speed mode chattering).
             for speed in speeds:
                 if speed > 200 or speed < -200:
                     at_rest = False
