@@ -6,9 +6,12 @@ An observer that never slows the loop:
 - the producer asks `wants_sample()` (someone is watching and a sample period has passed: at most
   `rate_hz`, 30 by default, 60 at most) before it builds a state, and `publish(state)` only hands
   the dict over (one call_soon_threadsafe); encoding happens once per state on the server's loop;
-- each client has one slot, the newest state: a client whose socket is slow is sent the newest
-  when its previous send has drained, the states in between are dropped (counted), nothing is
-  queued per client beyond the slot, a few pending replies and the transport's buffer;
+- each client has one slot, the newest state, and a window of WINDOW states it has not yet
+  acknowledged (each state carries "seq"; the page answers {"cmd": "ack", "seq": N} once it has
+  drawn it): a client that is slow or stops reading is sent nothing more until it acks, the
+  states in between are dropped (counted), so no more than WINDOW states are ever in flight to
+  it (in any buffer, the kernel's included) and it is sent the newest as soon as it reads again;
+  nothing else is held per client but a few pending replies;
 - clients come and go at any time (the page reconnects by itself), any number at once.
 
 Replay (`ReplaySource`): each client has its own playhead over the recorded states; it may seek,
@@ -54,7 +57,9 @@ HEARTBEAT_S = 30.0
 SPEED_MIN, SPEED_MAX = 0.05, 16.0
 STATIC = Path(__file__).with_name("static")
 
-COMMANDS = {"live": {"ping"}, "replay": {"ping", "seek", "play", "pause", "speed"}}
+WINDOW = 2
+"""States a client may have unacknowledged ({"cmd": "ack", "seq": N}); the next waits for an ack."""
+COMMANDS = {"live": {"ping", "ack"}, "replay": {"ping", "ack", "seek", "play", "pause", "speed"}}
 
 
 class ViewError(ValueError):
@@ -74,6 +79,11 @@ def parse_command(text: str, mode: str) -> dict[str, Any]:
         raise ViewError(f"unknown command {name[:40]!r} (have {', '.join(sorted(COMMANDS[mode]))})")
     if name == "seek":
         return {"cmd": name, "t": _finite(message, "t")}
+    if name == "ack":
+        seq = message.get("seq")
+        if isinstance(seq, bool) or not isinstance(seq, int) or seq < 0:
+            raise ViewError("ack needs the state's seq, an integer >= 0")
+        return {"cmd": name, "seq": seq}
     if name == "speed":
         x = _finite(message, "x")
         if not SPEED_MIN <= x <= SPEED_MAX:
@@ -107,6 +117,9 @@ class _Client:
     wake: asyncio.Event = field(default_factory=asyncio.Event)
     replies: deque[str] = field(default_factory=lambda: deque(maxlen=REPLIES_MAX))
     version: int = 0
+    seq: int = 0
+    """The last state sent to this client (states carry it as "seq")."""
+    acked: int = 0
     playhead: Playhead | None = None
     last_sent_s: float = -math.inf
 
@@ -365,6 +378,13 @@ class ViewServer:
         except ViewError as exc:
             await self._bad(client, str(exc))
             return
+        if command["cmd"] == "ack":
+            if command["seq"] > client.seq:
+                await self._bad(client, f"ack of state {command['seq']}, only {client.seq} sent")
+                return
+            client.acked = max(client.acked, command["seq"])
+            client.wake.set()
+            return
         reply = self.source.handle(client, command, self.clock())
         if reply is not None:
             self._reply(client, reply)
@@ -400,12 +420,15 @@ class ViewServer:
                 client.wake.clear()
                 while client.replies:
                     await ws.send_str(client.replies.popleft())
+                if client.seq - client.acked >= WINDOW:
+                    continue  # the client has not read what it was sent: its ack wakes this
                 wait_s = client.last_sent_s + self.period_s - self.clock()
                 if wait_s > 0:
                     await asyncio.sleep(wait_s)
                 text = self.source.next_text(client, self.clock())
                 if text is not None:
-                    await ws.send_str(text)
+                    client.seq += 1
+                    await ws.send_str(f'{{"seq":{client.seq},{text[1:]}')
                     client.counters.sent += 1
                     client.last_sent_s = self.clock()
         except (ConnectionError, RuntimeError):

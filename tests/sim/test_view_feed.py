@@ -32,6 +32,8 @@ def watched() -> dict[str, Any]:
             connected.set()
             async for message in ws:
                 got.append(json.loads(message.data))
+                if got[-1]["type"] == "state":  # read: the next may come (the page does the same)
+                    await ws.send_str(json.dumps({"cmd": "ack", "seq": got[-1]["seq"]}))
 
     reader = threading.Thread(target=lambda: asyncio.run(read()))
     reader.start()

@@ -19,7 +19,7 @@ from host_ai.replay_view import serve_replay
 from sim.match import Match, MatchConfig
 from sim.view_feed import serve_match
 from tests.view import pixels
-from tests.view.chromium import CHROMIUM, MISSING, Chromium
+from tools.chromium import CHROMIUM, MISSING, Chromium
 
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason=MISSING)
 

@@ -15,6 +15,7 @@ from view import state as vs
 from view.server import (
     ERRORS_MAX,
     MESSAGE_BYTES_MAX,
+    WINDOW,
     LiveSource,
     ReplaySource,
     ViewServer,
@@ -32,10 +33,14 @@ def a_state(n: int) -> dict[str, Any]:
     return vs.state(n / 10, [vs.robot(1, (n / 100, 0.0), 0.0, "active")], [], (0.0, 0.0))
 
 
-async def receive(ws: aiohttp.ClientWebSocketResponse) -> dict[str, Any]:
+async def receive(ws: aiohttp.ClientWebSocketResponse, ack: bool = True) -> dict[str, Any]:
+    """The next message; a state is acknowledged, as the page does, unless told not to."""
     message = await ws.receive(RECEIVE_S)
     assert message.type == aiohttp.WSMsgType.TEXT, message
-    return json.loads(message.data)
+    data = json.loads(message.data)
+    if ack and data["type"] == "state":
+        await ws.send_str(json.dumps({"cmd": "ack", "seq": data["seq"]}))
+    return data
 
 
 async def receive_until(ws: aiohttp.ClientWebSocketResponse, kind: str, **fields: Any) -> dict[str, Any]:
@@ -99,10 +104,13 @@ def test_a_stalled_client_holds_no_backlog_and_reads_the_newest_state_when_it_re
                         await asyncio.sleep(0.02)
                 await asyncio.sleep(0.5)
                 held = server.report()["clients"][0]
-                newest = await receive_until(ws, "state", t=200.0)
-        assert held["dropped"] > 1000
-        assert held["buffered_bytes"] < 1 << 20
-        assert newest["t"] == 200.0
+                states = []
+                while not states or states[-1]["t"] != 200.0:
+                    states.append(await receive_until(ws, "state"))
+                dropped = server.report()["clients"][0]["dropped"]
+        assert dropped > 1900
+        assert held["buffered_bytes"] < 1 << 16
+        assert len(states) <= WINDOW + 1  # what was in flight, then the newest
     run(scenario())
 
 
@@ -312,3 +320,30 @@ def test_a_bad_replay_command_is_answered_with_an_error(message, error):
 def test_a_replay_needs_states_in_time_order():
     with pytest.raises(ValueError, match="time order"):
         ReplaySource({}, [a_state(2), a_state(1)])
+
+
+def test_a_client_that_does_not_acknowledge_is_sent_no_more_than_the_window():
+    async def scenario():
+        with live_server() as server:
+            async with aiohttp.ClientSession() as session, session.ws_connect(server.url + "ws") as ws:
+                await receive(ws)  # the hello
+                got = []
+                for n in range(1, 50):
+                    server.publish(a_state(n))
+                    await asyncio.sleep(0.02)
+                while True:
+                    try:
+                        got.append(await asyncio.wait_for(receive(ws, ack=False), 0.5))
+                    except TimeoutError:
+                        break
+        return got
+    assert len(run(scenario())) == WINDOW
+
+
+def test_an_ack_of_a_state_never_sent_is_an_error():
+    async def scenario():
+        with live_server() as server:
+            async with aiohttp.ClientSession() as session, session.ws_connect(server.url + "ws") as ws:
+                await ws.send_str('{"cmd": "ack", "seq": 5}')
+                return await receive_until(ws, "error")
+    assert "only 0 sent" in run(scenario())["error"]

@@ -59,6 +59,7 @@ function handle(message) {
     view.latest = message;
     view.received += 1;
     if (!view.hold) show(message);
+    send({ cmd: "ack", seq: message.seq }); // the server sends the next state once this one is read
   } else if (message.type === "error") {
     view.errors.push(message.error);
     $("errors").textContent = "server: " + message.error;

@@ -1,0 +1,191 @@
+"""The live view is an observer: the simulated match's AI frame time and speed with browsers
+watching, beside the same scene with none, and a browser that stops reading for 10 s.
+
+Rows (the match as `make run` plays it: 11 v 11, seed 1, VIEW_MATCH_S simulated seconds each):
+1. no view server at all;
+2. the view served, nobody connected (the feed's one check per frame);
+3. three WebSocket clients in a child process reading (and acknowledging) every state: the
+   server's own cost; then three headless Chromium pages, the page drawing each state in the
+   browser's processes, on the same shared cores (where the browser is installed); the same
+   scene with none once more after them (the noise);
+4. one client that stops reading for STALL_S s from its start and then reads again: this
+   process's resident memory and the server's per-client figures (states dropped, bytes held in
+   the socket's buffer) while it is stalled, the run's figures beside row 1's, and how many
+   messages and how long after it reads again until it has the state that was newest then.
+
+`python -m benchmarks view`; the machine is shared, so state its load (`uptime`) with the figures.
+Nothing is asserted: tests/view holds the behaviour.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import aiohttp
+
+from sim.match import Match, MatchConfig
+from sim.view_feed import serve_match
+from tools.chromium import CHROMIUM, Chromium
+
+VIEW_MATCH_S = float(os.environ.get("BENCH_VIEW_MATCH_S", "1.5"))
+STALL_S = float(os.environ.get("BENCH_VIEW_STALL_S", "10"))
+CLIENTS = 3
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def rss_mb() -> float:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def play(duration_s: float, watchers: str | None = None, sampler: Any = None) -> dict[str, Any]:
+    """One scene; `watchers`: None (no server), "none" (served, nobody), "chromium", "ws", "stalled"."""
+    match = Match(MatchConfig(duration_s=duration_s))
+    server = None if watchers is None else serve_match(match, "127.0.0.1", 0)
+    extra: dict[str, Any] = {}
+    helper = None
+    try:
+        if watchers in ("chromium", "ws", "stalled"):
+            assert server is not None
+            helper = subprocess.Popen([sys.executable, "-m", "benchmarks.bench_view", watchers, server.url],
+                                      cwd=ROOT, stdout=subprocess.PIPE, text=True)
+            assert helper.stdout is not None
+            assert helper.stdout.readline().strip() == "ready"
+            deadline = time.monotonic() + 30
+            while len(server.clients) < (1 if watchers == "stalled" else CLIENTS) and time.monotonic() < deadline:
+                time.sleep(0.05)
+        if watchers == "stalled":
+            assert server is not None
+            published: list[tuple[float, float]] = []
+            publish = server.publish
+
+            def logged(state: dict[str, Any]) -> None:
+                published.append((time.time(), state["t"]))
+                publish(state)
+
+            server.publish = logged  # type: ignore[method-assign]
+            samples: list[dict[str, Any]] = []
+            stop = threading.Event()
+
+            def sample() -> None:
+                while not stop.wait(0.25):
+                    clients = server.report()["clients"]
+                    samples.append({"rss_mb": rss_mb(), **(clients[0] if clients else {})})
+
+            sampler_thread = threading.Thread(target=sample, daemon=True)
+            sampler_thread.start()
+        summary = match.run()
+        if watchers == "stalled":
+            stop.set()
+            sampler_thread.join()
+            assert helper is not None and helper.stdout is not None
+            resumed = json.loads(helper.stdout.readline())
+            extra = {"samples": samples, "published": published, "resumed": resumed}
+    finally:
+        match.close()
+        if helper is not None:
+            helper.terminate()
+            helper.wait(30)
+        if server is not None:
+            extra["report"] = server.report()
+            server.close()
+    return {**summary, **extra}
+
+
+def row(name: str, s: dict[str, Any]) -> str:
+    speed = s["simulated_s"] / s["wall_s"]
+    return (f"| {name} | {s['ai_ms_per_frame']:.2f} | {s['ai_ms_p50']:.2f} | {s['ai_ms_p99']:.2f} | "
+            f"{s['simulated_s']:.2f} | {s['wall_s']:.1f} | {speed:.2f}x |")
+
+
+def main() -> None:
+    print(f"load {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} on {os.cpu_count()} cores; "
+          f"{VIEW_MATCH_S:g} s simulated per scene")
+    print("| view | AI ms/frame | p50 | p99 | simulated s | wall s | speed |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    base = play(VIEW_MATCH_S)
+    print(row("no server", base), flush=True)
+    print(row("served, nobody watching", play(VIEW_MATCH_S, "none")), flush=True)
+    for watchers in ("ws", *(() if CHROMIUM is None else ("chromium",))):
+        watched = play(VIEW_MATCH_S, watchers)
+        sent = [c["sent"] for c in watched["report"]["clients"]]
+        print(row(f"{CLIENTS} {watchers} clients (states sent {sent})", watched), flush=True)
+    print(row("no server, again", play(VIEW_MATCH_S)), flush=True)
+    # long enough to go on for a few seconds after the client reads again (at the speed just seen)
+    speed = base["simulated_s"] / base["wall_s"]
+    stalled = play(max(VIEW_MATCH_S, round(speed * (STALL_S + 5.0), 1)), "stalled")
+    print(row(f"1 client stalled {STALL_S:g} s", stalled))
+    held = stalled["samples"]
+    during = [s for s in held if "dropped" in s]
+    if during:
+        print(f"\nstalled client: rss {min(s['rss_mb'] for s in held):.1f}..{max(s['rss_mb'] for s in held):.1f} MB "
+              f"over the run; bytes held for it at most {max(s['buffered_bytes'] for s in during)}; "
+              f"states dropped for it {during[-1]['dropped']}; sent {during[-1]['sent']}")
+    resumed = stalled["resumed"]
+    newest_then = max((t for wall, t in stalled["published"] if wall <= resumed["resumed_wall"]), default=None)
+    caught = next(((k, m["wall"] - resumed["resumed_wall"]) for k, m in enumerate(resumed["messages"])
+                   if newest_then is not None and m["t"] >= newest_then), None)
+    print(f"it read again at {resumed['resumed_wall'] - resumed['connected_wall']:.1f} s; newest state then "
+          f"t = {newest_then}; first read t = {resumed['messages'][0]['t'] if resumed['messages'] else None}; "
+          + ("never caught up" if caught is None else f"caught up after {caught[0] + 1} messages, {1e3 * caught[1]:.0f} ms"))
+
+
+# ----- the helpers' side (a child process) -----
+
+async def _ws_clients(url: str) -> None:
+    async with aiohttp.ClientSession() as session:
+        sockets = [await session.ws_connect(url + "ws") for _ in range(CLIENTS)]
+        print("ready", flush=True)
+
+        async def drain(ws: aiohttp.ClientWebSocketResponse) -> None:
+            async for message in ws:
+                data = json.loads(message.data)
+                if data["type"] == "state":
+                    await ws.send_str(json.dumps({"cmd": "ack", "seq": data["seq"]}))
+
+        await asyncio.gather(*(drain(ws) for ws in sockets))
+
+
+async def _chromium(url: str) -> None:
+    async with Chromium() as browser:
+        for _ in range(CLIENTS):
+            await browser.open(url)
+        print("ready", flush=True)
+        await asyncio.sleep(3600)
+
+
+async def _stalled(url: str) -> None:
+    async with aiohttp.ClientSession() as session, session.ws_connect(url + "ws", max_msg_size=0) as ws:
+        connected = time.time()
+        print("ready", flush=True)
+        await ws.receive()  # the hello
+        await asyncio.sleep(STALL_S)
+        resumed = time.time()
+        messages = []
+        while len(messages) < 400:
+            try:
+                message = await ws.receive(2.0)
+            except TimeoutError:
+                break
+            if message.type != aiohttp.WSMsgType.TEXT:
+                break
+            data = json.loads(message.data)
+            if data.get("type") == "state":
+                messages.append({"wall": time.time(), "t": data["t"]})
+                await ws.send_str(json.dumps({"cmd": "ack", "seq": data["seq"]}))
+        print(json.dumps({"connected_wall": connected, "resumed_wall": resumed, "messages": messages}), flush=True)
+
+
+if __name__ == "__main__":
+    kind, address = sys.argv[1], sys.argv[2]
+    asyncio.run({"ws": _ws_clients, "chromium": _chromium, "stalled": _stalled}[kind](address))
