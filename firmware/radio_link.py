@@ -151,8 +151,7 @@ class RadioLink:
         self.channel = config.channel
         self.epoch = -1  # the channel epoch of the last move notice heard (-1: none yet)
         self._move = [0, 0, 0]  # a notice's epoch, channel, switch_in_us (portable.decode_move_into)
-        self._move_pending = False
-        self._move_channel = 0
+        self._move_channel = -1  # a move's target until it is made (-1: none pending)
         self._move_epoch = 0
         self._move_at = 0
         self.searching = False
@@ -376,7 +375,6 @@ class RadioLink:
             return
         if move[MOVE_CHANNEL] == self.channel:
             return
-        self._move_pending = True
         self._move_channel = move[MOVE_CHANNEL]
         self._move_epoch = move[MOVE_EPOCH]
         self._move_at = ticks_add(self._rx_irq_us, move[MOVE_SWITCH_IN_US])
@@ -384,12 +382,12 @@ class RadioLink:
     def poll(self):
         """The robot's tick: a move falling due, the board lost, a search's next channel."""
         now = self.clock.ticks_us()
-        if self._move_pending:
+        if self._move_channel >= 0:
             if ticks_diff(now, self._move_at) >= 0:
-                self._move_pending = False
                 self.epoch = self._move_epoch
                 self.stats.moves += 1
                 self._switch(self._move_channel, now)
+                self._move_channel = -1
                 self._board_heard_us = now
             return
         if self.searching:
@@ -406,18 +404,17 @@ class RadioLink:
         """Odd steps go round the plan from the channel after the one the search began on (a
         move's likeliest target first), even steps back to that one (the board may still be
         there: a robot out of reach for a while, not a move)."""
-        self._search_step += 1
-        step = self._search_step
+        step = self._search_step + 1
+        self._search_step = step
+        home = self._search_home
         if step & 1:
             plan = self.plan
-            home = self._search_home
-            base = plan.index(home) if home in plan else -1
-            offset = (step + 1) >> 1
-            if home in plan:
-                offset = (offset - 1) % (PLAN_LENGTH - 1) + 1  # the other channels, in turn
-            self._switch(plan[(base + offset) % PLAN_LENGTH], now)
+            if home in plan:  # the other seven in turn, from the one after home
+                self._switch(plan[(plan.index(home) + (step >> 1) % (PLAN_LENGTH - 1) + 1) % PLAN_LENGTH], now)
+            else:
+                self._switch(plan[(step >> 1) % PLAN_LENGTH], now)
         else:
-            self._switch(self._search_home, now)
+            self._switch(home, now)
 
     def _switch(self, channel, now):
         """Set the channel through the driver (RF_CH; the chip settles into RX again) and drop

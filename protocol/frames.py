@@ -120,7 +120,8 @@ MOVE_RAW = Struct(
     "epoch" / Int8ul,
     "channel" / Int8ul,
     "switch_in_us" / Int16ul,
-    "reserved" / Bytes(6),
+    "count" / Int8ul,
+    "reserved" / Bytes(5),
 )
 """Bytes 0..10 of the move notice (protocol.move); byte 11 is the CRC-8 of bytes 0..10."""
 
@@ -295,14 +296,14 @@ class MoveAdapter(Adapter):
             raise FieldRangeError(f"move notice: reserved bits set (header 0x{raw.header:02x})")
         if raw.channel > CHANNEL_MAX:
             raise FieldRangeError(f"move notice: channel {raw.channel} is outside 0..{CHANNEL_MAX}")
-        return Move(raw.epoch, raw.channel, raw.switch_in_us)
+        return Move(raw.epoch, raw.channel, raw.switch_in_us, raw.count)
 
     def _encode(self, move: Move, context: Any, path: str) -> dict[str, Any]:
         return {
             "header": p.TYPE_MOVE << 4, "epoch": p.check_int(move.epoch, 0, 255, "epoch"),
             "channel": p.check_int(move.channel, 0, CHANNEL_MAX, "channel"),
             "switch_in_us": p.check_int(move.switch_in_us, 0, SWITCH_IN_MAX_US, "switch_in_us"),
-            "reserved": bytes(6),
+            "count": p.check_int(move.count, 0, 255, "count"), "reserved": bytes(5),
         }
 
 

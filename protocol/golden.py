@@ -92,8 +92,8 @@ BURSTS = [
 
 MOVES = [
     ("move_notice", Move(epoch=7, channel=21, switch_in_us=8000), "500715401f000000000000d4"),
-    ("move_beacon", Move(epoch=0, channel=100, switch_in_us=0), "5000640000000000000000d6"),
-    ("move_limits", Move(epoch=255, channel=125, switch_in_us=65535), "50ff7dffff00000000000059"),
+    ("move_beacon", Move(epoch=0, channel=100, switch_in_us=0, count=1), "5000640000010000000000ff"),
+    ("move_limits", Move(epoch=255, channel=125, switch_in_us=65535, count=255), "50ff7dffffff0000000000f6"),
 ]
 
 ALL = COMMANDS + FEEDBACKS + BROADCASTS + BURSTS + MOVES

@@ -434,7 +434,7 @@ def decode_move_into(out, buf):
     _check_short_frame(buf, TYPE_MOVE)
     if buf[0] & 0x0F or buf[2] > _CHANNEL_MAX:
         raise FieldRangeError("move notice: reserved header bits or channel out of range")
-    for i in range(5, 11):
+    for i in range(6, 11):  # byte 5 is the board's notice counter, any value
         if buf[i]:
             raise FieldRangeError("move notice: reserved byte " + str(i) + " set")
     out[MOVE_EPOCH] = buf[1]

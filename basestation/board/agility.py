@@ -15,12 +15,13 @@ address before an exchange at most every NOTICE_SPACING_US, and at the first exc
 or after the announced instant it sets the channel through the same `radio.set_channel` the
 scheduler starts with. After a move, until every robot has answered on the new channel (or for
 BEACON_US), the notice goes on as a beacon (time left 0) for the robots that missed the move and
-search the plan (firmware.radio_link); and while any robot is offline (polled only in probe
-slots, basestation.board.scheduler.PollPlan) a beacon goes out every KEEPALIVE_US, so such a
-robot, which hears its own commands only every few cycles, does not take the board for lost
-(its LOST_US) and search the plan while the board is there. Meanwhile a robot not back yet is no loss of the new
+search the plan (firmware.radio_link); meanwhile a robot not back yet is no loss of the new
 channel's (else a team that all missed the notice would drive the board round the plan faster
-than a robot can search it). Each move starts a new channel epoch.
+than a robot can search it). Each move starts a new channel epoch. While any robot is offline
+(polled only in probe slots, basestation.board.scheduler.PollPlan) a beacon goes out every
+KEEPALIVE_US, so such a robot, which hears its own commands only every few cycles, does not take
+the board for lost (firmware.radio_link.LOST_US) while it is there. Every notice carries a
+counter, so no two in a row are alike (a chip drops a packet whose PID and CRC match the last).
 
 It does not measure anything the listener does not also see: the loss it counts is the
 scheduler's on_lost against its on_reply; the move is told to the listener as
@@ -33,9 +34,9 @@ from protocol.move import Move, encode_move_into
 from protocol.portable import COMMAND_LEN, ROBOT_COUNT_MAX
 
 WINDOW_US = const(10_000)  # a loss window
-WINDOWS = const(5)  # sustained loss: the last 5 windows (50 ms) at or over the scheme's threshold
-SEVERE_WINDOWS = const(3)  # severe loss: the last 3 windows (30 ms) at or over SEVERE_PCT
-SEVERE_PCT = const(80)
+WINDOWS = const(6)  # sustained loss: the last 6 windows (60 ms) at or over the scheme's threshold
+SEVERE_WINDOWS = const(4)  # severe loss: the last 4 windows (40 ms) at or over SEVERE_PCT
+SEVERE_PCT = const(85)
 MIN_EXCHANGES = const(8)  # fewer settled exchanges in the windows say nothing
 NOTICE_US = const(12_000)  # from the decision to the switch: the robots are told meanwhile
 NOTICE_SPACING_US = const(1_000)  # a notice (or beacon) at most this often
@@ -154,6 +155,7 @@ class ChannelAgility:
         notice.epoch = self.epoch if switch_in_us == 0 else (self.epoch + 1) & 0xFF
         notice.channel = self.target if switch_in_us else self.channel
         notice.switch_in_us = switch_in_us if switch_in_us < 0xFFFF else 0xFFFF
+        notice.count = (notice.count + 1) & 0xFF  # no notice is the retransmission of the last
         encode_move_into(self.tx, notice)
         scheduler = self.scheduler
         radio = scheduler.radio

@@ -62,6 +62,13 @@ def test_reserved_bits_are_refused():
     _raises(FieldRangeError, decode_move_into, Move(), _with_crc(frame))
 
 
-def test_a_countdown_past_16_bits_or_a_negative_epoch_is_refused():
+def test_the_notice_counter_takes_any_byte():
+    frame = bytearray(bytes.fromhex(MOVES[0][2]))
+    frame[5] = 0xA5
+    assert decode_move_into(Move(), _with_crc(frame)).count == 0xA5
+
+
+def test_a_countdown_past_16_bits_a_negative_epoch_or_a_counter_past_a_byte_is_refused():
     _raises(FieldRangeError, encode_move_into, bytearray(12), Move(0, 5, 0x10000))
     _raises(FieldRangeError, encode_move_into, bytearray(12), Move(-1, 5, 0))
+    _raises(FieldRangeError, encode_move_into, bytearray(12), Move(0, 5, 0, 256))

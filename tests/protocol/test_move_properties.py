@@ -11,7 +11,7 @@ from protocol.radio import CHANNEL_MAX
 
 moves = st.builds(
     Move, epoch=st.integers(0, 255), channel=st.integers(0, CHANNEL_MAX),
-    switch_in_us=st.integers(0, SWITCH_IN_MAX_US),
+    switch_in_us=st.integers(0, SWITCH_IN_MAX_US), count=st.integers(0, 255),
 )
 
 

@@ -109,3 +109,10 @@ def test_with_agility_off_the_board_stays():
     _run(scheduler, radio, clock, timer, 1000 + 8 * WINDOW_US)
     assert radio.channel == PLAN[0] and all(call[0] != "channel" for call in events.calls)
     assert not any(_is_notice(sent) for sent in radio.sent)
+
+
+def test_no_two_successive_notices_are_alike():
+    scheduler, radio, clock, timer, events = _setup()
+    _run(scheduler, radio, clock, timer, 1000 + 8 * WINDOW_US)
+    frames = [sent[1] for sent in radio.sent if _is_notice(sent)]
+    assert len(frames) >= 4 and all(frames[i] != frames[i + 1] for i in range(len(frames) - 1))
