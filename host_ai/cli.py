@@ -175,6 +175,8 @@ def main(argv: list[str] | None = None) -> int:
     watch.add_argument("--team", choices=("yellow", "blue"), default="yellow")
     watch.add_argument("--cameras", type=_camera_ids, help="only these cameras, e.g. 0,1")
     watch.add_argument("--quiet", action="store_true", help="no live lines, only the end")
+    watch.add_argument("--view", nargs="?", const=f"{VIEW_HOST}:{VIEW_PORT}", type=_view_address, metavar="HOST:PORT",
+                       help=f"serve the live view in the browser too (default {VIEW_HOST}:{VIEW_PORT})")
     try:
         args = parser.parse_args(argv)
         if args.command == "replay" and args.png is None and args.view is None:
@@ -247,7 +249,26 @@ def watch_main(args: argparse.Namespace, vision: Any, referee: Any) -> int:
     except OSError as exc:
         print(f"host-ai: cannot listen on {vision}: {exc}", file=sys.stderr)
         return 1
-    snapshot = watcher.run(args.seconds, None if args.quiet else lambda text: print(text + "\n", flush=True))
+    server = None
+    if args.view is not None:
+        from host_ai.field import Field
+        from view import state as vs
+        from view.server import DEFAULT_RATE_HZ, LiveSource, ViewServer
+
+        hello = vs.hello("live", f"host-ai watch: {args.vision}", Field(), args.team, DEFAULT_RATE_HZ)
+        try:
+            server = ViewServer(LiveSource(hello), *args.view).start()
+        except OSError as exc:
+            watcher.close()
+            print(f"host-ai: cannot serve the view on {args.view[0]}:{args.view[1]}: {exc}", file=sys.stderr)
+            return 1
+        watcher.view = server
+        print(f"view: {server.url}", flush=True)
+    try:
+        snapshot = watcher.run(args.seconds, None if args.quiet else lambda text: print(text + "\n", flush=True))
+    finally:
+        if server is not None:
+            server.close()
     print(watcher.render())
     if args.json:
         try:

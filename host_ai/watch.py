@@ -1,7 +1,8 @@
 """`host-ai watch`: what a team runs when setting up at a venue, to see that vision and the
 referee reach its machine: each camera's frame rate and latency, its ball and robot counts, the
 tracked ball, every robot, and the referee's stage, command and score. `Watch.snapshot()` is the
-same as data (`--json`).
+same as data (`--json`); with `--view` the same goes to the browser (view.server): the tracked
+ball and robots on the field, the referee's stage, command and score, each camera's figures.
 
 It only listens: nothing is sent, no robot is driven.
 """
@@ -18,6 +19,8 @@ from host_ai.ssl.referee import RefereeInput, RefereeReceiver
 from host_ai.ssl.udp import UdpUrl
 from host_ai.ssl.vision import VisionInput, VisionReceiver
 from host_ai.world.tracker import Tracker, TrackerConfig
+from view import state as vs
+from view.server import ViewServer
 
 
 def _round(values: Any, digits: int = 3) -> list[float]:
@@ -42,6 +45,8 @@ class Watch:
             self.close()
             raise
         self.started_s = clock()
+        self.view: ViewServer | None = None
+        """The live view to feed (sampled as it wants, after each step of run)."""
 
     def step(self, timeout_s: float) -> None:
         sources = [s for s in (self.vision_rx, self.referee_rx) if s is not None]
@@ -105,6 +110,8 @@ class Watch:
         try:
             while (now := self.clock()) < end:
                 self.step(min(0.05, end - now, max(0.0, next_show - now)))
+                if self.view is not None and self.view.wants_sample():
+                    self.view.publish(self.view_state())
                 if show is not None and self.clock() >= next_show:
                     show(self.render())
                     next_show += show_every_s
@@ -113,6 +120,19 @@ class Watch:
         finally:
             self.close()
         return self.snapshot()
+
+    def view_state(self) -> dict[str, Any]:
+        """What the live view shows of the venue's streams (view.state's state)."""
+        world = self.tracker.state()
+        referee = self.referee.state
+        return vs.state(
+            world.t_s, [vs.robot(i, r.pos_m, r.heading_rad) for i, r in sorted(world.ours.items())],
+            [vs.robot(i, r.pos_m, r.heading_rad) for i, r in sorted(world.theirs.items())],
+            None if world.ball is None else world.ball.pos_m, None if world.ball is None else world.ball.vel_m_s,
+            cameras=[c.as_dict() for _, c in sorted(self.vision.camera.items())],
+            referee=None if referee is None else {"stage": referee.stage, "command": referee.command,
+                                                  "score": [referee.ours.score, referee.theirs.score]},
+        )
 
     def close(self) -> None:
         for part in (self.vision_rx, self.referee_rx):
