@@ -1,6 +1,7 @@
 """`basestation`: the tool a team runs at a competition to see every robot's loss and update rate.
 
     basestation run [--port URL] [--robots N] [--scheme S] [--team-key K] [--duration S] [--json FILE] [--plain]
+                    [--view [HOST:PORT]]
     basestation scan [--port URL] [--sweeps N] [--dwell US] [--team-key K] [--recommend N] [--json FILE] [--plot PNG]
 
 `run` opens the board only through pyserial's `serial_for_url`: a device (`/dev/ttyACM0`), a
@@ -9,7 +10,8 @@
 --port it opens `sim://` with this command's --robots, --scheme and --team-key. A real board's
 team key (the address plan its robots share, protocol.addresses) is set in its image
 (SchedulerConfig.team_key), not over the serial link: --team-key with a device port is refused. It sends a command set at 60 Hz, shows
-the live per-robot table, then the summary and the link's counters. Time and rates are the PC's
+the live per-robot table (with --view also in the browser: view.server, the radio panel alone),
+then the summary and the link's counters. Time and rates are the PC's
 (its monotonic clock); the summary names each time the board was lost or reset, and the rates are
 over the time it was there. Bad arguments (a --json path that cannot be written among them) print
 one line and exit 2 before anything starts; a port that cannot be opened prints one line naming
@@ -59,6 +61,10 @@ from protocol.addresses import (
     parse_team_key,
 )
 from protocol.messages import Command
+from view import state as vs
+from view.server import DEFAULT_HOST as VIEW_HOST
+from view.server import DEFAULT_PORT as VIEW_PORT
+from view.server import DEFAULT_RATE_HZ, LiveSource, ViewServer, parse_address
 
 REFRESH_S = 0.25
 COMMAND_RATE_HZ = 60
@@ -77,6 +83,8 @@ def build_parser() -> OneLineParser:
     run.add_argument("--duration", type=positive_float, default=10.0, help="seconds")
     run.add_argument("--json", type=output_path, help="write the final statistics here")
     run.add_argument("--plain", action="store_true", help="print Markdown snapshots, no live view")
+    run.add_argument("--view", nargs="?", const=f"{VIEW_HOST}:{VIEW_PORT}", type=_view_address, metavar="HOST:PORT",
+                     help=f"serve the radio panel to the browser too (default {VIEW_HOST}:{VIEW_PORT})")
     scan = sub.add_parser("scan", help="channel survey: the fraction of sweeps with a carrier per channel")
     scan.add_argument("--port", type=port_url, help="serial URL of the board (default: sim://)")
     scan.add_argument("--sweeps", type=bounded_int("--sweeps", 1, 0xFFFF), default=SWEEPS,
@@ -129,9 +137,18 @@ def board_url(port: str | None, robots: int, scheme: str, team_key: int | None =
     return f"sim://{parts.netloc}{parts.path}?{urllib.parse.urlencode(query, safe=':,')}", robots, query["scheme"]
 
 
-def run(url: str, robots: int, scheme: str, duration_s: float, view: LiveTable, title: str) -> dict[str, Any]:
+def _view_address(text: str) -> tuple[str, int]:
+    try:
+        return parse_address(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def run(url: str, robots: int, scheme: str, duration_s: float, view: LiveTable, title: str,
+        browser: ViewServer | None = None) -> dict[str, Any]:
     """Command every robot at COMMAND_RATE_HZ for duration_s (or until SIGINT / SIGTERM: the
-    snapshot's "interrupted" names the signal); the final statistics with the link's counters."""
+    snapshot's "interrupted" names the signal); the final statistics with the link's counters.
+    `browser`: a live view to feed the radio panel, as often as it wants it."""
     broadcast = scheme == "broadcast"
     # a simulated board starts on the default channel; a real one's is in its image (unknown here
     # until it moves its team: the statistics then name the channels it moved to)
@@ -151,6 +168,10 @@ def run(url: str, robots: int, scheme: str, duration_s: float, view: LiveTable, 
                     snap = stats.snapshot(broadcast=broadcast)
                 view.show(snap, title)
                 next_refresh = now + REFRESH_S
+            if browser is not None and browser.wants_sample():
+                with client.events_lock:
+                    snap = stats.snapshot(broadcast=broadcast)
+                browser.publish(vs.state(now - started, [], [], None, radio=vs.radio_panel(snap)))
             time.sleep(1 / COMMAND_RATE_HZ)
         time.sleep(0.1)  # the events of the last sets
     except Interrupted as exc:  # within main's stop_on_signals: end the run, keep its figures
@@ -174,11 +195,19 @@ def render_link(link: dict[str, int]) -> str:
 
 def cmd_run(args: argparse.Namespace) -> int:
     url, robots, scheme = board_url(args.port, args.robots, args.scheme, args.team_key)
+    title = f"{scheme}, {robots} robots, {url}"
+    browser = None
+    if args.view is not None:
+        hello = vs.hello("live", f"basestation run: {title}", None, "yellow", DEFAULT_RATE_HZ)
+        browser = ViewServer(LiveSource(hello), *args.view).start()  # OSError: main's one line, exit 1
+        print(f"view: {browser.url}", flush=True)
     view = LiveTable(args.plain)
     try:
-        snap = run(url, robots, scheme, args.duration, view, f"{scheme}, {robots} robots, {url}")
+        snap = run(url, robots, scheme, args.duration, view, title, browser)
     finally:
         view.close()
+        if browser is not None:
+            browser.close()
     print(render_markdown(snap))
     print(render_link(snap["link"]))
     if args.json:

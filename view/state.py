@@ -7,7 +7,7 @@ host_ai.cli.load_frames returns it), so this module imports nothing of ours and 
 it pass their own objects. Numbers are rounded and anything not finite becomes None (the page's
 JSON.parse refuses NaN). It does not validate records: their reader does (host_ai.cli).
 
-    hello:  {"type": "hello", "mode": "live"|"replay", "title", "field": {...}, "colors":
+    hello:  {"type": "hello", "mode": "live"|"replay", "title", "field": {...} | None, "colors":
              {"ours", "theirs"}, "rate_hz", "replay": {"t0", "t1", "count"} (replay only)}
     state:  {"type": "state", "t", "ours": [robot...], "theirs": [robot...], "ball": {x, y, vx, vy}
              | None, "active": {"id", "kind", "target"} | None, "radio": {...} | None,
@@ -47,8 +47,10 @@ def field_geometry(field: Any) -> dict[str, float]:
 
 def hello(mode: str, title: str, field: Any, ours: str, rate_hz: float,
           replay: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The first message to a client; `field` None: a tool with no field to draw (the radio alone)."""
     theirs = "blue" if ours == "yellow" else "yellow"
-    message = {"type": "hello", "mode": mode, "title": title, "field": field_geometry(field),
+    message = {"type": "hello", "mode": mode, "title": title,
+               "field": None if field is None else field_geometry(field),
                "colors": {"ours": ours, "theirs": theirs}, "rate_hz": rate_hz}
     if replay is not None:
         message["replay"] = dict(replay)

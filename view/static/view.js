@@ -99,6 +99,12 @@ function draw(state) {
   const ratio = window.devicePixelRatio || 1;
   ctx.setTransform(ratio, 0, 0, ratio, 0, 0);
   ctx.clearRect(0, 0, canvas.clientWidth, canvas.clientHeight);
+  if (!view.hello.field) { // a tool without a field (basestation run): the panels alone
+    ctx.fillStyle = "#888";
+    ctx.font = "16px sans-serif";
+    ctx.fillText("no field here: this tool sees the radio only", 20, 30);
+    return;
+  }
   const g = geometry();
   const f = g.f;
   const P = (x, y) => [g.cx + x * g.s, g.cy - y * g.s];
