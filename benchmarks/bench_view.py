@@ -13,6 +13,10 @@ Rows (the match as `make run` plays it: 11 v 11, seed 1, VIEW_MATCH_S simulated 
    the socket's buffer) while it is stalled, the run's figures beside row 1's, and how many
    messages and how long after it reads again until it has the state that was newest then.
 
+Beside the wall-clock figures, the match process's own CPU seconds per simulated second (the
+view server's thread included, the planner's process and the browsers not): on shared cores the
+browsers' drawing takes CPU from everything, the server's cost shows in this column.
+
 `python -m benchmarks view`; the machine is shared, so state its load (`uptime`) with the figures.
 Nothing is asserted: tests/view holds the behaviour.
 """
@@ -80,24 +84,27 @@ def play(duration_s: float, watchers: str | None = None, sampler: Any = None) ->
             def sample() -> None:
                 while not stop.wait(0.25):
                     clients = server.report()["clients"]
-                    samples.append({"rss_mb": rss_mb(), **(clients[0] if clients else {})})
+                    samples.append({"wall": time.time(), "rss_mb": rss_mb(), **(clients[0] if clients else {})})
 
             sampler_thread = threading.Thread(target=sample, daemon=True)
             sampler_thread.start()
+        cpu_started = time.process_time()
         summary = match.run()
+        summary["cpu_s"] = time.process_time() - cpu_started
+        if server is not None:
+            extra["report"] = server.report()
         if watchers == "stalled":
             stop.set()
             sampler_thread.join()
             assert helper is not None and helper.stdout is not None
             resumed = json.loads(helper.stdout.readline())
-            extra = {"samples": samples, "published": published, "resumed": resumed}
+            extra.update(samples=samples, published=published, resumed=resumed)
     finally:
         match.close()
         if helper is not None:
             helper.terminate()
             helper.wait(30)
         if server is not None:
-            extra["report"] = server.report()
             server.close()
     return {**summary, **extra}
 
@@ -105,14 +112,14 @@ def play(duration_s: float, watchers: str | None = None, sampler: Any = None) ->
 def row(name: str, s: dict[str, Any]) -> str:
     speed = s["simulated_s"] / s["wall_s"]
     return (f"| {name} | {s['ai_ms_per_frame']:.2f} | {s['ai_ms_p50']:.2f} | {s['ai_ms_p99']:.2f} | "
-            f"{s['simulated_s']:.2f} | {s['wall_s']:.1f} | {speed:.2f}x |")
+            f"{s['simulated_s']:.2f} | {s['wall_s']:.1f} | {speed:.2f}x | {s['cpu_s'] / s['simulated_s']:.2f} |")
 
 
 def main() -> None:
     print(f"load {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} on {os.cpu_count()} cores; "
           f"{VIEW_MATCH_S:g} s simulated per scene")
-    print("| view | AI ms/frame | p50 | p99 | simulated s | wall s | speed |")
-    print("|---|---:|---:|---:|---:|---:|---:|")
+    print("| view | AI ms/frame | p50 | p99 | simulated s | wall s | speed | match CPU s per simulated s |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
     base = play(VIEW_MATCH_S)
     print(row("no server", base), flush=True)
     print(row("served, nobody watching", play(VIEW_MATCH_S, "none")), flush=True)
@@ -125,13 +132,15 @@ def main() -> None:
     speed = base["simulated_s"] / base["wall_s"]
     stalled = play(max(VIEW_MATCH_S, round(speed * (STALL_S + 5.0), 1)), "stalled")
     print(row(f"1 client stalled {STALL_S:g} s", stalled))
-    held = stalled["samples"]
-    during = [s for s in held if "dropped" in s]
-    if during:
-        print(f"\nstalled client: rss {min(s['rss_mb'] for s in held):.1f}..{max(s['rss_mb'] for s in held):.1f} MB "
-              f"over the run; bytes held for it at most {max(s['buffered_bytes'] for s in during)}; "
-              f"states dropped for it {during[-1]['dropped']}; sent {during[-1]['sent']}")
     resumed = stalled["resumed"]
+    held = stalled["samples"]
+    during = [s for s in held if "sent" in s and s["wall"] < resumed["resumed_wall"]]
+    if during:
+        print(f"\nwhile stalled ({len(during)} samples): this process's rss {min(s['rss_mb'] for s in during):.1f}.."
+              f"{max(s['rss_mb'] for s in during):.1f} MB; states in flight to it at most "
+              f"{max(s['in_flight'] for s in during)}; bytes in the server's buffer for it at most "
+              f"{max(s['buffered_bytes'] for s in during)}; states published and not sent to it at the end "
+              f"of the stall {during[-1]['behind']} (sent {during[-1]['sent']})")
     newest_then = max((t for wall, t in stalled["published"] if wall <= resumed["resumed_wall"]), default=None)
     caught = next(((k, m["wall"] - resumed["resumed_wall"]) for k, m in enumerate(resumed["messages"])
                    if newest_then is not None and m["t"] >= newest_then), None)

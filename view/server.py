@@ -272,6 +272,8 @@ class ViewServer:
         for client in list(self.clients):
             transport = client.transport
             clients.append({"peer": client.peer, **vars(client.counters), "replies_held": len(client.replies),
+                            "in_flight": client.seq - client.acked,
+                            "behind": self.source.version - client.version if isinstance(self.source, LiveSource) else 0,
                             "buffered_bytes": transport.get_write_buffer_size() if transport else 0})
         return {"connections": self.connections, "clients": clients, "published": self.published,
                 "closed_bad_input": self.closed_bad_input}
