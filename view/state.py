@@ -24,9 +24,15 @@ import math
 from collections.abc import Iterable, Mapping
 from typing import Any
 
+import numpy as np
+
 FIELD_KEYS = ("length_m", "width_m", "goal_width_m", "goal_depth_m", "defense_width_m", "defense_depth_m",
               "boundary_m", "centre_circle_radius_m", "robot_radius_m", "ball_radius_m")
 """What the page draws the field from (host_ai.field.Field's attributes of the same names)."""
+PATH_POINTS_MAX = 32
+"""A planned path is sent as at most this many of its points, evenly spread, its ends kept: the
+planner's are sampled densely in time (up to ~200 points), which cost 1.6 ms a state to round
+point by point and 20 kB to send for 11 robots (measured), for no difference a person sees."""
 
 
 def num(value: Any, digits: int = 4) -> float | None:
@@ -39,6 +45,18 @@ def num(value: Any, digits: int = 4) -> float | None:
 
 def point(values: Iterable[Any] | None, digits: int = 4) -> list[float | None] | None:
     return None if values is None else [num(v, digits) for v in values]
+
+
+def path_points(points: Any) -> list[list[float | None] | None] | None:
+    """A path's points for the page: at most PATH_POINTS_MAX, the first and the last kept."""
+    if points is None:
+        return None
+    array = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(array) > PATH_POINTS_MAX:
+        array = array[np.linspace(0, len(array) - 1, PATH_POINTS_MAX).round().astype(int)]
+    if not np.isfinite(array).all():
+        return [point(p, 3) for p in array]  # the rare path with a hole: each number on its own
+    return np.round(array, 3).tolist()
 
 
 def field_geometry(field: Any) -> dict[str, float]:
@@ -61,7 +79,7 @@ def robot(robot_id: int, pos: Iterable[Any], heading: Any = None, role: str | No
           path: Iterable[Iterable[Any]] | None = None, target: Iterable[Any] | None = None) -> dict[str, Any]:
     x, y = list(pos)[:2]
     return {"id": int(robot_id), "x": num(x), "y": num(y), "heading": num(heading, 3), "role": role,
-            "path": None if path is None else [point(p, 3) for p in path], "target": point(target, 3)}
+            "path": path_points(path), "target": point(target, 3)}
 
 
 def radio_panel(snapshot: Mapping[str, Any]) -> dict[str, Any]:

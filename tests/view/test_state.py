@@ -60,7 +60,10 @@ frames = st.fixed_dictionaries({
     "ball": st.lists(st.floats(-10, 10), min_size=2, max_size=2),
     "ours": st.dictionaries(st.integers(0, 15).map(str), poses, max_size=6),
     "theirs": st.dictionaries(st.integers(0, 15).map(str), poses, max_size=6),
-}, optional={"roles": st.dictionaries(st.integers(0, 15).map(str), st.text(max_size=10), max_size=4)})
+}, optional={"roles": st.dictionaries(st.integers(0, 15).map(str), st.text(max_size=10), max_size=4),
+             "paths": st.dictionaries(st.integers(0, 15).map(str),
+                                      st.lists(st.lists(coordinate, min_size=2, max_size=2), min_size=1, max_size=80),
+                                      max_size=4)})
 
 
 @given(frames)
@@ -108,3 +111,11 @@ def test_an_address_is_host_and_port_or_a_port():
 def test_a_bad_address_is_a_value_error(text):
     with pytest.raises(ValueError):
         parse_address(text)
+
+
+@given(st.lists(st.lists(st.floats(-10, 10), min_size=2, max_size=2), min_size=1, max_size=400))
+def test_a_path_is_sent_as_at_most_its_bound_of_points_with_its_ends(points):
+    sent = vs.path_points(points)
+    assert len(sent) == min(len(points), vs.PATH_POINTS_MAX)
+    for shown, point in ((sent[0], points[0]), (sent[-1], points[-1])):
+        assert all(abs(a - b) <= 0.0005 + 1e-12 for a, b in zip(shown, point, strict=True))  # rounded to mm
