@@ -76,16 +76,13 @@ def cpython_figures(ticks: int = TICKS) -> dict[str, float]:
 
 
 def plant_speed(sim_s: float = 1.0) -> float:
-    from protocol.messages import Command
+    from sim import closed_loop
     from sim.robot import SimRobot
 
     sim = SimRobot(1)
     sim.start()
-    cmd = Command(robot_id=1, vx_m_s=1.5, omega_rad_s=1.0)
     started = time.perf_counter()
-    for _ in range(round(sim_s * 1000)):
-        sim.robot.link._accept(cmd)
-        sim.tick()
+    closed_loop.drive(sim, sim_s, vx_m_s=1.5, omega_rad_s=1.0)  # a command frame every 10 ms
     return sim_s / (time.perf_counter() - started)
 
 
@@ -101,7 +98,7 @@ def main() -> None:
     )
     print(f"| CPython {sys.version.split()[0]} | {cp['tick_us']:.1f} | {cp['alloc_bytes']:.2f} | {cp['frame_us']:.1f} | - |")
     print()
-    print(f"plant + firmware (CPython, 5 kHz plant sub-steps): {plant_speed():.1f} simulated s per wall s per robot")
+    print(f"plant + firmware (CPython, one 1 ms plant step a tick): {plant_speed():.1f} simulated s per wall s per robot")
     print()
     closed_loop_table()
 

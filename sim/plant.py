@@ -9,8 +9,8 @@ collisions with the field or other robots are the caller's business.
 
 Integration: one step per control period (`substep_s`, 1 ms), shown against the explicit Euler
 at 0.2 ms sub-steps it replaced in tests/sim/test_plant.py (docs/sim.md, "Speed"). The windings
-are solved exactly over the step with the shaft's speed frozen (an exponential), and the
-torque is their mean current over it; the floor forces are linearly implicit
+are solved exactly over the step with the shaft's speed ramping as over the last step (an
+exponential), and the torque is their mean current over it; the floor forces are linearly implicit
 (on the slip half way into the step, a 4x4 solve whose matrix is fixed for a step size, re-solved
 with the saturated wheels held at the friction limit), which removes the stiff slip mode (about 2.5 ms)
 that held explicit Euler to 0.2 ms; wheels, body and pose use semi-implicit Euler on those forces.
@@ -95,6 +95,7 @@ class PlantParams:
 class MotorState:
     current_a: float = 0.0
     speed_rad_s: float = 0.0  # wheel (output) shaft
+    accel_rad_s2: float = 0.0  # over the last step (the winding's next step assumes it goes on)
     counts_frac: float = 0.0
 
 
@@ -244,8 +245,9 @@ class Plant:
         return -v if drive.reverse else v
 
     @staticmethod
-    def _electrical(m: MotorState, v: float | None, r: float, ke: float, speed_motor: float, winding: _Winding) -> float:
-        """The winding's current over a step with the shaft's speed frozen:
+    def _electrical(m: MotorState, v: float | None, r: float, ke: float, speed_motor: float, accel_motor: float,
+                    winding: _Winding) -> float:
+        """The winding's current over a step, the shaft's speed ramping at `accel_motor`:
         `m.current_a` becomes the current at its end; returns the mean over the step (what the
         torque and the power are over it: a PWM change's transient is a large part of 1 ms)."""
         if v is None:
@@ -253,10 +255,13 @@ class Plant:
             # supply within microseconds (orders of magnitude below a sub-step).
             m.current_a = 0.0
             return 0.0
-        i_ss = (v - ke * speed_motor) / r
+        # the speed ramping on as over the last step: the back-EMF falls by ke a t, and the
+        # current's steady state lags it by the winding's time constant
+        ramp = ke * accel_motor / r
+        i_ss = (v - ke * speed_motor) / r + ramp * winding.tau_s
         transient = m.current_a - i_ss
-        m.current_a = i_ss + transient * winding.decay
-        return i_ss + transient * winding.mean
+        m.current_a = i_ss - ramp * winding.h_s + transient * winding.decay
+        return i_ss - 0.5 * ramp * winding.h_s + transient * winding.mean
 
     def _substep(self, h: float) -> None:
         """One step of `h` (prepared by `_prepare`), as the module's docstring says; the encoder
@@ -290,7 +295,7 @@ class Plant:
         theta = FRICTION_THETA
         for k, (m, drive) in enumerate(zip(motors, self.drives, strict=True)):
             v = self._terminal_voltage(drive, bus_v)
-            current = mean_a[k] = self._electrical(m, v, resistance, kt, m.speed_rad_s * gear, winding)
+            current = mean_a[k] = self._electrical(m, v, resistance, kt, m.speed_rad_s * gear, m.accel_rad_s2 * gear, winding)
             if v is not None and not drive.brake:
                 power_w += v * current
             dx, dy = self._dirs[k]
@@ -315,6 +320,7 @@ class Plant:
             before = m.speed_rad_s
             m.speed_rad_s = before + h * (gear * kt * mean_a[k] - viscous * before - f * r_w) / j_w
             m.counts_frac += 0.5 * (before + m.speed_rad_s) * h * counts_per_rad
+            m.accel_rad_s2 = (m.speed_rad_s - before) / h
             dx, dy = self._dirs[k]
             fx += f * dx
             fy += f * dy
@@ -360,7 +366,8 @@ class Plant:
         p = self.params
         d = self.dribbler
         v = self._terminal_voltage(self.dribbler_drive, bus_v)
-        current = self._electrical(d, v, p.dribbler_resistance_ohm, p.dribbler_kt_nm_a, d.speed_rad_s,
+        before = d.speed_rad_s
+        current = self._electrical(d, v, p.dribbler_resistance_ohm, p.dribbler_kt_nm_a, before, d.accel_rad_s2,
                                    self._dribbler_winding)
         load = p.dribbler_viscous_nm_s * d.speed_rad_s
         coulomb = p.dribbler_coulomb_nm
@@ -374,6 +381,7 @@ class Plant:
             sign = 1.0 if (d.speed_rad_s if abs(d.speed_rad_s) >= 1e-3 else drive_nm) > 0 else -1.0
             new = d.speed_rad_s + h * (drive_nm - sign * coulomb) / p.dribbler_inertia_kg_m2
             d.speed_rad_s = 0.0 if new * d.speed_rad_s < 0 else new
+        d.accel_rad_s2 = (d.speed_rad_s - before) / h
         return (v or 0.0) * current
 
     def _kicker_substep(self, h: float) -> None:
@@ -420,7 +428,8 @@ class _Winding:
     and on average over the step (`mean`)."""
 
     def __init__(self, resistance_ohm: float, inductance_h: float, h_s: float) -> None:
-        tau_s = inductance_h / resistance_ohm
+        self.h_s = h_s
+        self.tau_s = tau_s = inductance_h / resistance_ohm
         self.decay = math.exp(-h_s / tau_s)
         self.mean = (1.0 - self.decay) * tau_s / h_s
 

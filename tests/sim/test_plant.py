@@ -20,7 +20,8 @@ REFERENCE_SUBSTEP_S = 0.0002
 class ExplicitEulerPlant(Plant):
     """The plant's integration before issue 14: explicit Euler on the floor forces (the slip at
     the start of each sub-step), the windings exact with the speed frozen and the torque from
-    the current at the sub-step's end, 0.2 ms sub-steps."""
+    the current at the sub-step's end, 0.2 ms sub-steps (wheels, body and battery; the dribbler
+    and the kicker step as the plant's own do)."""
 
     def step(self, dt_s: float) -> None:
         n = max(1, round(dt_s / REFERENCE_SUBSTEP_S))
@@ -114,7 +115,7 @@ def test_closed_loop_trajectories_match_the_reference_integration():
 def test_wheelspin_open_loop_matches_the_reference_integration():
     """Fixed duties hard enough to spin the wheels on the floor (friction saturated), the hardest
     case for a 1 ms step: body velocity within 3 mm/s and 0.03 rad/s, wheel speed within
-    1.5 rad/s of the reference (measured 1.9 mm/s, 0.019 rad/s, 0.90 rad/s; against a 0.02 ms
+    1.5 rad/s of the reference (measured 1.9 mm/s, 0.023 rad/s, 0.56 rad/s; against a 0.02 ms
     integration the reference itself is 0.001 rad/s and 0.64 rad/s off)."""
     runs = []
     for cls in (ExplicitEulerPlant, Plant):
