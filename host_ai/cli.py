@@ -87,7 +87,8 @@ def _table(value: Any, where: str) -> dict[str, Any]:
 
 def _frame(frame: Any) -> dict[str, Any]:
     """A recorded frame (sim.match's record): t, ball [x, y], ours {id: [x, y, heading]}, theirs
-    {id: [x, y]}, optional roles {id: name} and paths {id: [[x, y], ...]}."""
+    {id: [x, y]}, optional roles {id: name}, paths {id: [[x, y], ...]} and panels (the live
+    view's, view.state: active, game, referee, fouls, radio; `_panels`)."""
     if not isinstance(frame, dict):
         raise ValueError("a frame must be an object")
     for key in ("t", "ball", "ours", "theirs"):
@@ -106,7 +107,75 @@ def _frame(frame: Any) -> dict[str, Any]:
             raise ValueError(f"paths[{robot_id}] must be a list of points")
         for k, point in enumerate(path):
             _point(point, f"paths[{robot_id}][{k}]")
+    if "panels" in frame:
+        _panels(frame["panels"])
     return frame
+
+
+def _maybe(check: Any) -> Any:
+    return lambda value, where: None if value is None else check(value, where)
+
+
+def _integer(value: Any, where: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ValueError(f"{where} must be an integer")
+    return value
+
+
+def _text(value: Any, where: str) -> str:
+    if not isinstance(value, str):
+        raise ValueError(f"{where} must be a string")
+    return value
+
+
+def _fields(value: Any, where: str, checks: dict[str, Any]) -> None:
+    """An object holding (at least) these keys, each passing its check."""
+    if not isinstance(value, dict):
+        raise ValueError(f"{where} must be an object")
+    for key, check in checks.items():
+        if key not in value:
+            raise ValueError(f"{where}.{key} is missing")
+        check(value[key], f"{where}.{key}")
+
+
+def _radio(value: Any, where: str) -> None:
+    _fields(value, where, {"cycle_hz": _maybe(_number), "loss_pct": _maybe(_number), "robots": _list})
+    for k, row in enumerate(value["robots"]):
+        _fields(row, f"{where}.robots[{k}]", {
+            "id": _integer, "loss_pct": _maybe(_number), "rate_hz": _maybe(_number),
+            "latency_p95_ms": _maybe(_number), "battery_v": _maybe(_number), "fault": _text})
+
+
+def _list(value: Any, where: str) -> None:
+    if not isinstance(value, list):
+        raise ValueError(f"{where} must be a list")
+
+
+def _score(value: Any, where: str) -> None:
+    if not isinstance(value, list) or len(value) != 2:
+        raise ValueError(f"{where} must be a list of 2 integers")
+    for k, goals in enumerate(value):
+        _integer(goals, f"{where}[{k}]")
+
+
+PANELS = {
+    "active": _maybe(lambda v, w: _fields(v, w, {"id": _maybe(_integer), "kind": _text, "target": _maybe(_point)})),
+    "game": _maybe(_text),
+    "referee": _maybe(lambda v, w: _fields(v, w, {"stage": _text, "command": _text, "score": _score})),
+    "fouls": _maybe(_integer),
+    "radio": _radio,
+}
+"""What a record's frame may keep of the live view's panels (sim.view_feed.RecordPanels), and
+the shape each must have: the replay hands them to the page as they are."""
+
+
+def _panels(value: Any) -> None:
+    if not isinstance(value, dict):
+        raise ValueError("panels must be an object")
+    for key, item in value.items():
+        if key not in PANELS:
+            raise ValueError(f"panels has {key[:40]!r}, not a panel of the view")
+        PANELS[key](item, f"panels.{key}")
 
 
 def draw(frames: list[dict[str, Any]], out: Path, at_s: float | None = None) -> None:

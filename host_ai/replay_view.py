@@ -2,8 +2,8 @@
 time slider to scrub and play it (view.server's ReplaySource; one playhead per browser).
 
 The frames come from host_ai.cli.load_frames, which checks them; the record holds positions,
-headings, roles and planned paths, so the replay shows those (the radio and referee panels are
-empty: the record does not hold them).
+headings, roles, planned paths and the view's panels (the Active robot's action, the game state,
+the referee, the foul meter's count, the radio panel every 0.25 s), so the replay shows those.
 """
 
 from __future__ import annotations
@@ -19,7 +19,10 @@ from view.server import DEFAULT_RATE_HZ, ReplaySource, ViewServer
 def replay_source(frames: list[dict[str, Any]], title: str, ours: str = "yellow",
                   rate_hz: float = DEFAULT_RATE_HZ) -> ReplaySource:
     """Checked frames (load_frames) as a replay; the frames are put in time order."""
-    states = sorted((vs.record_state(frame) for frame in frames), key=lambda s: s["t"])
+    states, radio = [], None
+    for frame in sorted(frames, key=lambda f: f["t"]):
+        radio = frame.get("panels", {}).get("radio", radio)
+        states.append(vs.record_state(frame, radio))
     return ReplaySource(vs.hello("replay", title, Field(), ours, rate_hz), states)
 
 

@@ -74,7 +74,7 @@ from sim.opponents import Opponents
 from sim.realtime import FrameDeadlines, WallPacer, render_late_frames
 from sim.referee import ScriptedReferee, ScriptError, Step, load_script
 from sim.robot import SimRobot
-from sim.view_feed import MatchFeed, serve_match
+from sim.view_feed import MatchFeed, RecordPanels, serve_match
 from sim.vision import SyntheticVision
 from sim.world import COLORS, KickEvent, SimWorld, aims_at_goal, physics_key
 from sim_radio import Simulator
@@ -235,6 +235,7 @@ class Match:
         self.pacer = WallPacer(self.sim) if config.realtime else None
         self.deadlines = FrameDeadlines(1.0 / VISION_HZ) if config.realtime else None
         self.view: MatchFeed | None = None  # --view: the live view's observer (sim.view_feed)
+        self.record_panels = RecordPanels()  # what the record keeps of the view's panels, for the replay
         # What the scene holds outside itself comes last, each released if a later one fails:
         # the record file, the planner process, the sim:// name, the board client.
         self.record: IO[str] | None = None
@@ -396,6 +397,7 @@ class Match:
                        for i, (pos, _) in self.world.robots_of(self.their_color).items()},
             "roles": {i: role.name for i, role in self.team.roles.items()},
             "paths": {i: path for i, path in self.hub.last_paths.items() if i in commands},
+            "panels": self.record_panels.take(self),
         }
         self.record.write(json.dumps(line) + "\n")
 

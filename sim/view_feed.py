@@ -63,23 +63,43 @@ class MatchFeed:
                                  None if command is None else command.target_pos_m))
         theirs = [vs.robot(robot_id, pos, heading)
                   for robot_id, (pos, heading) in sorted(match.world.robots_of(match.their_color).items())]
-        action = match.team.active.action
-        active_id = next((i for i, role in match.team.roles.items() if role.name == ACTIVE), None)
-        active = None if action is None else {"id": active_id, "kind": action.kind,
-                                               "target": vs.point(action.target_m, 3)}
-        referee = match.referee.state
         wall_s = now - self._started[0]
         ai = {"frame_ms": vs.num(1e3 * match.ai_wall_s / max(1, match.ai_frames), 3), "frames": match.ai_frames,
               "late": None if match.deadlines is None else match.deadlines.late,
               "sim_speed": vs.num((match.now_s - self._started[1]) / wall_s, 3) if wall_s > 0 else None}
-        return vs.state(
-            match.now_s, ours, theirs, match.physics.ball.pos_m, match.physics.ball.vel_m_s,
-            active=active, radio=self._radio, ai=ai, game=match.game.phase,
-            referee=None if referee is None else {
-                "stage": referee.stage, "command": referee.command,
-                "score": [referee.ours.score, referee.theirs.score]},
-            fouls=None if match.script is None else match.fouls.report()["violations"],
-        )
+        return vs.state(match.now_s, ours, theirs, match.physics.ball.pos_m, match.physics.ball.vel_m_s,
+                        radio=self._radio, ai=ai, **intent_panels(match))
+
+
+def intent_panels(match: Match) -> dict[str, Any]:
+    """The Active robot's action, the game state's phase, the referee's stage, command and score,
+    the foul meter's violations (with a referee script): view.state's panels of those names."""
+    action = match.team.active.action
+    active_id = next((i for i, role in match.team.roles.items() if role.name == ACTIVE), None)
+    referee = match.referee.state
+    return {
+        "active": None if action is None else {"id": active_id, "kind": action.kind,
+                                               "target": vs.point(action.target_m, 3)},
+        "game": match.game.phase,
+        "referee": None if referee is None else {"stage": referee.stage, "command": referee.command,
+                                                 "score": [referee.ours.score, referee.theirs.score]},
+        "fouls": None if match.script is None else match.fouls.report()["violations"],
+    }
+
+
+class RecordPanels:
+    """The panels a record's frame keeps (`mrl-sim match --record`, key "panels"), for the replay:
+    the intent panels every frame, the radio panel every RADIO_EVERY_S of simulated time (the
+    replay carries it forward to the frames between)."""
+
+    def __init__(self) -> None:
+        self._radio_at_s = -RADIO_EVERY_S
+
+    def take(self, match: Match) -> dict[str, Any]:
+        panels = intent_panels(match)
+        if match.now_s - self._radio_at_s >= RADIO_EVERY_S:
+            panels["radio"], self._radio_at_s = vs.radio_panel(match.stats.snapshot()), match.now_s
+        return panels
 
 
 def serve_match(match: Match, host: str, port: int, rate_hz: float = DEFAULT_RATE_HZ) -> ViewServer:

@@ -111,13 +111,17 @@ def state(t_s: float, ours: list[dict[str, Any]], theirs: list[dict[str, Any]],
     return message
 
 
-def record_state(frame: Mapping[str, Any]) -> dict[str, Any]:
+def record_state(frame: Mapping[str, Any], radio: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """A recorded frame (`mrl-sim match --record`, checked by host_ai.cli.load_frames) as a state:
-    what the record holds (positions, headings, roles, paths); the panels it does not hold are None."""
+    what the record holds (positions, headings, roles, paths, and the panels it kept: active,
+    game, referee, fouls, radio); `radio` stands in for a frame that kept no radio panel (the
+    record keeps it every 0.25 s: the replay carries the last one forward). The rest is None."""
     roles, paths = frame.get("roles", {}), frame.get("paths", {})
     ours = [robot(int(i), pose[:2], pose[2] if len(pose) > 2 else None, roles.get(i), paths.get(i),
                   paths[i][-1] if paths.get(i) else None)
             for i, pose in sorted(frame["ours"].items(), key=lambda item: int(item[0]))]
     theirs = [robot(int(i), pose[:2], pose[2] if len(pose) > 2 else None)
               for i, pose in sorted(frame["theirs"].items(), key=lambda item: int(item[0]))]
-    return state(frame["t"], ours, theirs, frame["ball"])
+    panels = dict(frame.get("panels", {}))
+    panels.setdefault("radio", radio)
+    return state(frame["t"], ours, theirs, frame["ball"], **panels)

@@ -12,6 +12,8 @@ from typing import Any
 import aiohttp
 import pytest
 
+from host_ai.cli import load_frames
+from host_ai.replay_view import replay_source
 from sim.match import Match, MatchConfig
 from sim.match import main as match_main
 from sim.view_feed import serve_match
@@ -20,9 +22,10 @@ ROBOTS = 4
 
 
 @pytest.fixture(scope="module")
-def watched() -> dict[str, Any]:
-    """A short scene with one WebSocket client reading every state it is sent."""
-    match = Match(MatchConfig(robots=ROBOTS, opponents=3, duration_s=1.5))
+def watched(tmp_path_factory) -> dict[str, Any]:
+    """A short scene, recorded, with one WebSocket client reading every state it is sent."""
+    record = tmp_path_factory.mktemp("view") / "run.jsonl"
+    match = Match(MatchConfig(robots=ROBOTS, opponents=3, duration_s=1.5, record=record))
     server = serve_match(match, "127.0.0.1", 0)
     got: list[dict[str, Any]] = []
     connected = threading.Event()
@@ -44,7 +47,7 @@ def watched() -> dict[str, Any]:
         server.close()  # ends the reader's socket
         reader.join(10)
     return {"summary": summary, "states": [m for m in got if m["type"] == "state"], "hello": got[0],
-            "report": server.report()}
+            "report": server.report(), "record": record}
 
 
 def test_the_view_is_sent_states_through_the_scene(watched):
@@ -71,6 +74,16 @@ def test_the_radio_panel_has_a_row_per_robot_and_the_ai_its_frame_time(watched):
 def test_the_hello_carries_the_one_field_and_our_colour(watched):
     assert watched["hello"]["field"]["length_m"] == 12.0
     assert watched["hello"]["colors"] == {"ours": "yellow", "theirs": "blue"}
+
+
+def test_the_record_keeps_the_panels_and_the_replay_shows_the_radio_on_every_frame(watched):
+    frames = load_frames(watched["record"])
+    assert all(f["panels"]["game"] == "running" for f in frames)
+    kept = [f for f in frames if "radio" in f["panels"]]
+    assert 4 <= len(kept) < len(frames) / 4  # every 0.25 s of the 1.5 s, not every frame
+    states = replay_source(frames, "test").states
+    assert all([row["id"] for row in s["radio"]["robots"]] == list(range(ROBOTS)) for s in states)
+    assert any(s["active"] is not None for s in states)
 
 
 def test_nothing_is_built_while_nobody_watches():

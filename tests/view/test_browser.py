@@ -102,6 +102,9 @@ def _record(path: Path) -> None:
     """A record in `mrl-sim match --record`'s format whose robots move on known lines: our robot
     k at (-4 + 2 t, 2 - 1.5 k), theirs standing at (3, +-2), the ball rolling along y = -3."""
     lines = []
+    radio = {"cycle_hz": 300.0, "loss_pct": 1.0, "channel": 76, "robots": [
+        {"id": k, "loss_pct": 1.0, "rate_hz": 300.0, "latency_p95_ms": 0.5, "battery_v": 16.0, "fault": "ok"}
+        for k in range(3)]}
     for step in range(241):
         t = step / 60
         ours = {str(k): [round(-4 + 2 * t, 4), 2 - 1.5 * k, 0.0] for k in range(3)}
@@ -110,6 +113,7 @@ def _record(path: Path) -> None:
             "theirs": {"0": [3.0, 2.0], "1": [3.0, -2.0]},
             "roles": {"0": "active", "1": "attacker", "2": "defender"},
             "paths": {"0": [[round(-4 + 2 * t, 4), 2.0], [4.0, 2.0]]},
+            "panels": {"game": "running", **({"radio": radio} if step % 15 == 0 else {})},
         }))
     path.write_text("\n".join(lines) + "\n")
 
@@ -134,6 +138,8 @@ def replay(tmp_path_factory) -> dict[str, Any]:
             await page.wait_for("Math.abs(view.shown.t - 2.5) < 0.02", 20)
             seen["shown"] = json.loads(await page.evaluate("JSON.stringify(view.shown)"))
             seen["box"] = await page.evaluate(BOX)
+            seen["radio_rows"] = await page.evaluate(
+                "[...document.querySelectorAll('#radio-table tbody tr')].map(tr => Number(tr.dataset.robot))")
             seen["png"] = await page.screenshot(BUILD / "replay.png")
             await page.evaluate("document.getElementById('play').click()")
             seen["played_to"] = await page.wait_for("view.shown.t > 2.8 && view.shown.t", 20)
@@ -168,6 +174,10 @@ def test_the_slider_moves_the_replay_and_the_robots_with_it(replay):
         assert pixels.disc_fraction(img, before, 0.7 * radius, pixels.YELLOW) == 0.0, k
     for y in (2.0, -2.0):
         assert pixels.disc_fraction(img, pixels.to_pixel(field, box, 3.0, y), 0.7 * radius, pixels.BLUE) > 0.6
+
+
+def test_the_replay_lists_the_recorded_radio_panel(replay):
+    assert replay["radio_rows"] == [0, 1, 2]
 
 
 def test_play_advances_the_replay_and_the_slider_follows(replay):
