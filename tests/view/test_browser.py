@@ -12,14 +12,18 @@ import threading
 from pathlib import Path
 from typing import Any
 
+import aiohttp
 import pytest
 
 from host_ai.cli import load_frames
+from host_ai.field import Field
 from host_ai.replay_view import serve_replay
 from sim.match import Match, MatchConfig
 from sim.view_feed import serve_match
 from tests.view import pixels
 from tools.chromium import CHROMIUM, MISSING, Chromium
+from view import state as vs
+from view.server import LiveSource, ViewServer
 
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason=MISSING)
 
@@ -189,3 +193,59 @@ def test_pause_holds_the_replay_still(replay):
     before, after = replay["paused"]
     assert before == after
     assert replay["errors"] == []
+
+
+# ----- the page's connection -----
+
+def test_the_page_reconnects_by_itself_and_is_served_while_another_client_sends_garbage():
+    """A page open on a server that goes away and comes back on the same port shows the new
+    server's states; a client sending garbage, unknown commands and a huge message beside it is
+    answered or closed while the page keeps being served."""
+    def a_state(n: int) -> dict[str, Any]:
+        return vs.state(n / 10, [vs.robot(1, (n / 10, 0.0), 0.0, "active")], [], (0.0, 0.0))
+
+    hello = vs.hello("live", "reconnect", Field(), "yellow", 30.0)
+    first = ViewServer(LiveSource(hello), "127.0.0.1", 0).start()
+    port = first.port
+
+    async def misbehave(url: str) -> list[Any]:
+        answers = []
+        async with aiohttp.ClientSession() as session, session.ws_connect(url + "ws") as ws:
+            await ws.receive(10)  # the hello
+            for text in ("garbage {", '{"cmd": "self-destruct"}'):
+                await ws.send_str(text)
+                answers.append(json.loads((await ws.receive(10)).data)["type"])
+            await ws.send_str("x" * 10_000)
+            while (await ws.receive(10)).type == aiohttp.WSMsgType.TEXT:
+                pass
+            answers.append(ws.close_code)
+        return answers
+
+    async def scenario() -> dict[str, Any]:
+        seen: dict[str, Any] = {}
+        async with Chromium() as browser:
+            page = await browser.open(first.url)
+            await page.wait_for("window.view && view.hello !== null", 20)
+            first.publish(a_state(1))
+            await page.wait_for("view.shown && view.shown.t === 0.1", 20)
+            first.close()
+            seen["lost"] = await page.wait_for("document.getElementById('status').textContent.includes('lost')"
+                                               " && document.getElementById('status').textContent", 20)
+            second = ViewServer(LiveSource(hello), "127.0.0.1", port).start()
+            try:
+                await page.wait_for("document.getElementById('status').textContent === 'connected'", 30)
+                seen["bad"] = await misbehave(second.url)
+                for n in range(2, 40):  # publish until the page has the newest
+                    second.publish(a_state(n))
+                    await asyncio.sleep(0.05)
+                seen["after"] = await page.wait_for("view.shown.t === 3.9 && view.shown.t", 20)
+            finally:
+                second.close()
+            seen["errors"] = page.console
+        return seen
+
+    seen = asyncio.run(scenario())
+    assert "lost" in seen["lost"]
+    assert seen["bad"] == ["error", "error", aiohttp.WSCloseCode.MESSAGE_TOO_BIG]
+    assert seen["after"] == 3.9
+    assert seen["errors"] == []
