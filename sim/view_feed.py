@@ -65,6 +65,7 @@ class MatchFeed:
                   for robot_id, (pos, heading) in sorted(match.world.robots_of(match.their_color).items())]
         wall_s = now - self._started[0]
         ai = {"frame_ms": vs.num(1e3 * match.ai_wall_s / max(1, match.ai_frames), 3), "frames": match.ai_frames,
+              "last_ms": vs.num(match.ai_frame_ms[-1], 3) if match.ai_frame_ms else None,
               "late": None if match.deadlines is None else match.deadlines.late,
               "sim_speed": vs.num((match.now_s - self._started[1]) / wall_s, 3) if wall_s > 0 else None}
         return vs.state(match.now_s, ours, theirs, match.physics.ball.pos_m, match.physics.ball.vel_m_s,

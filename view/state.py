@@ -12,7 +12,8 @@ JSON.parse refuses NaN). It does not validate records: their reader does (host_a
     state:  {"type": "state", "t", "ours": [robot...], "theirs": [robot...], "ball": {x, y, vx, vy}
              | None, "active": {"id", "kind", "target"} | None, "radio": {...} | None,
              "referee": {"stage", "command", "score": [ours, theirs]} | None, "game": str | None,
-             "cameras": [...] | None, "ai": {"frame_ms", "frames", "late", "sim_speed"} | None,
+             "cameras": [...] | None, "ai": {"frame_ms" (mean), "last_ms", "frames", "late",
+             "sim_speed"} | None,
              "fouls": int | None, "replay": {"index", "count", "t0", "t1", "playing", "speed"}}
     robot:  {"id", "x", "y", "heading" (None if unknown), "role", "path": [[x, y], ...] | None,
              "target": [x, y] | None}

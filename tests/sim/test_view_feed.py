@@ -68,7 +68,7 @@ def test_the_radio_panel_has_a_row_per_robot_and_the_ai_its_frame_time(watched):
     last = watched["states"][-1]
     assert [row["id"] for row in last["radio"]["robots"]] == list(range(ROBOTS))
     assert last["radio"]["cycle_hz"] > 0
-    assert last["ai"]["frame_ms"] > 0 and last["ai"]["frames"] > 0
+    assert last["ai"]["frame_ms"] > 0 and last["ai"]["last_ms"] > 0 and last["ai"]["frames"] > 0
 
 
 def test_the_hello_carries_the_one_field_and_our_colour(watched):

@@ -198,7 +198,7 @@ function rows(tbody, items) {
 function panels(state) {
   const items = [["mode", view.hello.mode]];
   if (state.ai) {
-    items.push(["AI frame", `${fmt(state.ai.frame_ms, 2)} ms (${state.ai.frames} frames)`]);
+    items.push(["AI frame", `mean ${fmt(state.ai.frame_ms, 2)} ms over ${state.ai.frames}, last ${fmt(state.ai.last_ms, 2)} ms`]);
     items.push(["late frames", state.ai.late === null ? "- (not paced)" : String(state.ai.late)]);
     items.push(["simulation speed", `${fmt(state.ai.sim_speed, 2)}x real time`]);
   }
