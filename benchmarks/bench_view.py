@@ -39,7 +39,7 @@ from sim.match import Match, MatchConfig
 from sim.view_feed import serve_match
 from tools.chromium import CHROMIUM, Chromium
 
-VIEW_MATCH_S = float(os.environ.get("BENCH_VIEW_MATCH_S", "1.5"))
+VIEW_MATCH_S = float(os.environ.get("BENCH_VIEW_MATCH_S", "1.2"))
 STALL_S = float(os.environ.get("BENCH_VIEW_STALL_S", "10"))
 CLIENTS = 3
 ROOT = Path(__file__).resolve().parent.parent
@@ -130,7 +130,7 @@ def main() -> None:
     print(row("no server, again", play(VIEW_MATCH_S)), flush=True)
     # long enough to go on for a few seconds after the client reads again (at the speed just seen)
     speed = base["simulated_s"] / base["wall_s"]
-    stalled = play(max(VIEW_MATCH_S, round(speed * (STALL_S + 5.0), 1)), "stalled")
+    stalled = play(max(VIEW_MATCH_S, round(speed * (STALL_S + 3.0), 1)), "stalled")
     print(row(f"1 client stalled {STALL_S:g} s", stalled))
     resumed = stalled["resumed"]
     held = stalled["samples"]
