@@ -54,6 +54,8 @@ REPLIES_MAX = 8
 """Replies held for a client that does not read; older ones are dropped."""
 HEARTBEAT_S = 30.0
 """WebSocket pings this often; a client that answers none within half of it is closed."""
+CLOSE_S = 2.0
+"""How long a closing handshake may take: a client that does not read is not waited for longer."""
 SPEED_MIN, SPEED_MAX = 0.05, 16.0
 STATIC = Path(__file__).with_name("static")
 
@@ -325,7 +327,7 @@ class ViewServer:
         app.router.add_get("/", self._index)
         app.router.add_get("/ws", self._ws)
         app.router.add_static("/static/", STATIC)
-        runner = web.AppRunner(app, access_log=None, handle_signals=False)
+        runner = web.AppRunner(app, access_log=None, handle_signals=False, shutdown_timeout=CLOSE_S)
         await runner.setup()
         site = web.TCPSite(runner, self.host, self.port)
         await site.start()
@@ -334,8 +336,8 @@ class ViewServer:
         return runner
 
     async def _shut(self, runner: web.AppRunner) -> None:
-        for client in list(self.clients):
-            await client.ws.close(code=WSCloseCode.GOING_AWAY, message=b"server closing")
+        await asyncio.gather(*(client.ws.close(code=WSCloseCode.GOING_AWAY, message=b"server closing")
+                               for client in list(self.clients)), return_exceptions=True)
         await runner.cleanup()
 
     # ----- the server's loop -----
@@ -350,11 +352,12 @@ class ViewServer:
         return web.FileResponse(STATIC / "index.html")
 
     async def _ws(self, request: web.Request) -> web.WebSocketResponse:
-        ws = web.WebSocketResponse(max_msg_size=MESSAGE_BYTES_MAX, heartbeat=HEARTBEAT_S, compress=False)
+        ws = web.WebSocketResponse(max_msg_size=MESSAGE_BYTES_MAX, heartbeat=HEARTBEAT_S, compress=False,
+                                   timeout=CLOSE_S)
         await ws.prepare(request)
         client = _Client(ws, str(request.remote), request.transport)
         self.source.attach(client, self.clock())
-        client.replies.append(json.dumps(self.source.hello, allow_nan=False))
+        await ws.send_str(json.dumps(self.source.hello, allow_nan=False))  # first, before its sender runs
         client.wake.set()
         self.clients.add(client)
         self.connections += 1

@@ -13,6 +13,7 @@ import pytest
 
 from view import state as vs
 from view.server import (
+    CLOSE_S,
     ERRORS_MAX,
     MESSAGE_BYTES_MAX,
     WINDOW,
@@ -347,3 +348,17 @@ def test_an_ack_of_a_state_never_sent_is_an_error():
                 await ws.send_str('{"cmd": "ack", "seq": 5}')
                 return await receive_until(ws, "error")
     assert "only 0 sent" in run(scenario())["error"]
+
+
+def test_closing_does_not_wait_for_clients_that_do_not_read():
+    async def scenario():
+        server = live_server().start()
+        async with aiohttp.ClientSession() as session:
+            sockets = [await session.ws_connect(server.url + "ws") for _ in range(3)]  # never read
+            started = asyncio.get_running_loop().time()
+            await asyncio.to_thread(server.close)
+            took = asyncio.get_running_loop().time() - started
+            for ws in sockets:
+                await ws.close()
+        return took
+    assert run(scenario()) < 3 * CLOSE_S
