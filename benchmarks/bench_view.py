@@ -26,6 +26,7 @@ from __future__ import annotations
 import asyncio
 import json
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -195,6 +196,17 @@ async def _stalled(url: str) -> None:
         print(json.dumps({"connected_wall": connected, "resumed_wall": resumed, "messages": messages}), flush=True)
 
 
+async def _helper(kind: str, url: str) -> None:
+    """One helper until the benchmark terminates it: SIGTERM cancels it, so it leaves its
+    `async with` blocks (the browser is ended with it)."""
+    task = asyncio.current_task()
+    assert task is not None
+    asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, task.cancel)
+    try:
+        await {"ws": _ws_clients, "chromium": _chromium, "stalled": _stalled}[kind](url)
+    except asyncio.CancelledError:
+        pass
+
+
 if __name__ == "__main__":
-    kind, address = sys.argv[1], sys.argv[2]
-    asyncio.run({"ws": _ws_clients, "chromium": _chromium, "stalled": _stalled}[kind](address))
+    asyncio.run(_helper(sys.argv[1], sys.argv[2]))

@@ -10,7 +10,9 @@ from __future__ import annotations
 import asyncio
 import base64
 import json
+import os
 import shutil
+import signal
 import subprocess
 import tempfile
 import time
@@ -25,6 +27,7 @@ MISSING = "headless Chromium is not installed (apt-get install chromium; .ci/run
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync",
          "--disable-extensions", "--disable-dev-shm-usage", "--hide-scrollbars", "--mute-audio",
+         "--disable-breakpad", "--disable-crash-reporter",
          "--remote-debugging-address=127.0.0.1", "--remote-debugging-port=0"]
 START_S = 30.0
 
@@ -97,8 +100,10 @@ class Page:
 
 
 class Chromium:
-    """`async with Chromium() as browser: page = await browser.open(url)`; a fresh profile, killed
-    and removed at the end."""
+    """`async with Chromium() as browser: page = await browser.open(url)`; a fresh profile, and
+    the browser in a process group of its own, all of which is ended and removed at the end. A
+    process that may be stopped by a signal must turn it into leaving the `async with` (as
+    benchmarks/bench_view.py does), or the browser outlives it."""
 
     def __init__(self, width: int = 1600, height: int = 1000) -> None:
         if CHROMIUM is None:
@@ -112,7 +117,7 @@ class Chromium:
     async def __aenter__(self) -> Chromium:
         self.process = subprocess.Popen(
             [CHROMIUM, *FLAGS, f"--user-data-dir={self.profile}", f"--window-size={self.width},{self.height}",
-             "about:blank"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+             "about:blank"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
         active = self.profile / "DevToolsActivePort"
         deadline = time.monotonic() + START_S
         while not (active.exists() and active.read_text().count("\n") >= 1):
@@ -143,11 +148,19 @@ class Chromium:
             await page.close()
         if self.session is not None:
             await self.session.close()
-        if self.process is not None and self.process.poll() is None:
-            self.process.terminate()
+        if self.process is not None:
+            self._signal_group(signal.SIGTERM)  # the browser and every process it started
             try:
                 self.process.wait(10)
             except subprocess.TimeoutExpired:
-                self.process.kill()
+                self._signal_group(signal.SIGKILL)
                 self.process.wait()
+            self._signal_group(signal.SIGKILL)  # a helper that outlived the browser
         shutil.rmtree(self.profile, ignore_errors=True)
+
+    def _signal_group(self, signum: int) -> None:
+        assert self.process is not None
+        try:
+            os.killpg(self.process.pid, signum)  # its own session: the group's id is its pid
+        except ProcessLookupError:
+            pass
