@@ -8,8 +8,11 @@
    and per CPU second of this process (the machine is shared: CPU time is the steadier figure).
 2. `make run` as a whole (sim.match, seed 1, the AI and its planner subprocess included), the
    same ratio.
-3. `--realtime` (sim.match paced to the wall clock by sim.realtime) for REALTIME_S: the AI frames
-   that missed their deadline (one frame period at 60 Hz) and by how much.
+3. `--realtime` (sim.match paced to the wall clock by sim.realtime) for about REALTIME_S of wall
+   time, with the default referee script (sim.referee) so that a goal does not end the scene: the
+   AI frames that missed their deadline (one frame period at 60 Hz) and by how much. A world that
+   cannot keep pace would take longer than REALTIME_S for REALTIME_S simulated, so the run is then
+   REALTIME_S times the scene's speed measured in 2. (the summary says how far it got).
 
 `python -m benchmarks world`; BENCH_WORLD_REALTIME_S=0 leaves the live run out. The targets
 (issue 14: >= 3x, >= 1.2x, <= 1 % late and none later than a frame period) are printed beside
@@ -91,12 +94,15 @@ def world_speed(sim_s: float = WORLD_S) -> dict[str, float]:
 
 
 def match_speed(sim_s: float = MATCH_S, realtime: bool = False) -> dict[str, Any]:
+    """A make-run scene's summary (seed 1); `realtime`: paced, and with the default referee
+    script so that it runs its whole `sim_s`."""
     import gc
 
     from sim.match import Match, MatchConfig
+    from sim.referee import load_script
 
-    match = Match(MatchConfig(seed=1, duration_s=sim_s, realtime=realtime) if realtime
-                  else MatchConfig(seed=1, duration_s=sim_s))
+    match = Match(MatchConfig(seed=1, duration_s=sim_s, realtime=True, referee_script=load_script("default", 1))
+                  if realtime else MatchConfig(seed=1, duration_s=sim_s))
     gc.collect()  # as mrl-sim match's main does
     gc.freeze()
     cpu = time.process_time()
@@ -125,13 +131,13 @@ def main() -> None:
           f"| >= {TARGET_MATCH_X:g}x: {'met' if match_x >= TARGET_MATCH_X else 'NOT met'} |")
     print(f"\nAI per frame in that run: {m['ai_ms_per_frame']:.2f} ms mean")
     if REALTIME_S > 0:
-        r = match_speed(REALTIME_S, realtime=True)
+        r = match_speed(round(REALTIME_S * min(1.0, match_x), 1), realtime=True)
         late = r["realtime"]
         ok = late["late_fraction"] <= TARGET_LATE_FRACTION and late["late_ms_max"] <= late["frame_period_ms"]
         print()
         print("| --realtime run | frames | late (count, %) | lateness p50 / p99 / max ms | world behind the wall clock max ms | target |")
         print("|---|---|---|---|---|---|")
-        print(f"| {r['simulated_s']:.0f} simulated s in {r['wall_s']:.1f} s wall | {late['frames']} "
+        print(f"| {r['simulated_s']:.1f} simulated s in {r['wall_s']:.1f} s wall | {late['frames']} "
               f"| {late['late']} ({100 * late['late_fraction']:.2f} %) "
               f"| {late['late_ms_p50']:.1f} / {late['late_ms_p99']:.1f} / {late['late_ms_max']:.1f} "
               f"| {late['behind_ms_max']:.1f} "

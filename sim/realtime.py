@@ -47,10 +47,6 @@ class WallPacer:
         self._anchor_us = 0
         self._periodic: Periodic | None = None
 
-    @property
-    def started(self) -> bool:
-        return self._periodic is not None
-
     def start(self) -> None:
         """From now on simulated time and wall time move together (call once)."""
         if self._periodic is not None:
@@ -58,10 +54,6 @@ class WallPacer:
         self._anchor_wall_s = self.clock()
         self._anchor_us = self.sim.now_us
         self._periodic = self.sim.every(self.pace_us, self._pace, self.sim.now_us + self.pace_us)
-
-    def stop(self) -> None:
-        if self._periodic is not None:
-            self._periodic.cancel()
 
     def wall_at(self, t_us: int) -> float:
         """The wall time (on `clock`) at which simulated instant `t_us` is due."""
