@@ -23,7 +23,7 @@ from sim.view_feed import serve_match
 from tests.view import pixels
 from tools.chromium import CHROMIUM, MISSING, Chromium
 from view import state as vs
-from view.server import LiveSource, ViewServer
+from view.server import WINDOW, LiveSource, ViewServer
 
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason=MISSING)
 
@@ -248,4 +248,50 @@ def test_the_page_reconnects_by_itself_and_is_served_while_another_client_sends_
     assert "lost" in seen["lost"]
     assert seen["bad"] == ["error", "error", aiohttp.WSCloseCode.MESSAGE_TOO_BIG]
     assert seen["after"] == 3.9
+    assert seen["errors"] == []
+
+
+def test_a_paused_page_is_sent_no_more_than_the_window_and_shows_the_newest_state_when_it_runs_again():
+    """The page's JavaScript paused (the DevTools debugger) while states keep coming: it reads
+    nothing, so the server sends it at most the window; resumed, it shows the newest state after
+    reading what was in flight."""
+    hello = vs.hello("live", "pause", Field(), "yellow", 30.0)
+    server = ViewServer(LiveSource(hello), "127.0.0.1", 0).start()
+    newest = [0]
+
+    async def produce(stop: asyncio.Event) -> None:
+        while not stop.is_set():
+            newest[0] += 1
+            server.publish(vs.state(newest[0] / 100, [vs.robot(1, (0.0, 0.0), 0.0, "active")], [], None))
+            await asyncio.sleep(0.02)
+
+    async def scenario() -> dict[str, Any]:
+        seen: dict[str, Any] = {}
+        stop = asyncio.Event()
+        async with Chromium() as browser:
+            page = await browser.open(server.url)
+            await page.wait_for("window.view && view.hello !== null", 20)
+            producer = asyncio.get_running_loop().create_task(produce(stop))
+            await page.wait_for("view.shown !== null", 20)
+            await page.send("Debugger.enable")
+            await page.send("Debugger.pause")
+            await asyncio.sleep(0.5)  # the next message's handler stops in the debugger
+            sent_before = server.report()["clients"][0]["sent"]
+            await asyncio.sleep(2.0)
+            seen["sent_while_paused"] = server.report()["clients"][0]["sent"] - sent_before
+            await page.send("Debugger.resume")
+            newest_then = newest[0] / 100
+            received = await page.evaluate("view.received")
+            seen["caught_up"] = await page.wait_for(f"view.shown.t >= {newest_then} && view.received", 10) - received
+            stop.set()
+            await producer
+            seen["errors"] = page.console
+        return seen
+
+    try:
+        seen = asyncio.run(scenario())
+    finally:
+        server.close()
+    assert seen["sent_while_paused"] == 0
+    assert seen["caught_up"] <= WINDOW + 3  # what was in flight, then the newest (a few more at 50 Hz)
     assert seen["errors"] == []
