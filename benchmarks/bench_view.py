@@ -8,7 +8,8 @@ Rows (the match as `make run` plays it: 11 v 11, seed 1, VIEW_MATCH_S simulated 
    server's own cost; then three headless Chromium pages, the page drawing each state in the
    browser's processes, on the same shared cores (where the browser is installed); the same
    scene with none once more after them (the noise);
-4. one client that stops reading for STALL_S s from its start and then reads again: this
+4. one browser that stops reading for STALL_S s from its start and then reads again (a Chromium
+   page whose JavaScript is paused in the debugger; a WebSocket client without Chromium): this
    process's resident memory and the server's per-client figures (states dropped, bytes held in
    the socket's buffer) while it is stalled, the run's figures beside row 1's, and how many
    messages and how long after it reads again until it has the state that was newest then.
@@ -43,6 +44,7 @@ from tools.chromium import CHROMIUM, Chromium
 VIEW_MATCH_S = float(os.environ.get("BENCH_VIEW_MATCH_S", "1.2"))
 STALL_S = float(os.environ.get("BENCH_VIEW_STALL_S", "10"))
 CLIENTS = 3
+STALLERS = ("stalled", "paused")
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -54,22 +56,23 @@ def rss_mb() -> float:
 
 
 def play(duration_s: float, watchers: str | None = None, sampler: Any = None) -> dict[str, Any]:
-    """One scene; `watchers`: None (no server), "none" (served, nobody), "chromium", "ws", "stalled"."""
+    """One scene; `watchers`: None (no server), "none" (served, nobody), "chromium", "ws", "stalled"
+    (a WebSocket client), "paused" (a Chromium page paused in the debugger)."""
     match = Match(MatchConfig(duration_s=duration_s))
     server = None if watchers is None else serve_match(match, "127.0.0.1", 0)
     extra: dict[str, Any] = {}
     helper = None
     try:
-        if watchers in ("chromium", "ws", "stalled"):
+        if watchers in ("chromium", "ws", *STALLERS):
             assert server is not None
             helper = subprocess.Popen([sys.executable, "-m", "benchmarks.bench_view", watchers, server.url],
                                       cwd=ROOT, stdout=subprocess.PIPE, text=True)
             assert helper.stdout is not None
             assert helper.stdout.readline().strip() == "ready"
             deadline = time.monotonic() + 30
-            while len(server.clients) < (1 if watchers == "stalled" else CLIENTS) and time.monotonic() < deadline:
+            while len(server.clients) < (1 if watchers in STALLERS else CLIENTS) and time.monotonic() < deadline:
                 time.sleep(0.05)
-        if watchers == "stalled":
+        if watchers in STALLERS:
             assert server is not None
             published: list[tuple[float, float]] = []
             publish = server.publish
@@ -94,7 +97,7 @@ def play(duration_s: float, watchers: str | None = None, sampler: Any = None) ->
         summary["cpu_s"] = time.process_time() - cpu_started
         if server is not None:
             extra["report"] = server.report()
-        if watchers == "stalled":
+        if watchers in STALLERS:
             stop.set()
             sampler_thread.join()
             assert helper is not None and helper.stdout is not None
@@ -131,8 +134,10 @@ def main() -> None:
     print(row("no server, again", play(VIEW_MATCH_S)), flush=True)
     # long enough to go on for a few seconds after the client reads again (at the speed just seen)
     speed = base["simulated_s"] / base["wall_s"]
-    stalled = play(max(VIEW_MATCH_S, round(speed * (STALL_S + 3.0), 1)), "stalled")
-    print(row(f"1 client stalled {STALL_S:g} s", stalled))
+    kind = "stalled" if CHROMIUM is None else "paused"
+    stalled = play(max(VIEW_MATCH_S, round(speed * (STALL_S + 3.0), 1)), kind)
+    who = "WebSocket client" if kind == "stalled" else "Chromium page (its JavaScript paused in the debugger)"
+    print(row(f"1 {who} stalled {STALL_S:g} s", stalled))
     resumed = stalled["resumed"]
     held = stalled["samples"]
     during = [s for s in held if "sent" in s and s["wall"] < resumed["resumed_wall"]]
@@ -143,11 +148,12 @@ def main() -> None:
               f"{max(s['buffered_bytes'] for s in during)}; states published and not sent to it at the end "
               f"of the stall {during[-1]['behind']} (sent {during[-1]['sent']})")
     newest_then = max((t for wall, t in stalled["published"] if wall <= resumed["resumed_wall"]), default=None)
-    caught = next(((k, m["wall"] - resumed["resumed_wall"]) for k, m in enumerate(resumed["messages"])
-                   if newest_then is not None and m["t"] >= newest_then), None)
+    caught = next((m for m in resumed["messages"] if newest_then is not None and m["t"] >= newest_then), None)
     print(f"it read again at {resumed['resumed_wall'] - resumed['connected_wall']:.1f} s; newest state then "
           f"t = {newest_then}; first read t = {resumed['messages'][0]['t'] if resumed['messages'] else None}; "
-          + ("never caught up" if caught is None else f"caught up after {caught[0] + 1} messages, {1e3 * caught[1]:.0f} ms"))
+          + ("never caught up" if caught is None else
+             f"caught up after {caught['received'] - resumed['received_at_resume']} states, "
+             f"{1e3 * (caught['wall'] - resumed['resumed_wall']):.0f} ms"))
 
 
 # ----- the helpers' side (a child process) -----
@@ -181,7 +187,7 @@ async def _stalled(url: str) -> None:
         await ws.receive()  # the hello
         await asyncio.sleep(STALL_S)
         resumed = time.time()
-        messages = []
+        messages: list[dict[str, Any]] = []
         while len(messages) < 400:
             try:
                 message = await ws.receive(2.0)
@@ -191,9 +197,34 @@ async def _stalled(url: str) -> None:
                 break
             data = json.loads(message.data)
             if data.get("type") == "state":
-                messages.append({"wall": time.time(), "t": data["t"]})
+                messages.append({"wall": time.time(), "t": data["t"], "received": len(messages) + 1})
                 await ws.send_str(json.dumps({"cmd": "ack", "seq": data["seq"]}))
-        print(json.dumps({"connected_wall": connected, "resumed_wall": resumed, "messages": messages}), flush=True)
+        print(json.dumps({"connected_wall": connected, "resumed_wall": resumed, "received_at_resume": 0,
+                          "messages": messages}), flush=True)
+
+
+async def _paused(url: str) -> None:
+    """A Chromium page whose JavaScript is paused in the debugger for STALL_S, then run again;
+    what it shows after, polled every 10 ms for 2 s."""
+    async with Chromium() as browser:
+        page = await browser.open(url)
+        await page.wait_for("window.view && view.hello !== null", 30)
+        await page.send("Debugger.enable")
+        await page.send("Debugger.pause")  # from the next state's handler on
+        connected = time.time()
+        print("ready", flush=True)
+        await asyncio.sleep(STALL_S)
+        await page.send("Debugger.resume")
+        resumed = time.time()
+        at_resume = await page.evaluate("view.received")
+        messages: list[dict[str, Any]] = []
+        while time.time() < resumed + 2.0:
+            shown = await page.evaluate("view.shown ? [view.shown.t, view.received] : null")
+            if shown and (not messages or shown[0] != messages[-1]["t"]):
+                messages.append({"wall": time.time(), "t": shown[0], "received": shown[1]})
+            await asyncio.sleep(0.01)
+        print(json.dumps({"connected_wall": connected, "resumed_wall": resumed, "received_at_resume": at_resume,
+                          "messages": messages}), flush=True)
 
 
 async def _helper(kind: str, url: str) -> None:
@@ -203,7 +234,7 @@ async def _helper(kind: str, url: str) -> None:
     assert task is not None
     asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, task.cancel)
     try:
-        await {"ws": _ws_clients, "chromium": _chromium, "stalled": _stalled}[kind](url)
+        await {"ws": _ws_clients, "chromium": _chromium, "stalled": _stalled, "paused": _paused}[kind](url)
     except asyncio.CancelledError:
         pass
 
