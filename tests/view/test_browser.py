@@ -49,6 +49,7 @@ def live() -> dict[str, Any]:
             runner.start()
             await page.wait_for("view.shown && view.shown.t > 1.0 && view.shown.radio !== null", 120)
             await page.evaluate("document.getElementById('hold').click()")
+            await page.wait_for("view.panelsShown === view.shown", 5)  # the tables are of the held state too
             seen["shown"] = json.loads(await page.evaluate("JSON.stringify(view.shown)"))
             seen["box"] = await page.evaluate(BOX)
             seen["radio_rows"] = await page.evaluate(
@@ -139,7 +140,7 @@ def replay(tmp_path_factory) -> dict[str, Any]:
             seen["first_t"] = await page.wait_for("window.view && view.shown && String(view.shown.t)", 20)
             await page.evaluate("(() => { const s = document.getElementById('slider'); s.value = 2.5;"
                                 " s.dispatchEvent(new Event('input')); })()")
-            await page.wait_for("Math.abs(view.shown.t - 2.5) < 0.02", 20)
+            await page.wait_for("Math.abs(view.shown.t - 2.5) < 0.02 && view.panelsShown === view.shown", 20)
             seen["shown"] = json.loads(await page.evaluate("JSON.stringify(view.shown)"))
             seen["box"] = await page.evaluate(BOX)
             seen["radio_rows"] = await page.evaluate(

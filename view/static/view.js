@@ -7,8 +7,9 @@
 const COLORS = { yellow: "#fdd835", blue: "#1e88e5", ball: "#ff6f00", carpet: "#2e7d32",
   line: "#ffffff", path: "#ffffff", action: "#e040fb" };
 const BAD_LOSS_PCT = 10; // a radio row turns red above this loss (or on any fault)
+const PANELS_EVERY_MS = 200; // the tables are rebuilt at most this often (the field: every state)
 const view = { hello: null, shown: null, latest: null, hold: false, ws: null, retries: 0,
-  received: 0, errors: [], dragging: false };
+  received: 0, errors: [], dragging: false, panelsAt: -Infinity, panelsTimer: null, panelsShown: null };
 window.view = view;
 
 const $ = (id) => document.getElementById(id);
@@ -70,7 +71,7 @@ function show(state) {
   view.shown = state;
   $("clock").textContent = `t = ${fmt(state.t, 2)} s`;
   draw(state);
-  panels(state);
+  schedulePanels();
   if (state.replay && !view.dragging) {
     $("slider").value = state.t;
     $("replay-time").textContent = `${fmt(state.t, 2)} / ${fmt(state.replay.t1, 2)} s`;
@@ -186,6 +187,19 @@ function draw(state) {
 }
 
 // ----- the panels -----
+// Rebuilding the tables costs the browser far more than drawing the field, and nobody reads them
+// at 30 Hz: they show the newest shown state at most every PANELS_EVERY_MS, the last one always.
+function schedulePanels() {
+  if (view.panelsTimer !== null) return;
+  const wait = Math.max(0, PANELS_EVERY_MS - (performance.now() - view.panelsAt));
+  view.panelsTimer = setTimeout(() => {
+    view.panelsTimer = null;
+    view.panelsAt = performance.now();
+    view.panelsShown = view.shown;
+    panels(view.shown);
+  }, wait);
+}
+
 function rows(tbody, items) {
   tbody.replaceChildren(...items.map(([cells, attrs]) => {
     const tr = document.createElement("tr");
