@@ -28,6 +28,7 @@ scheduler's on_lost against its on_reply; the move is told to the listener as
 `on_channel(t, channel, epoch)`.
 """
 
+from basestation.board.scan import SETTLE_US  # Tstby2a: the chip settles 130 us into RX
 from protocol.addresses import PLAN_LENGTH, channel_plan
 from protocol.compat import const, ticks_add, ticks_diff
 from protocol.move import Move, encode_move_into
@@ -42,7 +43,6 @@ NOTICE_US = const(12_000)  # from the decision to the switch: the robots are tol
 NOTICE_SPACING_US = const(1_000)  # a notice (or beacon) at most this often
 BEACON_US = const(200_000)  # after a move: beacons until every robot answered, at most this long
 KEEPALIVE_US = const(40_000)  # while a robot is offline (polled only in probe slots): a beacon this often
-SETTLE_US = const(130)  # Tstby2a (nRF24L01+ datasheet): the chip settles this long into RX
 PROBE_DWELL_US = const(1_000)  # listening on a candidate for a carrier (RPD) after settling
 
 

@@ -1,7 +1,8 @@
 # portable: the board's channel agility, driven by hand through fake hardware (CPython and MicroPython)
 """The loss detector, the target's carrier probe, the move notices, the switch and the beacons."""
 
-from basestation.board.agility import NOTICE_US, PROBE_DWELL_US, SETTLE_US, WINDOW_US
+from basestation.board.agility import NOTICE_US, PROBE_DWELL_US, WINDOW_US
+from basestation.board.scan import SETTLE_US
 from basestation.board.scheduler import TX_DS, CommandTable, SchedulerConfig, make_scheduler
 from protocol.addresses import BROADCAST_ADDRESS, channel_plan
 from protocol.move import Move, decode_move_into
