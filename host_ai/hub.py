@@ -178,22 +178,34 @@ class Hub:
         pos = world.ours[robot_id].pos_m
         # a rectangle's nearest side is no way out of it from deep inside (the far goal line of
         # their half): there the planner leads the robot out and only its edge is guarded
-        edges = game.zones.edges(pos, robot_id, rects=False) + [
-            (distance, normal) for distance, normal in game.zones.edges(pos, robot_id, rounds=False)
-            if distance > -KEEP_OUT_GUARD_M]
+        edges = game.zones.edges(pos, robot_id, rects=False)
         if game.ball_distance_m is not None and world.ball is not None and not touch:
             offset = pos - world.ball.pos_m
             distance = float(np.hypot(*offset))
             radius = game.ball_distance_m + self.field.robot_radius_m
             normal = offset / distance if distance > 1e-9 else np.array([1.0, 0.0])
             edges.append((distance - radius, normal))
-        for distance, normal in edges:
+        rounds = len(edges)  # the discs, capsules and the ball's circle come first
+        edges += [(distance, normal) for distance, normal in game.zones.edges(pos, robot_id, rounds=False)
+                  if distance > -KEEP_OUT_GUARD_M]
+        for k, (distance, normal) in enumerate(edges):
             inward = -float(vel @ normal)
             if inward <= 0.0:
                 continue
             cap = stop_speed(distance + KEEP_OUT_GUARD_M, c.brake_m_s2, c.loop_latency_s)
-            if inward > cap:
-                vel = vel + (inward - cap) * normal
+            if inward <= cap:
+                continue
+            speed = float(np.hypot(*vel))
+            vel = vel + (inward - cap) * normal
+            if distance < 0.0 and k < rounds:
+                # inside a disc or capsule a path straight through it (the planner's escape from
+                # a start inside) would hold the robot still: the speed it may not spend going
+                # in takes it round instead, the way it already turns, never faster than asked
+                side = np.array([-normal[1], normal[0]])
+                along = float(vel @ side)
+                side = side if along >= 0.0 else -side
+                room = math.sqrt(max(0.0, speed * speed - cap * cap)) - abs(along)
+                vel = vel + max(0.0, room) * side
         return vel
 
     def _plan(self, world: WorldState, commands: dict[int, RobotCommand], game: GameState) -> dict[int, np.ndarray]:

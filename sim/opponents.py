@@ -45,6 +45,7 @@ PLACEMENT_SPEED_M_S = 0.8
 KICK_M_S = 3.0
 RING_GAP_M = 0.06  # adversarial robots' hull this far outside the 0.5 m
 RING_ROBOTS = 5
+KICKER_GAP_M = 0.04  # their waiting kicker's hull keeps this from the ball on its way behind it
 
 
 class Opponents:
@@ -137,8 +138,10 @@ class Opponents:
         aim = angle_of(self.field.our_goal_m - ball)
         direction = np.array([math.cos(aim), math.sin(aim)])
         behind = ball - direction * 0.2
-        if not go:
-            return RobotCommand(target_pos_m=self.field.clamp(behind, 0.0), target_heading_rad=aim)
+        if not go:  # to its back round the ball, not through it (it would carry the ball off its mark)
+            clearance = self.field.robot_radius_m + self.field.ball_radius_m + KICKER_GAP_M
+            return RobotCommand(target_pos_m=self.field.clamp(_around(pos, behind, ball, clearance), 0.0),
+                                target_heading_rad=aim)
         lined_up = norm(pos - behind) < 0.06 and abs(math.remainder(heading - aim, 2 * math.pi)) < 0.1
         if lined_up or norm(pos - ball) < 0.15:
             return RobotCommand(vel_m_s=direction * 0.8, target_heading_rad=aim, dribbler=True, kick_m_s=KICK_M_S)

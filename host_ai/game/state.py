@@ -69,8 +69,9 @@ class Margins:
 
     ball_m: float = 0.15
     """Beyond the rules' distance to the ball, centre of the zone to the robot's hull."""
-    zone_m: float = 0.10
-    """Beyond the edge of every other forbidden zone."""
+    zone_m: float = 0.15
+    """Beyond the edge of every other forbidden zone (a robot circling its spot at 1 m/s ran
+    0.12 m past a zone's edge into their defense area's margin: 0.10 m was too little)."""
     speed_m_s: float = 0.25
     """Below the rules' top speed in STOP (the firmware's ramp and the tracking overshoot)."""
 

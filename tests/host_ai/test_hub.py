@@ -10,7 +10,15 @@ from hypothesis import strategies as st
 from host_ai.field import ROBOT_SPEED_MAX_M_S, Field
 from host_ai.game.rules import KICK_SPEED_MAX_M_S
 from host_ai.game.state import GameTracker
-from host_ai.hub import KEEP_OUT_GUARD_M, BoardEvents, Hub, HubConfig, distance_to_go_m, stop_speed, stoppable
+from host_ai.hub import (
+    KEEP_OUT_GUARD_M,
+    BoardEvents,
+    Hub,
+    HubConfig,
+    distance_to_go_m,
+    stop_speed,
+    stoppable,
+)
 from host_ai.planning.client import PlannerError
 from host_ai.roles.assignment import ACTIVE, Role
 from host_ai.skills.command import RobotCommand
@@ -314,7 +322,16 @@ def test_in_stop_a_robot_at_the_balls_circle_is_not_sent_further_in():
     at = (1.0 - edge + KEEP_OUT_GUARD_M + 0.01, 1.0)  # inside the circle beyond the guard, left of the ball
     vel = _velocity_near_ball((1.0, 0.5), at, game)
     assert vel[0] == pytest.approx(0.0, abs=1e-9)  # no speed toward the ball
-    assert vel[1] == pytest.approx(0.5)  # along the edge: untouched
+    # the speed it may not spend going in takes it round the ball, the way it turned, no faster
+    assert vel[1] == pytest.approx(math.hypot(1.0, 0.5))
+
+
+def test_a_robot_sent_straight_through_the_balls_circle_from_inside_goes_round_it():
+    game = _game("STOP")
+    edge = game.ball_distance_m + Field().robot_radius_m
+    at = (1.0 - edge + 0.2, 1.0)
+    vel = _velocity_near_ball((1.0, 0.0), at, game)  # straight at the ball: no side to prefer
+    assert vel[0] == pytest.approx(0.0, abs=1e-9) and abs(vel[1]) == pytest.approx(1.0)
 
 
 def test_in_stop_a_robot_leaving_the_balls_circle_keeps_its_speed():

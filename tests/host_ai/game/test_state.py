@@ -11,6 +11,7 @@ from host_ai.game.rules import (
     BALL_IN_PLAY_M,
     DEFENSE_AREA_DISTANCE_M,
     FREE_KICK_TIMEOUT_S,
+    PENALTY_BEHIND_M,
     STOP_BALL_DISTANCE_M,
     STOP_SPEED_MAX_M_S,
 )
@@ -26,6 +27,7 @@ from host_ai.game.state import (
     RUNNING,
     STOP,
     GameTracker,
+    Margins,
     Zones,
     corridor_discs,
 )
@@ -120,7 +122,8 @@ def test_normal_start_after_prepare_penalty_is_the_penalty_with_the_line_behind_
     state = game.send("NORMAL_START", _world(ball=(-2.0, 0.0)))
     assert state.phase == PENALTY and state.ours is False
     assert state.zones.contains(vec(-2.5, 1.0), 1)  # in front of their kicker: forbidden
-    assert not state.zones.contains(vec(-0.8, 1.0), 1)  # 1 m and the margins behind it
+    line = -2.0 + PENALTY_BEHIND_M + FIELD.robot_radius_m + Margins().zone_m  # 1 m and the margins behind it
+    assert state.zones.contains(vec(line - 0.02, 1.0), 1) and not state.zones.contains(vec(line + 0.02, 1.0), 1)
     assert not state.zones.contains(vec(-5.9, 0.0), state.goalie_id)  # our keeper stays in goal
 
 
