@@ -79,13 +79,14 @@ def _mark(index: int) -> float:
 
 def share_channel(scheme: str, robots: int, team_keys: list[int] | tuple[int, ...], seconds: float,
                   profile: str = "nrf24-2mbps", loss: str = "none", seed: int = 0,
-                  disjoint_ids: bool = False) -> dict[str, Any]:
+                  disjoint_ids: bool = False, agility: bool = False) -> dict[str, Any]:
     """Run `len(team_keys)` teams (one board and `robots` robots each, ids 0..robots-1, or with
     `disjoint_ids` team i's i*robots.., all within 0..ROBOT_ID_MAX) on one channel for `seconds`
     simulated seconds: {"teams": [TeamRun per key], "systems": the SimSystems, "collisions":
     packets that overlapped another on the air while measuring, "robots", "seconds"}. One key is
     a team alone, the baseline. Each team after the first starts 0..PHASE_SPAN_US after the
-    previous one (drawn from `seed`)."""
+    previous one (drawn from `seed`). The boards' channel agility is off unless `agility`: with
+    it, every board leaves the shared channel, and the run measures agility, not sharing."""
     if not team_keys:
         raise ValueError("at least one team key")
     if disjoint_ids and robots * len(team_keys) > ROBOT_COUNT_MAX:
@@ -100,7 +101,7 @@ def share_channel(scheme: str, robots: int, team_keys: list[int] | tuple[int, ..
 
     sim.subscribe(count)
     systems = [SimSystem(scheme, list(range(i * robots, (i + 1) * robots)) if disjoint_ids else robots, profile,
-                         sim=sim, name=f"team{i}-", team_key=key)
+                         sim=sim, name=f"team{i}-", team_key=key, agility=agility)
                for i, key in enumerate(team_keys)]
     marks = {_mark(i): i for i in range(len(systems))}
     for i, system in enumerate(systems):
