@@ -79,7 +79,7 @@ class HubConfig:
 
 
 # How far into a forbidden region a robot may still brake (`Hub._keep_out`): the regions carry
-# the game state's margins (0.15 m round the ball, 0.10 m round the zones), so this leaves
+# the game state's margins (0.25 m round the ball, 0.15 m round the zones), so this leaves
 # most of them between the robot and the rule's line.
 KEEP_OUT_GUARD_M = 0.05
 WAITING_GAP_M = 0.04  # a waiting kicker's hull keeps this from the ball on its way (it waits 0.08 m off)

@@ -67,8 +67,10 @@ BREAK_STAGES = frozenset({
 class Margins:
     """What the AI adds to the rules' numbers for its own errors (tracking, braking, latency)."""
 
-    ball_m: float = 0.15
-    """Beyond the rules' distance to the ball, centre of the zone to the robot's hull."""
+    ball_m: float = 0.25
+    """Beyond the rules' distance to the ball, centre of the zone to the robot's hull (0.15 m
+    left a robot 1.6 cm inside the rule when a ball bouncing among opponents that left its
+    circle rolled at it after the grace)."""
     zone_m: float = 0.15
     """Beyond the edge of every other forbidden zone (a robot circling its spot at 1 m/s ran
     0.12 m past a zone's edge into their defense area's margin: 0.10 m was too little)."""

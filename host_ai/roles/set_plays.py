@@ -90,8 +90,10 @@ class SetPlays:
         self.leaving.update(candidates[: excess - len(self.leaving)])
         return set(self.leaving)
 
-    def leave_command(self, world: WorldState, robot_id: int) -> RobotCommand:
-        """Out by the nearest touch line: planned to the line, then straight out, then wait."""
+    def leave_command(self, world: WorldState, robot_id: int, game: GameState | None = None) -> RobotCommand:
+        """Out by the nearest touch line: planned to the line, then straight out, then wait; a
+        robot waiting outside steps along the line away from a ball that comes within the
+        state's ball distance (a ball rolled over the touch line to one, seed 1)."""
         field = world.field
         pos = world.ours[robot_id].pos_m
         side = 1.0 if pos[1] >= 0.0 else -1.0
@@ -101,6 +103,13 @@ class SetPlays:
                                 target_heading_rad=side * math.pi / 2)
         if abs(float(pos[1])) < outside:
             return RobotCommand(vel_m_s=vec(0.0, side * 0.8), omega_rad_s=0.0)
+        if game is not None and game.ball_distance_m is not None and world.ball is not None:
+            ball = world.ball.pos_m
+            if norm(pos - ball) < game.ball_distance_m + field.robot_radius_m + 0.05:
+                away = 1.0 if float(pos[0]) >= float(ball[0]) else -1.0
+                if abs(float(pos[0])) > field.half_length_m - 0.3 and away * float(pos[0]) > 0.0:
+                    away = -away  # the corner: the other way along the line
+                return RobotCommand(vel_m_s=vec(away * 0.8, 0.0), omega_rad_s=0.0)
         return RobotCommand(vel_m_s=np.zeros(2), omega_rad_s=0.0)
 
     # ----- the frame -----

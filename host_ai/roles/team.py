@@ -111,7 +111,7 @@ class TeamAI:
             self.goalie_id = game.goalie_id
         game = replace(game, goalie_id=self.goalie_id)
         leaving = self.set_plays.sent_off(world, game)
-        commands = {i: self.set_plays.leave_command(world, i) for i in sorted(leaving)}
+        commands = {i: self.set_plays.leave_command(world, i, game) for i in sorted(leaving)}
         if leaving:
             world = replace(world, ours={i: r for i, r in world.ours.items() if i not in leaving})
         self.roles = assign_roles(world, self.goalie_id, self.roles, self.assignment)

@@ -179,3 +179,14 @@ def test_a_spot_inside_their_defense_area_leaves_it_by_the_side_the_robot_is_on(
     spot = team.set_plays.legal_spot(world, game, 3, vec(4.75, -1.45), [])
     assert not game.zones.contains(spot, 3)
     assert spot[0] < game.zones.rects[0][0] and spot[1] == pytest.approx(-1.45)  # the front, not the side
+
+
+def test_a_robot_sent_off_steps_along_the_touch_line_away_from_a_ball_that_rolled_to_it():
+    world = _world(ball=(3.0, 4.55))
+    world.ours[5] = RobotState(5, vec(2.77, FIELD.half_width_m + 0.45), 0.0)  # waiting outside
+    game, _, team = _play(["STOP"], world)
+    command = team.set_plays.leave_command(world, 5, game)
+    assert command.vel_m_s[0] < 0.0 and command.vel_m_s[1] == 0.0  # along the line, away from the ball
+    far = _world(ball=(0.0, 0.0))
+    far.ours[5] = world.ours[5]
+    assert not np.any(team.set_plays.leave_command(far, 5, game).vel_m_s)  # it just waits
