@@ -354,8 +354,10 @@ class GameTracker:
                 kw = dict(touch_allowed=False, ball_robot=placer, kick_allowed=False, ball_distance_m=keep_ball,
                           placement_target_m=target)
             else:
+                # no speed rule here, but the STOP speed: a robot at 2.4 m/s whose spot flipped
+                # under it ran 0.36 m into the line's margin before it could brake
                 kw = dict(touch_allowed=False, kick_allowed=False, ball_distance_m=keep_ball,
-                          placement_target_m=target)
+                          placement_target_m=target, speed_max_m_s=STOP_SPEED_MAX_M_S - m.speed_m_s)
                 if ball is not None and target is not None:
                     zones = zones.add_capsule(ball, target, keep_ball + r + m.zone_m)
         if kw.get("ball_distance_m") is not None and world.ball is not None and world.ball.speed_m_s > ROLLING_M_S:

@@ -224,3 +224,11 @@ def test_a_rectangles_edge_inside_is_its_nearest_side_and_exempt_robots_see_none
     assert distance == pytest.approx(math.sqrt(2.0)) and normal == pytest.approx(np.array([1.0, 1.0]) / math.sqrt(2.0))
     assert zones.edges(vec(1.0, 0.8), 7) == []
     assert zones.contains(vec(1.0, 0.8), 1) and not zones.contains(vec(1.0, 0.8), 7)
+
+
+def test_their_placement_caps_our_speed_as_stop_does_and_ours_leaves_our_placer_free():
+    theirs = Game().send("BALL_PLACEMENT_BLUE", _world(ball=(1.0, 1.0)), position_mm=(-1000.0, -1000.0))
+    stop = Game().send("STOP", _world())
+    assert theirs.speed_max_m_s == stop.speed_max_m_s is not None
+    ours = Game().send("BALL_PLACEMENT_YELLOW", _world(ball=(1.0, 1.0)), position_mm=(-1000.0, -1000.0))
+    assert ours.speed_max_m_s is None
