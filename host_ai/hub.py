@@ -32,7 +32,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from host_ai.field import ROBOT_OMEGA_MAX_RAD_S, ROBOT_SPEED_MAX_M_S, Field
-from host_ai.game.state import GameState
+from host_ai.game.state import GameState, Zones
 from host_ai.geometry import wrap_angle
 from host_ai.planning.client import PlannerClient, PlannerError
 from host_ai.roles.assignment import ACTIVE
@@ -180,11 +180,8 @@ class Hub:
         # their half): there the planner leads the robot out and only its edge is guarded
         edges = game.zones.edges(pos, robot_id, rects=False)
         if game.ball_distance_m is not None and world.ball is not None and not touch:
-            offset = pos - world.ball.pos_m
-            distance = float(np.hypot(*offset))
-            radius = game.ball_distance_m + self.field.robot_radius_m
-            normal = offset / distance if distance > 1e-9 else np.array([1.0, 0.0])
-            edges.append((distance - radius, normal))
+            ball = world.ball.pos_m
+            edges += Zones().add_disc((ball[0], ball[1], game.ball_distance_m + self.field.robot_radius_m)).edges(pos)
         rounds = len(edges)  # the discs, capsules and the ball's circle come first
         edges += [(distance, normal) for distance, normal in game.zones.edges(pos, robot_id, rounds=False)
                   if distance > -KEEP_OUT_GUARD_M]
